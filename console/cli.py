@@ -1,0 +1,55 @@
+"""The ``cell`` command line: the top-level click group and the error policy.
+
+Command groups live in their own modules under :mod:`console.commands` and are registered
+here. Errors from the libraries become one line on stderr and an exit code (see
+:data:`EXIT_CODES`); tracebacks are for bugs only.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from skills.errors import SkillsError
+
+from .commands.demo import demo
+
+#: Exit codes of every ``cell`` command.
+EXIT_CODES = {
+    "ok": 0,
+    "error": 1,
+    "bad_input": 2,
+    "not_found": 3,
+    "conflict": 4,
+    "busy": 5,
+}
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="adaptive-cell")
+def cell() -> None:
+    """Operator console and runtime for the adaptive robot assembly cell.
+
+    \b
+    Exit codes: 0 ok, 1 error, 2 bad input or usage, 3 not found, 4 conflict, 5 busy.
+    """
+
+
+cell.add_command(demo)
+
+
+def main() -> None:
+    """Entry point of the ``cell`` console script."""
+    try:
+        cell.main(standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("Aborted.", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except SkillsError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_CODES["bad_input"])
+    sys.exit(0)

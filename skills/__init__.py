@@ -1,13 +1,22 @@
 """Motion-skill maths: rotations, point-to-point profiles, DMP, AL-DMP, generalisation and
 recognition. Pure numpy/scipy (scikit-learn for recognition); no I/O, no clocks.
 
-Quaternions are ``[w, x, y, z]`` (scalar first) everywhere in this project; poses as
-7-vectors are ``[x, y, z, qw, qx, qy, qz]``; Euler poses are ``[x, y, z, a, b, g]`` with
-``R = Rx(a) Ry(b) Rz(g)`` (A.4).
+Conventions, stated once for the whole project:
+
+* quaternions are ``[w, x, y, z]`` (scalar first);
+* 7-vector poses are ``[x, y, z, qw, qx, qy, qz]``;
+* Euler poses are ``[x, y, z, a, b, g]`` with ``R = Rx(a) Ry(b) Rz(g)`` (A.4).
 """
 
 from __future__ import annotations
 
 from . import errors
+from .aldmp import ALDMP
+from .cartesian_dmp import CartesianDMP
+from .dmp import DMP
+from .family import SkillFamily
+from .recognition import SkillRecognizer
+from .trajectory import Trajectory
 
-__all__ = ["errors"]
+__all__ = ["ALDMP", "DMP", "CartesianDMP", "SkillFamily", "SkillRecognizer", "Trajectory",
+           "errors"]

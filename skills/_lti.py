@@ -22,7 +22,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
-from scipy.signal import lfilter, lfiltic
+from scipy.signal import lfilter
 
 FloatArray = NDArray[np.float64]
 
@@ -102,7 +102,10 @@ def integrate(w: FloatArray, y0: FloatArray, z0: FloatArray, alpha_z: float, bet
         return y, z
     for row, out in ((0, y), (1, z)):
         b, a = _filter_coefficients(phi, g0, g1, row)
-        zi = np.stack([lfiltic(b, a, [out[1, j], out[0, j]], [w[1, j], w[0, j]])
-                       for j in range(w.shape[1])], axis=1)
+        # Direct-form-II-transposed state after samples 0 and 1 (what lfiltic computes),
+        # vectorised over the d columns.
+        zi = np.empty((2, w.shape[1]))
+        zi[0] = b[1] * w[1] + b[2] * w[0] - a[1] * out[1] - a[2] * out[0]
+        zi[1] = b[2] * w[1] - a[2] * out[1]
         out[2:] = lfilter(b, a, w[2:], axis=0, zi=zi)[0]
     return y, z

@@ -22,6 +22,15 @@ def _describe(a: Any) -> str:
     return f"an array of shape {arr.shape}"
 
 
+def as_float_array(a: ArrayLike, name: str) -> FloatArray:
+    """``a`` as a float64 array, raising :class:`ShapeError` for ragged or non-numeric input."""
+    try:
+        return np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"Expected {name} to be a numeric array, got {type(a).__name__}: {exc}"
+                         ) from None
+
+
 def check_finite(a: FloatArray, name: str) -> FloatArray:
     """Raise :class:`NonFiniteError` when ``a`` holds NaN or inf."""
     if not np.all(np.isfinite(a)):
@@ -49,11 +58,7 @@ def check_array(a: ArrayLike, name: str, ndim: int, shape: tuple[int | None, ...
     shape : tuple of int or None, optional
         Required size per axis; ``None`` entries accept any size.
     """
-    try:
-        arr = np.asarray(a, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"Expected {name} to be a numeric array, got {type(a).__name__}: {exc}"
-                         ) from None
+    arr = as_float_array(a, name)
     if arr.ndim != ndim or (shape is not None and any(
             s is not None and s != n for s, n in zip(shape, arr.shape, strict=False))):
         want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")" if shape \
@@ -122,7 +127,7 @@ def check_trajectory(t: ArrayLike, y: ArrayLike, min_samples: int = 2,
     y : ndarray, shape (K, d)
     """
     t_arr = check_times(t)
-    y_arr = np.asarray(y, dtype=np.float64) if not isinstance(y, np.ndarray) else y
+    y_arr = as_float_array(y, "y")
     if y_arr.ndim == 1:
         y_arr = y_arr[:, None]
     y_arr = check_array(y_arr, "y", 2, (t_arr.size, n_dims))

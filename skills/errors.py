@@ -46,3 +46,11 @@ class OutOfRegionError(SkillsError):
 
 class NotFittedError(SkillsError):
     """A model is used before it was trained."""
+
+
+class RotationError(SkillsError):
+    """A quaternion is not of unit length or a matrix is not a rotation (within tolerance)."""
+
+
+class LimitError(SkillsError):
+    """A velocity or acceleration limit is not a positive finite number."""

@@ -19,24 +19,46 @@ Fit (3.34)-(3.51)
     not depend on how the samples are spread along the path. Unweighted rows let the many
     slow samples at the ends of a point-to-point demonstration dominate, and the weights then
     change with the timing, which defeats the point of the representation (Fig. 3.6).
+Speed profile (3.48)-(3.51)
+    Deviation: the linear least-squares fit (3.49)-(3.51) is refined so that the reproduced
+    time law matches the demonstration (``speed_fit="time"``, default;
+    :func:`skills.speed_profile.speed_weights_from_samples`). ``speed_fit="thesis"`` keeps
+    the linear fit; it finishes point-to-point reproductions 3.6 % (minimum jerk) to 6.4 %
+    (the re-timing of Fig. 3.6) early, because a smooth 20-kernel profile cannot follow the
+    ``s^(2/3)`` rise of the speed at the ends, where such movements spend much of their time.
 Reproduction (3.3.3)
     By (3.60)-(3.62) every time derivative is the arc-length one times ``sdot``, so the path
     does not depend on ``sdot``. :meth:`ALDMP.rollout` integrates the path exactly in ``u``
     (:func:`skills._lti.integrate` on ``N_GRID`` points), integrates the time law
-    ``t(s) = int ds / sdot`` by quadrature, inverts it onto the time grid ``k dt`` and
-    interpolates ``y`` with cubic Hermite polynomials (``dy/du = z``). This is the exact
-    solution of Algorithm 1's equations; :class:`ALDMPStepper` is Algorithm 1 itself (Euler).
-    Speeds are floored at ``SPEED_FLOOR_FRACTION`` of the peak fitted speed
-    (:mod:`skills.speed_profile`) and reproduction stops when ``s`` reaches ``L``
-    (``x = exp(-ax)``), exactly at the end of the path.
+    ``t(s) = int ds / sdot`` by cumulative Simpson quadrature, inverts it onto the time grid
+    ``k dt`` and interpolates ``y`` with cubic Hermite polynomials (``dy/du = z``). This is
+    the exact solution of Algorithm 1's equations (4e-8 L from an adaptive ODE solver);
+    :class:`ALDMPStepper` is Algorithm 1 itself (Euler, O(dt) from the roll-out).
+    Speeds are floored at ``SPEED_FLOOR_FRACTION`` (1 %) of the peak fitted speed
+    (:mod:`skills.speed_profile`), so a reproduction never stalls where the fitted ``sdot``
+    of a point-to-point demonstration approaches or crosses zero; it stops when ``s`` reaches
+    ``L`` (``x = exp(-ax)``), exactly at the end of the path. The fitted speed at ``x = 1``
+    is a few percent of the peak, so a reproduction starts moving at that speed, not from
+    rest; a standard DMP, which starts from rest, therefore converts with about 6e-4 relative
+    error (:meth:`ALDMP.to_dmp`).
 Initial state
     The arc-length velocity is a unit tangent everywhere (3.29), also at ``s = 0`` where the
     time velocity is zero. The fit stores it as ``start_tangent_`` and the path starts from
     ``z0 = L start_tangent_``; starting from ``z0 = 0`` instead deviates from the demonstrated
-    path near the start by about 1 % of ``L``. The thesis leaves ``z0`` open.
+    path by 0.4 % of ``L`` (RMS; 1.1 % max, near the start). The thesis leaves ``z0`` open.
+Pauses and noise
+    A demonstration that stops inside is refused with :class:`~skills.errors.PauseError`
+    (definition in :func:`skills.arclength.find_pauses`); split it with
+    :func:`skills.arclength.split_at_pauses`. Measurement noise adds jitter to the arc
+    length (most where the movement is slow); low-pass filter noisy demonstrations first.
 
-Defaults chosen by measurement (see the test module and the project report): the arc step
-``delta = ARC_STEP_FRACTION * L`` and ``N_GRID`` path points.
+Measured (3-D test curve, 1001 samples, 20 + 20 kernels): re-timing by the nonlinear warp of
+Fig. 3.6 changes the weights by 3e-5 (relative) and the path by 2e-6 L (RMS); 30 random
+monotone warps on 300-2000 uniform or random time stamps: at most 8.5e-4 and 5.2e-5 L. Path
+error against the true curve 4.6e-5 L; duration error <= 0.3 %; time-domain RMSE 3e-3 of
+the range. Defaults: ``ARC_STEP_FRACTION`` (1 % of ``L``; 0.5-1 % were best, larger steps
+bias, smaller ones amplify noise) and ``N_GRID`` = 4001 path points (path 2.5e-8 L from a
+64001-point grid).
 """
 
 from __future__ import annotations
@@ -58,7 +80,12 @@ from ._validation import (
     check_trajectory,
     check_vector,
 )
-from .arclength import PAUSE_END_FRACTION, pause_index_ranges, speeds_and_arc_length
+from .arclength import (
+    PAUSE_END_FRACTION,
+    PAUSE_SPEED_FRACTION,
+    pause_index_ranges,
+    speeds_and_arc_length,
+)
 from .dmp import AMPLITUDE_TOL, DMP, SCALINGS
 from .errors import PauseError, ShapeError, SkillsError, ZeroLengthError
 from .speed_profile import SPEED_FITS, hermite, speed_from_phase
@@ -69,8 +96,6 @@ SpeedFit = Literal["time", "thesis"]
 
 #: A path shorter than this times the largest coordinate magnitude has zero length.
 ZERO_LENGTH_TOL = 1e-9
-#: Default pause threshold of :meth:`ALDMP.fit` (fraction of the peak speed).
-PAUSE_SPEED_FRACTION = 0.02
 
 
 class ALDMP:

@@ -91,8 +91,9 @@ def test_dependency_rules(module: str, path: Path) -> None:
     if pkg == "sim":
         engine_mods = {n for n in imported if _top(n) == "engine"}
         # `from engine.ports import X` yields both 'engine.ports' and 'engine.ports.X'.
+        allowed_parents = ENGINE_FOR_SIM - {"engine"}
         bad = {n for n in engine_mods
-               if n not in ENGINE_FOR_SIM and n.rsplit(".", 1)[0] not in ENGINE_FOR_SIM - {"engine"}}
+               if n not in ENGINE_FOR_SIM and n.rsplit(".", 1)[0] not in allowed_parents}
         if bad:
             problems.append(f"sim may import only engine.ports/events/errors, got {sorted(bad)}")
     if pkg == "console" and "sim" in tops and not module.startswith("console.composition"):

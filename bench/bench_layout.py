@@ -25,6 +25,7 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
@@ -39,6 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from sim.hexapod import HexapodGeometry, default_geometry  # noqa: E402
 from sim.layout.modular import modular_problem  # noqa: E402
 from sim.layout.nlp import LayoutNLP  # noqa: E402
 from sim.layout.optimise import optimise  # noqa: E402
@@ -49,16 +51,28 @@ def _case_seed(m: int, n: int, s: int) -> int:
     return 1000 * m + 10 * n + s
 
 
-def run_table(seeds: int, multistart: int, progress: bool) -> list[dict[str, Any]]:
+def scaled_geometry(scale: float) -> HexapodGeometry:
+    """The default geometry with every length (joints, legs, z0, C_i offset) scaled."""
+    g = default_geometry()
+    return dataclasses.replace(
+        g, base_joints=g.base_joints * scale, top_joints=g.top_joints * scale,
+        leg_length=(g.leg_length[0] * scale, g.leg_length[1] * scale),
+        neutral_height=g.neutral_height * scale,
+        centering=np.concatenate([g.centering[:3] * scale, g.centering[3:]]))
+
+
+def run_table(seeds: int, multistart: int, progress: bool,
+              geometry: HexapodGeometry | None = None, expand: bool | None = None
+              ) -> list[dict[str, Any]]:
     """Every (M, N, seed) run of B1."""
     runs = []
     for m in range(2, 7):
         for n in range(3, 7):
             for s in range(seeds):
                 problem = modular_problem(m, n, seed=_case_seed(m, n, s), bases="free",
-                                          min_base_distance=0.28)
+                                          min_base_distance=0.28, geometry=geometry)
                 t = time.perf_counter()
-                nlp = LayoutNLP(problem)
+                nlp = LayoutNLP(problem, expand=expand)
                 sol = optimise(problem, nlp=nlp)
                 wall = time.perf_counter() - t
                 run = {"M": m, "N": n, "seed": s, "status": sol.status,
@@ -157,10 +171,10 @@ def run_study(seed: int, plot_dir: Path | None) -> list[dict[str, Any]]:
                "workpiece_z": [float(z) for z in sol.workpieces[:, 2]]}
         if plot_dir is not None:
             try:
-                from sim.layout import plots
+                from sim.layout.plots import plot_layout
 
                 path = plot_dir / f"study_{k + 1}.png"
-                plots.plot_layout(problem, sol, path)
+                plot_layout(problem, sol, path)
                 row["plot"] = str(path)
             except ImportError:
                 pass
@@ -193,14 +207,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--study-seed", type=int, default=0)
     ap.add_argument("--plot-dir", type=Path, default=None, help="PNG plots of the study")
     ap.add_argument("--json", type=Path, default=None, help="write all figures as JSON")
+    ap.add_argument("--robustness", action="store_true",
+                    help="B6: rerun the table (1 seed) with all hexapod lengths scaled 0.85, 1.15")
+    ap.add_argument("--expand", choices=["auto", "yes", "no"], default="auto",
+                    help="expand the CasADi graph to SX (faster solve, slower build)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     print(f"# Layout benchmarks ({platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']})\n")
     t = time.perf_counter()
-    runs = run_table(args.seeds, args.multistart, not args.quiet)
+    expand = {"auto": None, "yes": True, "no": False}[args.expand]
+    runs = run_table(args.seeds, args.multistart, not args.quiet, expand=expand)
     totals = table_totals(runs, args.seeds)
-    print(f"## B1: 20-case table, {args.seeds} seed(s) per case, single start\n")
+    print(f"## B1: 20-case table, {args.seeds} seed(s) per case, single start, "
+          f"expand={args.expand}\n")
     print(table_markdown(runs, args.multistart))
     print(f"\nruns {totals['runs']}: optimal {totals['optimal']}, infeasible "
           f"{totals['infeasible']}, iteration_limit {totals['iteration_limit']}; "
@@ -219,9 +239,21 @@ def main(argv: list[str] | None = None) -> int:
         study = run_study(args.study_seed, args.plot_dir)
         print("\n## B2: constraint study of 4.2.1 (3 workpieces × 4 anchors)\n")
         print(study_markdown(study))
+    robust: dict[str, Any] = {}
+    if args.robustness:
+        print("\n## B6: robustness, hexapod lengths scaled (1 seed per case)\n")
+        print("| scale | optimal | infeasible | iteration_limit | median solve s | "
+              "max violation (optimal) |\n|---|---|---|---|---|---|")
+        for scale in (0.85, 1.15):
+            rr = run_table(1, 1, False, scaled_geometry(scale))
+            tt = table_totals(rr, 1)
+            robust[str(scale)] = {"runs": rr, "totals": tt}
+            print(f"| {scale} | {tt['optimal']}/{tt['runs']} | {tt['infeasible']} | "
+                  f"{tt['iteration_limit']} | {tt['median_solve']:.3f} | "
+                  f"{tt['max_violation_feasible']:.1e} |")
     if args.json is not None:
-        args.json.write_text(json.dumps({"table": runs, "totals": totals, "study": study},
-                                        indent=2))
+        args.json.write_text(json.dumps({"table": runs, "totals": totals, "study": study,
+                                         "robustness": robust}, indent=2))
     return 0
 
 

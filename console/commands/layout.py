@@ -1,0 +1,207 @@
+"""``cell layout``: fixture layout optimisation for passive hexapods (thesis 3.1, 4.2).
+
+Exit codes: 0 a valid layout / check passed / plan ok, 1 no valid layout (infeasible or
+iteration limit; the JSON says which and why) / check failed / plan refused, 2 bad input (one
+line naming the key and what is wrong). Progress goes to stderr, results to stdout.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any, NoReturn
+
+import click
+
+from console import composition_layout as comp
+
+_BAD_INPUT = 2
+
+
+def _bad_input(exc: Exception) -> NoReturn:
+    click.echo(f"error: {exc}", err=True)
+    sys.exit(_BAD_INPUT)
+
+
+def _load_problem(path: str) -> comp.LayoutProblem:
+    try:
+        return comp.load_problem(path)
+    except (comp.LayoutError, comp.ShapeFileError) as exc:
+        _bad_input(exc)
+
+
+def _load_solution(path: str) -> comp.LayoutSolution:
+    try:
+        return comp.load_solution(path)
+    except comp.LayoutError as exc:
+        _bad_input(exc)
+
+
+def _progress(message: str) -> None:
+    click.echo(f"[layout] {message}", err=True)
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:+.4f}" if isinstance(v, float) else str(v)
+
+
+def _summary(sol: comp.LayoutSolution) -> str:
+    lines = [f"status: {sol.status} ({sol.solver_status}), objective {sol.objective:.6g}, "
+             f"{sol.iterations} iterations, build {sol.build_seconds:.3f} s, solve "
+             f"{sol.solve_seconds:.3f} s, max violation {sol.max_violation:.2e}"]
+    lines.append("bases (world) [x, y, z, a, b, g]:")
+    for name, b in zip(sol.hexapod_names, sol.bases, strict=True):
+        lines.append(f"  {name:>8}  " + " ".join(_fmt(float(v)) for v in b))
+    lines.append("workpieces (world) [x, y, z, a, b, g]:")
+    for name, p in zip(sol.workpiece_names, sol.workpieces, strict=True):
+        lines.append(f"  {name:>8}  " + " ".join(_fmt(float(v)) for v in p))
+    lines.append("margins (smallest slack, m or rad): " + ", ".join(
+        f"{k} {v:.4g}" for k, v in sol.margins.items()))
+    if sol.min_clearance is not None:
+        lines.append(f"min clearance (FCL): {sol.min_clearance * 1000:.2f} mm")
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for b in sol.binding:
+        key = (str(b.get("hexapod") or ""), str(b.get("workpiece") or ""), str(b["limit"]))
+        groups.setdefault(key, []).append(b)
+    if groups:
+        lines.append(f"binding ({len(sol.binding)} constraints; all in the JSON):")
+    for (hexapod, workpiece, limit), entries in list(groups.items())[:12]:
+        legs = sorted({int(e["leg"]) for e in entries if e.get("leg") is not None})
+        where = f" legs {','.join(map(str, legs))}" if legs else ""
+        excess = max(float(e.get("excess") or 0.0) for e in entries)
+        lines.append(f"  {hexapod} {workpiece}{where}: {limit}"
+                     + (f" (by up to {excess:.3g})" if excess > 0 else " (active bound)"))
+    return "\n".join(lines)
+
+
+@click.group()
+def layout() -> None:
+    """Fixture layout of passive hexapods: solve, check, plan and examples.
+
+    \b
+    Exit codes: 0 ok, 1 no valid layout / check failed / plan refused, 2 bad input.
+    """
+
+
+@layout.command()
+@click.argument("problem", type=click.Path(dir_okay=False))
+@click.option("--out", "out", type=click.Path(dir_okay=False, writable=True),
+              help="Write the solution JSON here.")
+@click.option("--json", "as_json", is_flag=True, help="Print the solution JSON on stdout.")
+@click.option("--starts", type=click.IntRange(min=1), default=None,
+              help="Number of starts K (best of K); default from the problem file.")
+@click.option("--seed", type=click.IntRange(min=0), default=None,
+              help="Seed of the multi-start rng; default from the problem file.")
+@click.option("--plot", "plot", type=click.Path(dir_okay=False, writable=True),
+              help="Write a PNG of the layout (top and side views per workpiece).")
+def solve(problem: str, out: str | None, as_json: bool, starts: int | None, seed: int | None,
+          plot: str | None) -> None:
+    """Optimise the layout of PROBLEM (YAML): exit 0 valid layout, 1 none, 2 bad input."""
+    prob = _load_problem(problem)
+    try:
+        sol = comp.solve(prob, starts=starts, seed=seed, progress=_progress)
+    except (comp.LayoutError, comp.ShapeFileError) as exc:
+        _bad_input(exc)
+    if out:
+        Path(out).write_text(sol.to_json() + "\n")
+        _progress(f"solution written to {out}")
+    if plot:
+        comp.plot_layout(prob, sol, Path(plot))
+        _progress(f"plot written to {plot}")
+    click.echo(sol.to_json() if as_json else _summary(sol))
+    sys.exit(0 if sol.valid else 1)
+
+
+@layout.command()
+@click.argument("problem", type=click.Path(dir_okay=False))
+@click.argument("solution", type=click.Path(dir_okay=False))
+@click.option("--tol", type=float, default=1e-7, show_default=True,
+              help="Accepted violation (m or rad).")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+def check(problem: str, solution: str, tol: float, as_json: bool) -> None:
+    """Re-derive every top plate and margin of SOLUTION independently; exit 0 when valid."""
+    prob = _load_problem(problem)
+    sol = _load_solution(solution)
+    report = comp.check(prob, sol, tol)
+    if as_json:
+        click.echo(json.dumps(report.to_dict(), indent=2))
+    else:
+        click.echo(f"{'valid' if report.valid else 'NOT valid'}: objective "
+                   f"{report.objective:.6g}, max violation {report.max_violation:.2e}, "
+                   f"top plates agree to {report.top_plate_error:.1e}")
+        click.echo("margins: " + ", ".join(f"{k} {v:.4g}" for k, v in report.margins.items()))
+        for line in report.problems:
+            click.echo(f"  {line}")
+        for v in report.violations[:10]:
+            leg = "" if v.get("leg") is None else f" leg {v['leg']}"
+            click.echo(f"  violated: {v['hexapod']} {v.get('workpiece') or ''}{leg} "
+                       f"{v['limit']} by {v['excess']:.3g}")
+    sys.exit(0 if report.valid else 1)
+
+
+@layout.command()
+@click.argument("problem", type=click.Path(dir_okay=False))
+@click.argument("solution", type=click.Path(dir_okay=False))
+@click.option("--from", "from_", required=True, help="Workpiece A (current).")
+@click.option("--to", "to", required=True, help="Workpiece B (next).")
+@click.option("--json", "as_json", is_flag=True, help="Print the plan (trajectories) as JSON.")
+@click.option("--plot", "plot", type=click.Path(dir_okay=False, writable=True),
+              help="Write a PNG of the leg lengths along the paths (Fig. 3.4).")
+def plan(problem: str, solution: str, from_: str, to: str, as_json: bool,
+         plot: str | None) -> None:
+    """Top-plate paths from workpiece A to B via T0 (3.23); exit 0 ok, 1 refused."""
+    prob = _load_problem(problem)
+    sol = _load_solution(solution)
+    try:
+        result = comp.plan(prob, sol, from_, to)
+    except ValueError as exc:
+        _bad_input(exc)
+    if plot:
+        comp.plot_plan(prob, sol, result, Path(plot))
+        _progress(f"plot written to {plot}")
+    if as_json:
+        click.echo(json.dumps(result.to_dict(), indent=2))
+    else:
+        click.echo(f"plan {from_} -> {to}: {result.status}")
+        for hp in result.hexapods:
+            chosen = hp.chosen.name if hp.chosen is not None else "none"
+            direct = "stays inside" if hp.direct.valid else f"violates ({hp.direct.violation})"
+            click.echo(f"  {hp.hexapod}: route {chosen}; direct path {direct}")
+        if result.reason:
+            click.echo(f"  refused: {result.reason}")
+    sys.exit(0 if result.status == "ok" else 1)
+
+
+@layout.group()
+def example() -> None:
+    """Print an example problem file (YAML) on stdout."""
+
+
+@example.command()
+@click.option("--workpieces", "-m", type=click.IntRange(min=1), default=3, show_default=True,
+              help="Number of workpieces M.")
+@click.option("--hexapods", "-n", type=click.IntRange(1, 6), default=4, show_default=True,
+              help="Number of hexapods N (= arms per workpiece).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Seed of the random arm choice.")
+@click.option("--bases", type=click.Choice(["free", "planar"]), default="planar",
+              show_default=True, help="planar: z = a = b = 0 locked (4.4).")
+@click.option("--box", "box", type=float, default=None,
+              help="Bases within |x|, |y| <= BOX (m) (4.5).")
+@click.option("--min-base-distance", type=float, default=0.28, show_default=True,
+              help="a_h of (3.18) (m); 0 leaves it out.")
+def modular(workpieces: int, hexapods: int, seed: int, bases: str, box: float | None,
+            min_base_distance: float) -> None:
+    """The modular test workpiece of 4.2: hexagonal plate, arms a-f up or down."""
+    click.echo(comp.example_modular_yaml(
+        workpieces, hexapods, seed=seed, bases=bases, base_box=box,
+        min_base_distance=min_base_distance if min_base_distance > 0 else None), nl=False)
+
+
+@example.command()
+@click.option("--collisions/--no-collisions", default=True, show_default=True,
+              help="Include the collision constraints (3.22), Delta = 1 mm.")
+def headlights(collisions: bool) -> None:
+    """Two headlight housings (X07, X82) on three hexapods (4.2.3)."""
+    click.echo(comp.example_headlights_yaml(collisions=collisions), nl=False)

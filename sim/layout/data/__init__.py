@@ -1,0 +1,1 @@
+"""Shipped collision meshes (metres, workpiece frame) for the layout examples."""

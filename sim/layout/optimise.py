@@ -1,0 +1,185 @@
+"""Solve the fixture layout programme (3.17) with (3.18)-(3.21): multi-start, statuses, binding.
+
+Statuses:
+
+* ``optimal`` -- IPOPT converged and the NumPy re-check (:mod:`sim.layout.verify`) finds every
+  margin >= -``feasibility_tol``;
+* ``infeasible`` -- no start converged and an elastic (L1 slack-penalised) re-solve from the
+  least-violating start cannot bring the total violation below ``feasibility_tol``: the problem
+  is (locally) infeasible, and ``binding`` names what cannot be met together -- every constraint
+  still violated at the elastic optimum (hexapod, workpiece, leg, limit, excess in m or rad),
+  followed by the variable bounds (3.19)-(3.21) that hold it there (non-zero multiplier);
+* ``iteration_limit`` -- no start converged, but the problem is not shown infeasible (the
+  elastic re-solve found a feasible point and a restart from it did not converge either), or
+  IPOPT hit its iteration limit.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from skills.rotations import pose_from_transform
+
+from .nlp import ConstraintBuilder, LayoutNLP, bound_labels, pack, unpack
+from .problem import LayoutProblem
+from .solution import LayoutSolution, Status
+from .start import perturbed_start, thesis_guess
+from .verify import criterion, layout_margins, max_violation, top_plates, violations
+
+FloatArray = NDArray[np.float64]
+
+_CONVERGED = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+_ITERATION = {"Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
+              "Maximum_WallTime_Exceeded"}
+
+
+def _evaluate(problem: LayoutProblem, x: FloatArray,
+              extra: Sequence[ConstraintBuilder]) -> tuple[float, dict[str, float]]:
+    bases, pws, theta = unpack(problem, x)
+    margins = layout_margins(problem, bases, pws, theta)
+    for builder in extra:
+        margins.update(builder.verify(problem, bases, pws, theta))
+    return criterion(problem, bases, pws, theta), margins
+
+
+def _binding(problem: LayoutProblem, nlp: LayoutNLP, elastic: dict[str, Any],
+             tol: float) -> list[dict[str, Any]]:
+    bases, pws, theta = unpack(problem, elastic["x"])
+    out = violations(problem, bases, pws, theta, tol=tol)
+    if not out:  # fall back on the slack labels (e.g. extra constraint rows)
+        for k in np.flatnonzero(elastic["slack"] > tol):
+            out.append({**nlp.labels[k], "value": None, "bound": None,
+                        "excess": float(elastic["slack"][k])})
+        out.sort(key=lambda e: -e["excess"])
+    labels = bound_labels(problem)
+    lam = elastic["lam_x"]
+    x = elastic["x"]
+    for k in np.argsort(-np.abs(lam)):
+        if abs(lam[k]) < 1e-6 or nlp.lbx[k] == nlp.ubx[k]:
+            continue  # inactive, or a locked DoF (part of the problem's definition)
+        at = float(nlp.lbx[k] if abs(x[k] - nlp.lbx[k]) <= abs(x[k] - nlp.ubx[k])
+                   else nlp.ubx[k])
+        out.append({**labels[k], "value": float(x[k]), "bound": at, "excess": 0.0,
+                    "multiplier": float(lam[k])})
+    return out
+
+
+def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | None = None,
+             extra_constraints: Sequence[ConstraintBuilder] = (),
+             feasibility_tol: float = 1e-8, expand: bool | None = None,
+             ipopt_options: dict[str, Any] | None = None,
+             progress: Callable[[str], None] | None = None,
+             nlp: LayoutNLP | None = None) -> LayoutSolution:
+    """Compute the fixture layout: bases p_b,i, workpiece poses p_w,j and cone angles theta_ij.
+
+    Parameters
+    ----------
+    problem : LayoutProblem
+    starts : int, optional
+        Number of starts K (default ``problem.starts``): start 0 is the thesis's guess (4.2),
+        the others perturb it (:func:`sim.layout.start.perturbed_start`). The best valid
+        result (lowest criterion) wins.
+    seed : int, optional
+        Seed of the multi-start rng (default ``problem.seed``).
+    extra_constraints : sequence of ConstraintBuilder
+        Extra rows, e.g. the collision proxy of 3.22; their ``verify`` margins are merged in.
+    feasibility_tol : float
+        Largest margin violation (m or rad) of a valid layout.
+    expand : bool or None
+        Expand the CasADi graph to SX (see :class:`LayoutNLP`; default: when no extra rows).
+    ipopt_options : dict, optional
+        IPOPT option overrides.
+    progress : callable, optional
+        Called with one-line progress messages (e.g. printed to stderr).
+    nlp : LayoutNLP, optional
+        A programme already built for this problem (reuse across calls).
+
+    Returns
+    -------
+    LayoutSolution
+    """
+    say = progress or (lambda _msg: None)
+    n_starts = problem.starts if starts is None else int(starts)
+    if n_starts < 1:
+        raise ValueError(f"Expected starts >= 1, got {n_starts}")
+    rng = np.random.default_rng(problem.seed if seed is None else seed)
+    if nlp is None:
+        say(f"building the programme ({problem.n_workpieces} workpieces x "
+            f"{problem.n_hexapods} hexapods)")
+        nlp = LayoutNLP(problem, extra_constraints, expand=expand, ipopt_options=ipopt_options)
+    build_seconds = nlp.build_seconds
+    say(f"built in {build_seconds:.3f} s: {nlp.n_x} variables, {nlp.n_rows} rows")
+    guess = thesis_guess(problem)
+    t_solve = time.perf_counter()
+    runs: list[dict[str, Any]] = []
+    for k in range(n_starts):
+        x0 = pack(*(guess if k == 0 else perturbed_start(problem, guess, rng)))
+        res = nlp.solve(x0)
+        obj, margins = _evaluate(problem, res["x"], nlp.extra_constraints)
+        res.update(objective=obj, margins=margins, max_violation=max_violation(margins), x0=x0)
+        res["valid"] = res["return_status"] in _CONVERGED and \
+            res["max_violation"] <= feasibility_tol
+        runs.append(res)
+        say(f"start {k + 1}/{n_starts}: {res['return_status']}, {res['iterations']} it, "
+            f"f = {obj:.6g}, max violation {res['max_violation']:.2e}, "
+            f"{res['seconds']:.3f} s")
+    valid = [r for r in runs if r["valid"]]
+    binding: list[dict[str, Any]] = []
+    status: Status
+    if valid:
+        best = min(valid, key=lambda r: r["objective"])
+        status = "optimal"
+    else:
+        best = min(runs, key=lambda r: r["max_violation"])
+        status = "iteration_limit"
+        if best["return_status"] not in _ITERATION or best["max_violation"] > feasibility_tol:
+            say("no start converged to a valid layout; elastic re-solve to name the binding "
+                "constraints")
+            # from the start and from the end point of the least-violating run; IPOPT can stall
+            # on the elastic programme when started at an infeasible end point
+            tries = [nlp.elastic_solve(best["x0"])]
+            if tries[0]["return_status"] not in _CONVERGED:
+                tries.append(nlp.elastic_solve(best["x"]))
+            el = min(tries, key=lambda e: (e["return_status"] not in _CONVERGED,
+                                           float(np.sum(e["slack"]))))
+            total = float(np.sum(el["slack"]))
+            el_obj, el_margins = _evaluate(problem, el["x"], nlp.extra_constraints)
+            el_viol = max_violation(el_margins)
+            say(f"elastic: {el['return_status']}, total slack {total:.3e}, "
+                f"max violation {el_viol:.3e}")
+            if el_viol > feasibility_tol and total > feasibility_tol:
+                status = "infeasible"
+                binding = _binding(problem, nlp, el, tol=max(feasibility_tol, 1e-7))
+                best = {**best, "x": el["x"], "objective": el_obj, "margins": el_margins,
+                        "max_violation": el_viol,
+                        "return_status": best["return_status"]}
+            else:
+                res = nlp.solve(el["x"])
+                obj, margins = _evaluate(problem, res["x"], nlp.extra_constraints)
+                viol = max_violation(margins)
+                say(f"restart from the elastic point: {res['return_status']}, "
+                    f"max violation {viol:.2e}")
+                if res["return_status"] in _CONVERGED and viol <= feasibility_tol:
+                    status = "optimal"
+                    res.update(objective=obj, margins=margins, max_violation=viol, valid=True)
+                    best = res
+                    runs.append(res)
+    solve_seconds = time.perf_counter() - t_solve
+    bases, pws, theta = unpack(problem, best["x"])
+    tops = pose_from_transform(top_plates(problem, bases, pws, theta))
+    return LayoutSolution(
+        status=status, objective=float(best["objective"]),
+        iterations=int(best["iterations"]), build_seconds=build_seconds,
+        solve_seconds=solve_seconds, hexapod_names=[h.name for h in problem.hexapods],
+        workpiece_names=[w.name for w in problem.workpieces], bases=bases, workpieces=pws,
+        theta=theta, top_plates=tops, margins=dict(best["margins"]),
+        max_violation=float(best["max_violation"]), binding=binding,
+        starts=[{"status": r["return_status"], "iterations": r["iterations"],
+                 "objective": r["objective"], "max_violation": r["max_violation"],
+                 "seconds": r["seconds"]} for r in runs],
+        solver_status=str(best["return_status"]))

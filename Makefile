@@ -22,7 +22,11 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/pytest -q
 
+# The peer library movement-primitives builds a Cython extension: cython first, then the
+# peer without build isolation (see bench/bench_skills.py).
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q cython wheel setuptools pytransform3d
+	$(BIN)/python -m pip install -q --no-build-isolation movement-primitives==0.9.1
 	$(BIN)/python -m pip install -q -e '.[dev,bench]'
 	$(BIN)/python bench/run.py
 

@@ -4,7 +4,10 @@ Each skill is a realistic 7-DoF AL-DMP with 50 path and 50 speed weights (about 
 JSON): one AL-DMP is fitted to a synthetic demonstration and its weights are perturbed per
 skill. Run with::
 
-    .venv/bin/python bench/bench_store.py [--sizes 1000 5000] [--repeat 50]
+    .venv/bin/python bench/bench_store.py [--sizes 1000 5000] [--repeat 50] [--quick]
+                                          [--no-fail] [--out RESULT.json]
+
+It exits with status 1 when a median at 1,000 skills misses its target (``--no-fail``: never).
 
 Figures (median and 95th percentile, milliseconds):
 
@@ -18,7 +21,9 @@ Figures (median and 95th percentile, milliseconds):
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -124,31 +129,45 @@ def run_size(n: int, repeat: int, rng: np.random.Generator, template: dict[str, 
             store.names()
             cold.append((time.perf_counter() - t0) * 1e3)
         res["names cold"] = stats(cold)
-        res["index MB"] = ((path / "skills.json").stat().st_size / 1e6, 0.0)
+        res["index MB"] = (sum(p.stat().st_size for p in (path / "skills.current")
+                                   .glob("*.json")) / 1e6, 0.0)
         return res
 
 
-def main() -> None:
-    """Print the table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main() -> int:
+    """Print the table; return the exit status."""
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 5000])
     parser.add_argument("--repeat", type=int, default=50)
+    parser.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
+    parser.add_argument("--no-fail", action="store_true", help="always exit 0")
+    parser.add_argument("--out", type=Path, default=None, help="also write the figures as JSON")
     args = parser.parse_args()
+    sizes, repeat = ([100, 500], 5) if args.quick else (args.sizes, args.repeat)
     rng = np.random.default_rng(0)
     template = template_payload()
-    results = {n: run_size(n, args.repeat, rng, template) for n in args.sizes}
+    results = {n: run_size(n, repeat, rng, template) for n in sizes}
     rows = ["get", "get cold", "put", "names", "names cold"]
-    head = f"{'operation':<12}" + "".join(f"{f'{n} skills (med / p95 ms)':>28}" for n in args.sizes)
+    head = f"{'operation':<12}" + "".join(f"{f'{n} skills (med / p95 ms)':>28}" for n in sizes)
     print(head)
     print("-" * len(head))
     for row in rows:
         cells = "".join(f"{results[n][row][0]:>17.2f} / {results[n][row][1]:>8.2f}"
-                        for n in args.sizes)
-        target = TARGETS_MS.get(row.split()[0])
+                        for n in sizes)
+        target = TARGETS_MS.get(row) if row in TARGETS_MS else None
         print(f"{row:<12}{cells}" + (f"   target <= {target:g} ms" if target else ""))
-    print(f"{'index MB':<12}" + "".join(f"{results[n]['index MB'][0]:>28.2f}"
-                                        for n in args.sizes))
+    print(f"{'index MB':<12}" + "".join(f"{results[n]['index MB'][0]:>28.2f}" for n in sizes))
+    print("(cold = right after another process replaced the index, so it is parsed again)")
+    judged = 1000 if 1000 in results else max(sizes)
+    failed = [f"{op} {results[judged][op][0]:.2f} ms > {limit:g} ms"
+              for op, limit in TARGETS_MS.items() if results[judged][op][0] > limit]
+    print(f"goals at {judged} skills: " + ("PASS" if not failed else "FAIL: " + "; ".join(failed)))
+    if args.out is not None:
+        args.out.write_text(json.dumps({"sizes": sizes, "targets_ms": TARGETS_MS, "results": {
+            str(n): {k: {"median": v[0], "p95": v[1]} for k, v in r.items()}
+            for n, r in results.items()}, "failed": failed}, indent=2))
+    return 1 if failed and not args.no_fail else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -11,9 +11,13 @@ import sys
 
 import click
 
+from engine.errors import EngineError
 from skills.errors import SkillsError
 
+from .commands._common import show_error
 from .commands.demo import demo
+from .commands.layout import layout
+from .commands.skills import skills
 
 #: Exit codes of every ``cell`` command.
 EXIT_CODES = {
@@ -37,6 +41,8 @@ def cell() -> None:
 
 
 cell.add_command(demo)
+cell.add_command(layout)
+cell.add_command(skills)
 
 
 def main() -> None:
@@ -47,9 +53,15 @@ def main() -> None:
         click.echo("Aborted.", err=True)
         sys.exit(130)
     except click.ClickException as exc:
-        exc.show()
+        if isinstance(exc, click.UsageError) and "--json" in sys.argv[1:]:
+            show_error(exc.format_message(), "bad_input", exc.exit_code, as_json=True)
+        else:
+            exc.show()
         sys.exit(exc.exit_code)
     except SkillsError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_CODES["bad_input"])
+    except EngineError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_CODES.get(exc.kind, 1))
     sys.exit(0)

@@ -93,7 +93,8 @@ def query_scale_from_queries(queries: FloatArray) -> FloatArray:
 def _nearest_text(queries: FloatArray, q: FloatArray, n_nearest: int = 3) -> str:
     d = np.linalg.norm(queries - q, axis=1)
     order = np.argsort(d, kind="stable")[:n_nearest]
-    parts = [f"#{int(i)} at {np.round(queries[i], 6).tolist()} (distance {d[i]:.6g})"
+    # Operators count demonstrations from 1, as the console lists them.
+    parts = [f"#{int(i) + 1} at {np.round(queries[i], 6).tolist()} (distance {d[i]:.6g})"
              for i in order]
     return "; ".join(parts)
 
@@ -312,6 +313,6 @@ class TaughtRegion:
             raise OutOfRegionError(
                 f"Query q = {np.round(qq, 6).tolist()} lies outside the taught region "
                 f"({self.kind_} of {self.queries_.shape[0]} demonstration queries); expected "
-                f"a query inside it. Nearest demonstrations: "
+                f"a query inside it. Nearest demonstrations (numbered from 1): "
                 f"{_nearest_text(self.queries_, qq)}. Teach a demonstration near this query "
                 f"or choose a query inside the region")

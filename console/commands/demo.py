@@ -98,6 +98,8 @@ def demo(seed: int) -> None:
                 "path error [mm]"):
         gen.add_column(escape(col), justify="right")
     al_new = fam_al.generalize(new_goal[:2])
+    if not isinstance(al_new, ALDMP):     # a family of kind "aldmp" generalises to AL-DMPs
+        raise TypeError(f"expected an ALDMP from the AL-DMP family, got {type(al_new).__name__}")
     dmp_new = fam_dmp.generalize(new_goal[:2])
     t_al, y_al = al_new.rollout(0.002)
     t_dmp, y_dmp = dmp_new.rollout(0.002)

@@ -152,7 +152,7 @@ def test_query_outside_the_taught_region_is_refused(family: SkillFamily) -> None
     assert "outside the taught region" in msg and "[0.7, 0.0]" in msg
     nearest = np.argsort(np.linalg.norm(family.queries_ - [0.7, 0.0], axis=1))[:3]
     for i in nearest:
-        assert f"#{i} at" in msg
+        assert f"#{i + 1} at" in msg
     with pytest.raises(ShapeError):
         family.generalize([0.5, 0.0, 0.0])
 

@@ -199,7 +199,7 @@ def test_out_of_region_error_names_the_nearest_demonstrations() -> None:
     msg = str(info.value)
     assert "outside the taught region" in msg
     assert "[1.2, 1.1]" in msg
-    assert "#3 at [1.0, 1.0] (distance 0.223607)" in msg
+    assert "#4 at [1.0, 1.0] (distance 0.223607)" in msg
     assert msg.count("#") == 3
     region.check([0.5, 0.99])  # inside: no error
 

@@ -1,0 +1,136 @@
+"""Helpers shared by the ``cell`` command groups: options, output and the error policy.
+
+* ``--json``: one JSON document on stdout (with ``"schema_version"``); errors as JSON on stderr
+  ``{"error": "...", "kind": "conflict", "exit_code": 4}``.
+* ``--home DIR``: the cell workspace (> ``$CELL_HOME`` > ``~/.local/share/adaptive-cell``).
+* Errors become one line on stderr and an exit code: 0 ok, 1 error, 2 bad input or usage,
+  3 not found, 4 conflict, 5 store busy. No tracebacks for expected errors.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import click
+
+from engine.errors import BadInput, EngineError
+from engine.store import SkillStore
+from engine.workspace import Workspace, open_workspace
+from skills.errors import SkillsError
+
+#: Version of every ``--json`` document's layout.
+SCHEMA_VERSION = 1
+#: Exit code of each error kind (mirrors ``console.cli.EXIT_CODES``).
+EXIT_CODES = {"ok": 0, "error": 1, "bad_input": 2, "not_found": 3, "conflict": 4, "busy": 5}
+
+#: Environment variable with the store lock timeout in seconds.
+LOCK_TIMEOUT_VAR = "CELL_LOCK_TIMEOUT"
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+class CommandError(click.ClickException):
+    """An expected failure: printed as one line (or JSON) on stderr with its exit code."""
+
+    def __init__(self, message: str, *, kind: str = "error", as_json: bool = False) -> None:
+        super().__init__(message)
+        self.kind = kind
+        self.exit_code = EXIT_CODES.get(kind, 1)  # type: ignore[misc]
+        self.as_json = as_json
+
+    def show(self, file: Any = None) -> None:
+        show_error(self.message, self.kind, self.exit_code, self.as_json)
+
+
+def show_error(message: str, kind: str, exit_code: int, as_json: bool) -> None:
+    """Print an error on stderr: ``error: message`` or a JSON object."""
+    if as_json:
+        click.echo(json.dumps({"error": message, "kind": kind, "exit_code": exit_code}),
+                   err=True)
+    else:
+        click.echo(f"error: {message}", err=True)
+
+
+def json_mode_requested(argv: list[str] | None = None) -> bool:
+    """Whether ``--json`` is on the command line (used for errors before a command runs)."""
+    return "--json" in (sys.argv[1:] if argv is None else argv)
+
+
+def error_from_exception(exc: BaseException, as_json: bool) -> CommandError:
+    """The :class:`CommandError` for an engine or skills error."""
+    if isinstance(exc, EngineError):
+        return CommandError(str(exc), kind=exc.kind, as_json=as_json)
+    if isinstance(exc, SkillsError):
+        return CommandError(str(exc), kind="bad_input", as_json=as_json)
+    return CommandError(str(exc), as_json=as_json)
+
+
+def handle_errors(fn: F) -> F:
+    """Turn :class:`EngineError` / :class:`SkillsError` / ``OSError`` into :class:`CommandError`
+    (the ``as_json`` keyword of the command selects the format)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        as_json = bool(kwargs.get("as_json", False))
+        try:
+            return fn(*args, **kwargs)
+        except (EngineError, SkillsError) as exc:
+            raise error_from_exception(exc, as_json) from None
+        except OSError as exc:
+            where = f" ({exc.filename})" if exc.filename else ""
+            raise CommandError(f"{exc.strerror or exc}{where}", as_json=as_json) from None
+
+    return cast(F, wrapper)
+
+
+def home_option(fn: F) -> F:
+    """``--home DIR`` option (keyword ``home``)."""
+    return click.option("--home", type=click.Path(file_okay=False), default=None,
+                        help="Cell workspace folder (default: $CELL_HOME or "
+                             "~/.local/share/adaptive-cell).")(fn)
+
+
+def json_option(fn: F) -> F:
+    """``--json`` flag (keyword ``as_json``)."""
+    return click.option("--json", "as_json", is_flag=True,
+                        help="Print one JSON document on stdout.")(fn)
+
+
+def data_command(fn: F) -> F:
+    """``--home`` + ``--json`` + the error policy, for commands that use the store."""
+    return home_option(json_option(handle_errors(fn)))
+
+
+def workspace(home: str | None) -> Workspace:
+    """The resolved (and created) workspace."""
+    return open_workspace(home)
+
+
+def open_store(home: str | None) -> SkillStore:
+    """The skill store of the workspace; ``$CELL_LOCK_TIMEOUT`` (seconds, default 10) bounds
+    the wait for another process's write before exit code 5."""
+    raw = os.environ.get(LOCK_TIMEOUT_VAR, "")
+    try:
+        timeout = float(raw) if raw else 10.0
+    except ValueError:
+        raise BadInput(f"${LOCK_TIMEOUT_VAR} must be a number of seconds, got {raw!r}") from None
+    return SkillStore(workspace(home).store_dir, lock_timeout=timeout)
+
+
+def emit(data: dict[str, Any], as_json: bool, human: Callable[[], None]) -> None:
+    """Print ``data`` as JSON (with ``schema_version``) or call ``human`` to print text."""
+    if as_json:
+        click.echo(json.dumps({"schema_version": SCHEMA_VERSION, **data},
+                              ensure_ascii=False))
+    else:
+        human()
+
+
+def note(message: str) -> None:
+    """A diagnostic line on stderr."""
+    click.echo(message, err=True)

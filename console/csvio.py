@@ -1,0 +1,149 @@
+"""Demonstration and trajectory CSV files (the ``skills`` package does no I/O).
+
+A demonstration recorded on a robot is a CSV file with a header and one sample per row:
+
+* joints: ``t,q1,q2,...,qn`` — time [s] and joint positions [rad or m];
+* poses: ``t,x,y,z,qw,qx,qy,qz`` — time [s], position [m] and unit quaternion (scalar first).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal, TextIO
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.errors import BadInput
+
+FloatArray = NDArray[np.float64]
+POSE_COLUMNS = ("x", "y", "z", "qw", "qx", "qy", "qz")
+_JOINT_RE = re.compile(r"^q(\d+)$")
+
+
+@dataclass(frozen=True)
+class Demonstration:
+    """A recorded motion.
+
+    Attributes
+    ----------
+    columns : tuple of str
+        Header without ``t``.
+    t : ndarray, shape (K,)
+        Time stamps [s].
+    y : ndarray, shape (K, d)
+        Samples (joints, or poses ``[x, y, z, qw, qx, qy, qz]``).
+    space : {"joint", "cartesian"}
+    """
+
+    columns: tuple[str, ...]
+    t: FloatArray
+    y: FloatArray
+    space: Literal["joint", "cartesian"]
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain JSON form stored with a skill."""
+        return {"columns": list(self.columns), "t": self.t.tolist(), "y": self.y.tolist(),
+                "space": self.space}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, object]) -> Demonstration:
+        """Inverse of :meth:`to_dict`."""
+        columns = tuple(str(c) for c in d["columns"])  # type: ignore[attr-defined]
+        space: Literal["joint", "cartesian"] = \
+            "cartesian" if columns == POSE_COLUMNS else "joint"
+        return cls(columns, np.asarray(d["t"], dtype=np.float64),
+                   np.asarray(d["y"], dtype=np.float64).reshape(-1, len(columns)), space)
+
+
+def space_from_header(columns: list[str], source: str) -> Literal["joint", "cartesian"]:
+    """``joint`` for ``q1..qn`` and ``cartesian`` for ``x,y,z,qw,qx,qy,qz``."""
+    if tuple(columns) == POSE_COLUMNS:
+        return "cartesian"
+    numbers = [_JOINT_RE.match(c) for c in columns]
+    if columns and all(numbers) and [int(m.group(1)) for m in numbers if m] == \
+            list(range(1, len(columns) + 1)):
+        return "joint"
+    raise BadInput(f"{source}: header must be t,q1,...,qn (joints) or t,x,y,z,qw,qx,qy,qz "
+                   f"(poses), got {','.join(['t', *columns])}")
+
+
+def read_demonstration(path: str | Path) -> Demonstration:
+    """Read a demonstration CSV; :class:`BadInput` names the file and line of any problem."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise BadInput(f"demonstration file {source} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"cannot read {source}: {exc}") from None
+    rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
+    if not rows:
+        raise BadInput(f"{source} is empty; expected a header t,q1..qn or t,x,y,z,qw,qx,qy,qz")
+    header = [c.strip() for c in rows[0]]
+    if not header or header[0] != "t":
+        raise BadInput(f"{source}: the first column must be t (time in seconds), header is "
+                       f"{','.join(header)}")
+    columns = header[1:]
+    space = space_from_header(columns, source)
+    values = np.empty((len(rows) - 1, len(header)))
+    for i, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise BadInput(f"{source}:{i}: expected {len(header)} values, got {len(row)}")
+        for j, cell in enumerate(row):
+            try:
+                v = float(cell)
+            except ValueError:
+                raise BadInput(f"{source}:{i}: column {header[j]} is {cell!r}, not a number") \
+                    from None
+            if not math.isfinite(v):
+                raise BadInput(f"{source}:{i}: column {header[j]} is {cell}; only finite "
+                               "numbers are allowed")
+            values[i - 2, j] = v
+    if values.shape[0] < 2:
+        raise BadInput(f"{source} has {values.shape[0]} samples; a demonstration needs at least 2")
+    return Demonstration(tuple(columns), values[:, 0].copy(), values[:, 1:].copy(), space)
+
+
+def read_matrix(path: str | Path) -> FloatArray:
+    """Numbers of a CSV file (an optional non-numeric header row is skipped), shape (n, m)."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise BadInput(f"file {source} does not exist") from None
+    rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
+    out: list[list[float]] = []
+    for i, row in enumerate(rows, start=1):
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            if i == 1:
+                continue
+            raise BadInput(f"{source}:{i}: expected numbers, got {','.join(row)}") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise BadInput(f"{source}:{i}: only finite numbers are allowed")
+        if out and len(vals) != len(out[0]):
+            raise BadInput(f"{source}:{i}: expected {len(out[0])} values, got {len(vals)}")
+        out.append(vals)
+    if not out:
+        raise BadInput(f"{source} holds no rows of numbers")
+    return np.asarray(out, dtype=np.float64)
+
+
+def write_trajectory(out: TextIO, t: FloatArray, y: FloatArray, columns: list[str]) -> None:
+    """Write ``t`` (K,) and ``y`` (K, d) as CSV with header ``t,<columns>`` (full precision)."""
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["t", *columns])
+    for tk, row in zip(t.tolist(), y.tolist(), strict=True):
+        writer.writerow([repr(tk), *(repr(v) for v in row)])
+
+
+def joint_columns(n: int) -> list[str]:
+    """``q1..qn``."""
+    return [f"q{i}" for i in range(1, n + 1)]

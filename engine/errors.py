@@ -1,0 +1,84 @@
+"""Errors raised by the cell runtime (:mod:`engine`).
+
+Every error is an :class:`EngineError`. Each class carries a ``kind`` that the command line maps
+to an exit code (``console.cli.EXIT_CODES``): ``not_found`` 3, ``conflict`` 4, ``busy`` 5,
+``bad_input`` 2 and ``error`` 1. Messages are meant for the operator: they say what was expected,
+what was found and what to do next, in one line.
+"""
+
+from __future__ import annotations
+
+
+class EngineError(Exception):
+    """Base class of every error raised by :mod:`engine`."""
+
+    #: Exit-code family of the error (see the module docstring).
+    kind: str = "error"
+
+
+class NotFound(EngineError):
+    """A named entry (skill, frame, job, version, file) does not exist."""
+
+    kind = "not_found"
+
+
+class Conflict(EngineError):
+    """A write lost a race or would overwrite an entry without saying so.
+
+    Attributes
+    ----------
+    name : str
+        Name of the entry.
+    expected : int or None
+        Version the writer said it replaces (None: the entry must not exist yet).
+    current : int or None
+        Version found in the store (None: no current entry).
+    written_by : str
+        ``user@host`` that wrote the current version ("" when unknown).
+    written_at : str
+        UTC ISO 8601 time of that write ("" when unknown).
+    """
+
+    kind = "conflict"
+
+    def __init__(self, message: str, *, name: str = "", expected: int | None = None,
+                 current: int | None = None, written_by: str = "",
+                 written_at: str = "") -> None:
+        super().__init__(message)
+        self.name = name
+        self.expected = expected
+        self.current = current
+        self.written_by = written_by
+        self.written_at = written_at
+
+
+class StoreCorrupt(EngineError):
+    """A store file does not parse or does not have the expected layout.
+
+    The store never replaces such a file; the message names it and the command that restores the
+    last good copy (``cell skills store recover``).
+    """
+
+    kind = "error"
+
+
+class StoreBusy(EngineError):
+    """The store lock could not be taken within the timeout (another process holds it)."""
+
+    kind = "busy"
+
+
+class InvalidSkill(EngineError):
+    """A skill (name, kind or payload) is not acceptable; nothing was written."""
+
+    kind = "bad_input"
+
+
+class SchemaError(InvalidSkill):
+    """A document or payload does not match its schema (missing key, wrong shape or type)."""
+
+
+class BadInput(EngineError):
+    """Any other input from the operator that cannot be used (a malformed CSV, a bad option)."""
+
+    kind = "bad_input"

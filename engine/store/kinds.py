@@ -1,0 +1,357 @@
+"""Skill kinds: the payload schema of each kind and the codec to and from ``skills`` objects.
+
+A payload is plain JSON (objects, lists, text, finite numbers, true/false/null): never pickle.
+For the primitive kinds it is exactly ``obj.to_dict()`` of the ``skills`` class, and
+:func:`object_from_payload` returns ``Class.from_dict(payload)``, which round-trips exactly.
+Every write checks the payload structurally here (required keys, array shapes, finite numbers,
+size) and, when the class is importable, by building the object once.
+
+Payloads by kind (arrays are nested lists of numbers; ``d`` = degrees of freedom):
+
+``joint_pose``
+    ``{"q": [d]}`` — a joint configuration [rad or m].
+``cartesian_pose``
+    ``{"pose": [7]}`` — ``[x, y, z, qw, qx, qy, qz]`` [m], unit quaternion (norm 1 +- 1e-6).
+``ptp``
+    A point-to-point move with a profile: ``{"space": "joint" | "cartesian", "goal": [...],
+    "profile": "trapezoidal" | "minimum_jerk", "v_max": number or [d], "a_max": number or [d]}``
+    for trapezoidal moves (joint space only; see ``skills.ptp.trapezoidal_profile``) or
+    ``{..., "profile": "minimum_jerk", "duration": number > 0}``. ``goal`` is ``[d]`` in joint
+    space and a 7-pose in Cartesian space. Optional ``"start"`` (same shape as ``goal``) records
+    where the move was taught from. ``profile`` defaults to ``trapezoidal`` when ``v_max`` is
+    given, else ``minimum_jerk``.
+``dmp``
+    ``skills.dmp.DMP.to_dict()``: ``weights [N][d]``, ``start [d]``, ``goal [d]``,
+    ``duration > 0``, ``alpha_z``, ``beta_z``, ``alpha_x`` (> 0), ``scaling``.
+``cartesian_dmp``
+    ``skills.cartesian_dmp.CartesianDMP.to_dict()``: ``weights [N][6]``, ``start [7]``,
+    ``goal [7]``, ``duration``, gains, ``scaling``.
+``aldmp``
+    ``skills.aldmp.ALDMP.to_dict()``: ``weights [N][d]``, ``speed_weights [M]``,
+    ``length > 0``, ``start``, ``goal``, ``start_tangent [d]``, ``duration``, gains, ``scaling``.
+``family``
+    ``skills.family.SkillFamily.to_dict()``: ``primitive_kind`` (aldmp | dmp),
+    ``queries [n][m]`` (n >= 2), ``primitives`` (n payloads of that kind), ``demos`` (null or
+    n objects ``{"t": [K], "y": [K][d]}``), LWR options.
+
+Payloads may carry ``"kind"``; when they do it must equal the entry's kind.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+from collections.abc import Callable, Mapping
+from typing import Any, Literal, get_args
+
+import numpy as np
+
+from engine.errors import InvalidSkill, SchemaError
+
+Kind = Literal["joint_pose", "cartesian_pose", "ptp", "dmp", "cartesian_dmp", "aldmp", "family"]
+#: Every skill kind.
+KINDS: tuple[str, ...] = get_args(Kind)
+#: Largest encoded payload (and demonstration) accepted, in bytes (32 MiB).
+MAX_PAYLOAD_BYTES = 32 * 1024 * 1024
+#: Classes that own a kind's payload: kind -> (module, class).
+CLASSES: dict[str, tuple[str, str]] = {
+    "dmp": ("skills.dmp", "DMP"),
+    "cartesian_dmp": ("skills.cartesian_dmp", "CartesianDMP"),
+    "aldmp": ("skills.aldmp", "ALDMP"),
+    "family": ("skills.family", "SkillFamily"),
+}
+_SCALINGS = ("none", "amplitude")
+_QUAT_TOL = 1e-6
+
+
+def check_kind(kind: object) -> str:
+    """Raise :class:`InvalidSkill` unless ``kind`` is one of :data:`KINDS`."""
+    if kind not in KINDS:
+        raise InvalidSkill(f"unknown skill kind {kind!r}; expected one of {list(KINDS)}")
+    return str(kind)
+
+
+# -- generic JSON checks --------------------------------------------------------------------
+def _find_bad_value(value: Any, where: str) -> str | None:
+    """Location and description of the first non-JSON or non-finite value, or None."""
+    stack: list[tuple[Any, str]] = [(value, where)]
+    while stack:
+        v, at = stack.pop()
+        if isinstance(v, bool) or v is None or isinstance(v, str | int):
+            continue
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                return f"{at} is {v}; only finite numbers can be stored"
+        elif isinstance(v, dict):
+            for k, item in v.items():
+                if not isinstance(k, str):
+                    return f"{at} has a non-text key {k!r}"
+                stack.append((item, f"{at}.{k}"))
+        elif isinstance(v, list | tuple):
+            stack.extend((item, f"{at}[{i}]") for i, item in enumerate(v))
+        elif isinstance(v, np.ndarray):
+            return f"{at} is a numpy array; store plain lists (to_dict() gives them)"
+        else:
+            return f"{at} is a {type(v).__name__}; only JSON values can be stored"
+    return None
+
+
+def encoded_size(value: Any, where: str, limit: int = MAX_PAYLOAD_BYTES) -> int:
+    """Check that ``value`` is finite plain JSON not larger than ``limit`` bytes encoded.
+
+    Returns the encoded size. Raises :class:`InvalidSkill` naming the first bad value.
+    """
+    bad = _find_bad_value(value, where)
+    if bad is not None:
+        raise InvalidSkill(bad)
+    size = len(json.dumps(value, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+               .encode("utf-8"))
+    if size > limit:
+        raise InvalidSkill(f"{where} is {size / 2**20:.1f} MiB encoded, more than the limit of "
+                           f"{limit / 2**20:.0f} MiB; store fewer samples or weights")
+    return size
+
+
+# -- structural checks ----------------------------------------------------------------------
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _need(p: Mapping[str, Any], key: str, where: str) -> Any:
+    if key not in p:
+        raise SchemaError(f"{where} lacks {key!r}")
+    return p[key]
+
+
+def _number(p: Mapping[str, Any], key: str, where: str, *, positive: bool = False,
+            optional: bool = False) -> None:
+    if optional and p.get(key) is None:
+        return
+    v = _need(p, key, where)
+    if not _is_number(v):
+        raise SchemaError(f"{where}.{key} must be a number, got {v!r}")
+    if positive and not v > 0:
+        raise SchemaError(f"{where}.{key} must be > 0, got {v!r}")
+
+
+def _vector(p: Mapping[str, Any], key: str, where: str, size: int | None = None) -> int:
+    v = _need(p, key, where)
+    if not isinstance(v, list) or not v or not all(_is_number(x) for x in v):
+        raise SchemaError(f"{where}.{key} must be a non-empty list of numbers, got "
+                          f"{_short(v)}")
+    if size is not None and len(v) != size:
+        raise SchemaError(f"{where}.{key} must have {size} numbers, got {len(v)}")
+    return len(v)
+
+
+def _matrix(p: Mapping[str, Any], key: str, where: str, cols: int | None = None
+            ) -> tuple[int, int]:
+    v = _need(p, key, where)
+    if not isinstance(v, list) or not v or not all(isinstance(r, list) for r in v):
+        raise SchemaError(f"{where}.{key} must be a non-empty list of rows, got {_short(v)}")
+    width = len(v[0])
+    if width == 0 or any(len(r) != width for r in v) or \
+            not all(_is_number(x) for r in v for x in r):
+        raise SchemaError(f"{where}.{key} must be a rectangular array of numbers")
+    if cols is not None and width != cols:
+        raise SchemaError(f"{where}.{key} must have {cols} columns, got {width}")
+    return len(v), width
+
+
+def _option(p: Mapping[str, Any], key: str, where: str, valid: tuple[str, ...]) -> str:
+    v = _need(p, key, where)
+    if v not in valid:
+        raise SchemaError(f"{where}.{key} must be one of {list(valid)}, got {v!r}")
+    return str(v)
+
+
+def _pose(p: Mapping[str, Any], key: str, where: str) -> None:
+    _vector(p, key, where, 7)
+    norm = math.sqrt(sum(float(x) ** 2 for x in p[key][3:]))
+    if abs(norm - 1.0) > _QUAT_TOL:
+        raise SchemaError(f"{where}.{key}[3:] must be a unit quaternion [qw, qx, qy, qz], "
+                          f"got norm {norm:.6g}")
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _gains(p: Mapping[str, Any], where: str) -> None:
+    for key in ("alpha_z", "beta_z", "alpha_x"):
+        _number(p, key, where, positive=True)
+    _option(p, "scaling", where, _SCALINGS)
+
+
+def _check_joint_pose(p: Mapping[str, Any], where: str) -> None:
+    _vector(p, "q", where)
+
+
+def _check_cartesian_pose(p: Mapping[str, Any], where: str) -> None:
+    _pose(p, "pose", where)
+
+
+def _check_ptp(p: Mapping[str, Any], where: str) -> None:
+    space = _option(p, "space", where, ("joint", "cartesian"))
+    if space == "cartesian":
+        _pose(p, "goal", where)
+        if "start" in p:
+            _pose(p, "start", where)
+    else:
+        d = _vector(p, "goal", where)
+        if "start" in p:
+            _vector(p, "start", where, d)
+    profile = p.get("profile", "trapezoidal" if "v_max" in p else "minimum_jerk")
+    if profile not in ("trapezoidal", "minimum_jerk"):
+        raise SchemaError(f"{where}.profile must be 'trapezoidal' or 'minimum_jerk', got "
+                          f"{profile!r}")
+    if profile == "minimum_jerk":
+        _number(p, "duration", where, positive=True)
+        return
+    if space == "cartesian":
+        raise SchemaError(f"{where}: a Cartesian move needs profile 'minimum_jerk' with a "
+                          "duration")
+    for key in ("v_max", "a_max"):
+        v = _need(p, key, where)
+        if _is_number(v):
+            _number(p, key, where, positive=True)
+        else:
+            _vector(p, key, where, len(p["goal"]))
+            if not all(x > 0 for x in v):
+                raise SchemaError(f"{where}.{key} must be > 0 for every joint")
+
+
+def _check_dmp(p: Mapping[str, Any], where: str) -> None:
+    _, d = _matrix(p, "weights", where)
+    _vector(p, "start", where, d)
+    _vector(p, "goal", where, d)
+    _number(p, "duration", where, positive=True)
+    _gains(p, where)
+
+
+def _check_cartesian_dmp(p: Mapping[str, Any], where: str) -> None:
+    _matrix(p, "weights", where, 6)
+    _pose(p, "start", where)
+    _pose(p, "goal", where)
+    _number(p, "duration", where, positive=True)
+    _gains(p, where)
+
+
+def _check_aldmp(p: Mapping[str, Any], where: str) -> None:
+    _, d = _matrix(p, "weights", where)
+    _vector(p, "speed_weights", where)
+    _number(p, "length", where, positive=True)
+    for key in ("start", "goal", "start_tangent"):
+        _vector(p, key, where, d)
+    _number(p, "duration", where, positive=True, optional=True)
+    _gains(p, where)
+
+
+def _check_family(p: Mapping[str, Any], where: str) -> None:
+    kind = _option(p, "primitive_kind", where, ("aldmp", "dmp"))
+    n, _ = _matrix(p, "queries", where)
+    if n < 2:
+        raise SchemaError(f"{where}.queries must hold at least 2 query points, got {n}")
+    prims = _need(p, "primitives", where)
+    if not isinstance(prims, list) or len(prims) != n:
+        raise SchemaError(f"{where}.primitives must be a list of {n} {kind} payloads (one per "
+                          "query)")
+    for i, prim in enumerate(prims):
+        check_payload(kind, prim, f"{where}.primitives[{i}]", build=False)
+    demos = p.get("demos")
+    if demos is not None:
+        if not isinstance(demos, list) or len(demos) != n:
+            raise SchemaError(f"{where}.demos must be null or a list of {n} demonstrations")
+        for i, demo in enumerate(demos):
+            at = f"{where}.demos[{i}]"
+            if not isinstance(demo, dict):
+                raise SchemaError(f"{at} must be an object {{t, y}}")
+            k = _vector(demo, "t", at)
+            rows, _ = _matrix(demo, "y", at)
+            if rows != k:
+                raise SchemaError(f"{at}: t has {k} samples but y has {rows} rows")
+
+
+_CHECKS: dict[str, Callable[[Mapping[str, Any], str], None]] = {
+    "joint_pose": _check_joint_pose,
+    "cartesian_pose": _check_cartesian_pose,
+    "ptp": _check_ptp,
+    "dmp": _check_dmp,
+    "cartesian_dmp": _check_cartesian_dmp,
+    "aldmp": _check_aldmp,
+    "family": _check_family,
+}
+
+
+def skill_class(kind: str) -> Any | None:
+    """The ``skills`` class owning ``kind``'s payload, or None (pose kinds, or not importable)."""
+    spec = CLASSES.get(kind)
+    if spec is None:
+        return None
+    try:
+        return getattr(importlib.import_module(spec[0]), spec[1])
+    except (ImportError, AttributeError):
+        return None
+
+
+def check_payload(kind: str, payload: Any, where: str = "payload", *, build: bool = True
+                  ) -> None:
+    """Check a payload of ``kind`` (see the module docstring).
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    payload : dict
+        The payload; must already be known to be finite plain JSON (:func:`encoded_size`).
+    where : str
+        Name used in messages.
+    build : bool
+        Also build the object with the class's ``from_dict`` (when importable).
+
+    Raises
+    ------
+    SchemaError
+        Missing key, wrong shape or type, or the class rejects it.
+    """
+    check_kind(kind)
+    if not isinstance(payload, dict):
+        raise SchemaError(f"{where} of a {kind} skill must be an object, got "
+                          f"{type(payload).__name__}")
+    if "kind" in payload and payload["kind"] != kind:
+        raise SchemaError(f"{where}.kind is {payload['kind']!r} but the skill is a {kind}")
+    _CHECKS[kind](payload, where)
+    if build:
+        object_from_payload(kind, payload)
+
+
+def object_from_payload(kind: str, payload: dict[str, Any]) -> Any:
+    """The ``skills`` object of a payload (``Class.from_dict``), or for kinds without a class:
+    ``joint_pose`` -> ndarray (d,), ``cartesian_pose`` -> ndarray (7,), ``ptp`` -> the dict."""
+    if kind == "joint_pose":
+        return np.asarray(payload["q"], dtype=np.float64)
+    if kind == "cartesian_pose":
+        return np.asarray(payload["pose"], dtype=np.float64)
+    cls = skill_class(kind)
+    if cls is None:
+        return dict(payload)
+    data = dict(payload)
+    data.setdefault("kind", kind)
+    try:
+        return cls.from_dict(data)
+    except ValueError as exc:  # skills.errors.SkillsError is a ValueError
+        raise SchemaError(f"the {kind} payload is not accepted by {cls.__name__}: {exc}") \
+            from None
+
+
+def payload_from_object(obj: Any) -> tuple[str, dict[str, Any]]:
+    """``(kind, payload)`` of a ``skills`` object with ``to_dict()`` (its ``"kind"`` key)."""
+    to_dict = getattr(obj, "to_dict", None)
+    if to_dict is None:
+        raise InvalidSkill(f"cannot store a {type(obj).__name__}: it has no to_dict(); pass a "
+                           "kind and a payload instead")
+    payload = to_dict()
+    kind = payload.get("kind") if isinstance(payload, dict) else None
+    return check_kind(kind), payload

@@ -82,3 +82,39 @@ class BadInput(EngineError):
     """Any other input from the operator that cannot be used (a malformed CSV, a bad option)."""
 
     kind = "bad_input"
+
+
+class DeviceError(EngineError):
+    """A device refused or failed an action. The cell is left in a safe state.
+
+    Attributes
+    ----------
+    device : str
+        Name of the device (``arm``, ``tool_changer``, ``rail``, ``table``, a hexapod name, ...).
+    """
+
+    kind = "error"
+
+    def __init__(self, message: str, *, device: str = "") -> None:
+        super().__init__(message)
+        self.device = device
+
+
+class InterlockError(DeviceError):
+    """An action was refused by a safety interlock (nothing moved, nothing was released)."""
+
+
+class ProtectiveStop(DeviceError):
+    """A limit (torque, velocity, leg length or joint angle) was reached during motion and the
+    device stopped. The motion must be reset with ``reset_protective_stop`` before moving on."""
+
+
+class DeviceFault(DeviceError):
+    """A device did not do what it was told (a lock that failed, a brake that did not engage,
+    a gripper that slipped, a screw that did not reach torque, a collision)."""
+
+
+class CellBusy(EngineError):
+    """Another run or console controls the cell."""
+
+    kind = "busy"

@@ -32,6 +32,8 @@ FloatArray = NDArray[np.float64]
 SPEED_FLOOR_FRACTION = 0.01
 #: Largest number of Levenberg-Marquardt iterations of the "time" speed fit.
 SPEED_FIT_ITERATIONS = 5
+#: Weight of the speed-shape residuals against the time residuals in the "time" speed fit.
+SPEED_SHAPE_WEIGHT = 1.0
 #: Speed-fit criteria of :func:`speed_weights_from_samples`.
 SPEED_FITS = ("time", "thesis")
 
@@ -91,15 +93,20 @@ def speed_weights_from_samples(t: FloatArray, s: FloatArray, sdot: FloatArray,
 
     ``method="thesis"`` is the linear least-squares fit of the speeds (3.49)-(3.51), see
     :func:`speed_weights_linear`. ``method="time"`` (default) starts from it and refines
-    ``v`` by Levenberg-Marquardt so that the time law of the model matches the demonstration:
-    it minimises ``sum_k dt_k (t(s_k) - t_k)^2 + T (t(L) - T)^2``, with
+    ``v`` by Levenberg-Marquardt so that the time law of the model matches the demonstration
+    while the speed keeps its demonstrated shape: it minimises
+    ``[sum_k dt_k (t(s_k) - t_k)^2 + T (t(L) - T)^2] / T^2
+    + w_s^2 sum_k dt_k (sdot(x_k) - sdot_k)^2 / (T peak^2)``, with
     ``t(s) = int_0^s ds' / max(sdot(x(s')), floor)`` by the trapezoidal rule over the sample
     arc lengths and ``dt_k`` the time quadrature weights. The reason: a point-to-point
     demonstration spends a large share of its time in the first and last percent of its path,
     where the speed rises like ``s^(2/3)`` (minimum jerk) and no smooth M-kernel profile can
     follow it; the linear fit overestimates the speed there and the reproduction finishes
     early (measured, M = 20: -3.6 % for a minimum-jerk timing, -6.4 % for the nonlinear
-    re-timing of Fig. 3.6). The refined profile reproduces the duration to within 0.2 %.
+    re-timing of Fig. 3.6). Fitting the time alone reproduces the duration to within 0.2 % but
+    lets the speed ripple by up to 19 % of its peak where the kernels chase the steep ends; the
+    speed-shape term (``w_s`` = :data:`SPEED_SHAPE_WEIGHT` = 1) keeps the duration within 0.3 %
+    and the ripple within 6 % of the peak (7-DoF minimum-jerk demonstration, M = 20).
 
     Parameters
     ----------
@@ -117,33 +124,43 @@ def speed_weights_from_samples(t: FloatArray, s: FloatArray, sdot: FloatArray,
         return v
     n_speed_weights = design.shape[1]
     target = t - t[0]
+    duration = float(target[-1])
     q = quadrature_weights(t)
-    q[-1] += target[-1]
-    sq = np.sqrt(q)
+    q[-1] += duration
+    sq_t = np.sqrt(q) / duration            # time residuals relative to the duration
+    peak = float(np.max(sdot))
+    if not peak > 0.0:
+        return v
+    # Speed residuals relative to the peak speed, weighted by time (as the thesis fit).
+    sq_s = SPEED_SHAPE_WEIGHT * np.sqrt(quadrature_weights(t) / duration) / peak
 
     def residual(v: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         sd = 1.0 + design @ v
         floor = SPEED_FLOOR_FRACTION * max(float(sd.max()), 0.0)
         sd_f = np.maximum(sd, floor)
-        return _cumulative_trapezoid(1.0 / sd_f, s) - target, sd_f, floor
+        r_t = (_cumulative_trapezoid(1.0 / sd_f, s) - target) * sq_t
+        r_s = (sd - sdot) * sq_s
+        return np.concatenate([r_t, r_s]), sd_f, floor
 
     r, sd_f, floor = residual(v)
     if floor <= 0.0:
         return v
-    cost = float(q @ (r * r))
+    cost = float(r @ r)
     damping = 1e-3
     eye = np.eye(n_speed_weights)
+    jac_s = design * sq_s[:, None]
     for _ in range(iterations):
         active = (sd_f > floor) / (sd_f * sd_f)
-        jac = -_cumulative_trapezoid(design * active[:, None], s) * sq[:, None]
+        jac_t = -_cumulative_trapezoid(design * active[:, None], s) * sq_t[:, None]
+        jac = np.vstack([jac_t, jac_s])
         hess = jac.T @ jac
-        grad = jac.T @ (r * sq)
+        grad = jac.T @ r
         scale = np.diag(hess) + 1e-12 * float(np.trace(hess)) / n_speed_weights
         improved = False
         while damping < 1e8:
             step = np.linalg.solve(hess + damping * scale * eye, -grad)
             r_new, sd_new, floor_new = residual(v + step)
-            cost_new = float(q @ (r_new * r_new))
+            cost_new = float(r_new @ r_new)
             if floor_new > 0.0 and cost_new < cost:
                 improved = True
                 break

@@ -1,0 +1,1 @@
+"""Behaviours: FlexBE-like assembly sequences executed on `transitions` (issue 6)."""

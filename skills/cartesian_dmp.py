@@ -24,13 +24,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import check_array, check_count, check_option, check_positive, check_trajectory
+from ._validation import (
+    as_float_array,
+    check_array,
+    check_count,
+    check_option,
+    check_positive,
+    check_trajectory,
+)
 from .basis import RBFBasis
 from .dmp import (
     DMP,
     SCALINGS,
     Scaling,
-    as_float_array,
     check_amplitude,
     dmp_forcing_targets,
     dmp_rollout,

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._dmp_stepper import TIME_TOL, DMPStepper, amplitude_factor
 from ._lti import integrate
 from ._validation import (
+    as_float_array,
     check_array,
     check_count,
     check_option,
@@ -45,15 +46,6 @@ SCALINGS = ("none", "amplitude")
 #: Relative size of ``|g - y0|`` (w.r.t. the demonstrated range) below which "amplitude"
 #: scaling refuses to fit: dividing the forcing targets by it would blow the weights up.
 AMPLITUDE_TOL = 1e-6
-
-
-def as_float_array(a: ArrayLike, name: str) -> FloatArray:
-    """``np.asarray(a, float64)`` that raises :class:`ShapeError` for non-numeric input."""
-    try:
-        return np.asarray(a, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"Expected {name} to be a numeric array, got {type(a).__name__}: {exc}"
-                         ) from None
 
 
 def check_amplitude(y: FloatArray) -> None:

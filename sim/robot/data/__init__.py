@@ -1,0 +1,1 @@
+"""Package data of :mod:`sim.robot`: ``panda.yaml`` (published Panda numbers with sources)."""

@@ -34,7 +34,7 @@ Interlocks every implementation enforces
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any, Literal, Protocol, runtime_checkable
@@ -95,11 +95,13 @@ class Clock(Protocol):
         ...
 
 
-def wait(motion: Motion, clock: Clock, timeout: float, tick: float = 0.01) -> MotionStatus:
+def wait(motion: Motion, clock: Clock, timeout: float, tick: float = 0.01,
+         on_tick: Callable[[], None] | None = None) -> MotionStatus:
     """Let time pass until ``motion`` ends or ``timeout`` [s] of cell time elapsed.
 
-    Returns the final status; a motion still running at the timeout is cancelled and reported
-    as STOPPED. Raises nothing: inspect ``motion.error`` for FAILED.
+    ``on_tick`` (if given) is called after every tick, e.g. to record a margin while a part is
+    carried. Returns the final status; a motion still running at the timeout is cancelled and
+    reported as STOPPED. Raises nothing: inspect ``motion.error`` for FAILED.
     """
     end = clock.now() + timeout
     while motion.status is MotionStatus.RUNNING:
@@ -107,6 +109,8 @@ def wait(motion: Motion, clock: Clock, timeout: float, tick: float = 0.01) -> Mo
             motion.cancel()
             break
         clock.sleep(tick)
+        if on_tick is not None:
+            on_tick()
     return motion.status
 
 
@@ -158,7 +162,13 @@ class Arm(Protocol):
         ...
 
     def follow_cartesian_trajectory(self, t: ArrayLike, poses: ArrayLike) -> Motion:
-        """Track flange poses (K, 7) at times ``t`` (K,); the first must match the current pose."""
+        """Track flange poses (K, 7) at times ``t`` (K,); the first must match the current pose.
+
+        The poses are read relative to the robot base *as it stands when the motion starts*
+        (in world coordinates while the base does not move). Latched to the fixed rail anchor
+        with the rail brakes released, commanding the flange by ``-d`` along the rail therefore
+        slides the base by ``+d`` while the flange stays on the anchor (thesis 3.2, step 4).
+        """
         ...
 
     def play(self, primitive: DMP | CartesianDMP, dt: float = 0.001) -> Motion:
@@ -507,17 +517,29 @@ FAULT_KINDS: tuple[FaultKind, ...] = ("lock_fails", "brake_fails", "gripper_slip
 class Cell(Protocol):
     """The whole cell as the engine sees it."""
 
-    name: str
-    clock: Clock
-    arm: Arm
-    tool_changer: ToolChanger
-    gripper: Gripper
-    screwdriver: Screwdriver
-    hexapods: Mapping[str, Hexapod]
-    rail: Rail
-    table: RotaryTable
-    wrist: WristInputs
-    frames: ComponentFrames
+    # Read-only members, so an implementation may declare them with its own subtypes.
+    @property
+    def name(self) -> str: ...
+    @property
+    def clock(self) -> Clock: ...
+    @property
+    def arm(self) -> Arm: ...
+    @property
+    def tool_changer(self) -> ToolChanger: ...
+    @property
+    def gripper(self) -> Gripper: ...
+    @property
+    def screwdriver(self) -> Screwdriver: ...
+    @property
+    def hexapods(self) -> Mapping[str, Hexapod]: ...
+    @property
+    def rail(self) -> Rail: ...
+    @property
+    def table(self) -> RotaryTable: ...
+    @property
+    def wrist(self) -> WristInputs: ...
+    @property
+    def frames(self) -> ComponentFrames: ...
 
     def components(self) -> list[Component]:
         """Everything the robot can couple to, with its current coupling pose."""

@@ -1,0 +1,255 @@
+"""The fake arm (implements :class:`engine.ports.Arm`) on the kinematic stand-in of
+:mod:`engine.fake.kinematics`.
+
+Trajectories are checked before anything moves (shape, start, joint position and velocity
+limits) and then tracked exactly by linear interpolation between samples as the clock advances.
+Cartesian trajectories are world poses computed with the base where it is when the motion
+starts; they are turned into joint samples once, relative to that base (like a controller that
+knows only its own base frame). Latched to the rail anchor with the brakes released, this makes
+the base slide instead of the flange (thesis 3.2, step 4).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from skills import DMP, CartesianDMP
+
+from ..errors import DeviceError, ProtectiveStop
+from ..ports import ArmState, Motion, MotionStatus
+from .kinematics import (
+    JOINT_NAMES,
+    QD_MAX,
+    limit_violation,
+    null_space_offset,
+    q_from_flange_in_base,
+)
+from .motion import FakeMotion
+from .poses import pose_error, qmul, quaternion_from_rotvec
+from .world import ARM, ArmJob, FakeWorld
+
+FloatArray = NDArray[np.float64]
+START_TOLERANCE_Q = 1e-3       # rad
+START_TOLERANCE_POSE = (1e-3, 1e-2)   # m, rad
+GUIDE_LIMITS = (0.05, 0.2)     # largest nudge [m], [rad] (joint nudges: rad per joint)
+
+
+def _float_array(a: ArrayLike, name: str) -> FloatArray:
+    try:
+        arr = np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise DeviceError(f"Expected {name} as an array of numbers, got {type(a).__name__}",
+                          device=ARM) from err
+    if not np.all(np.isfinite(arr)):
+        raise DeviceError(f"Expected finite {name}, got NaN or inf; nothing moved", device=ARM)
+    return arr
+
+
+class FakeArm:
+    """Arm of the fake cell; see the module docstring."""
+
+    joint_names: tuple[str, ...] = JOINT_NAMES
+
+    def __init__(self, world: FakeWorld) -> None:
+        self._w = world
+
+    def state(self) -> ArmState:
+        """Current joint state and flange pose (torques are not modelled: zeros)."""
+        w = self._w
+        w.sync()
+        return ArmState(q=w.q.copy(), qd=w.qd.copy(), tau=np.zeros(7), tool_pose=w.flange(),
+                        gravity_compensation=w.gravity_compensation,
+                        moving=w.arm_job is not None, protective_stop=w.protective_stop)
+
+    # --- motion ------------------------------------------------------------------------------
+
+    def _check_can_move(self, what: str) -> None:
+        w = self._w
+        w.sync()
+        if w.protective_stop:
+            w.refuse(ARM, f"Cannot {what}: protective stop active ({w.protective_stop}); remove "
+                          f"the cause and call reset_protective_stop()")
+        if w.arm_job is not None:
+            w.refuse(ARM, f"Cannot {what}: a motion is running; wait for it or stop() it")
+        if w.gravity_compensation:
+            w.refuse(ARM, f"Cannot {what} in gravity compensation: switch hand-guiding off "
+                          f"(wrist switch 1) first")
+        fixed = w.latched_part_fixed()
+        if fixed:
+            w.refuse(ARM, f"Cannot {what}: the tool changer is latched onto {fixed}, which is "
+                          f"braked or fixed, and the motion would drag it; release its brakes "
+                          f"or unlatch first")
+
+    def _times(self, t: ArrayLike) -> FloatArray:
+        times = _float_array(t, "t")
+        if times.ndim != 1 or times.size < 2:
+            raise DeviceError(f"Expected t with shape (K,), K >= 2, got shape {times.shape}",
+                              device=ARM)
+        if times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
+            raise DeviceError("Expected t >= 0 and strictly increasing; nothing moved",
+                              device=ARM)
+        return times
+
+    def _start(self, times: FloatArray, qs: FloatArray, what: str) -> FakeMotion:
+        w = self._w
+        for k, qk in enumerate(qs):
+            bad = limit_violation(qk)
+            if bad:
+                raise DeviceError(f"{what} sample {k} is outside the joint limits: {bad}; "
+                                  f"nothing moved", device=ARM)
+        speed = np.abs(np.diff(qs, axis=0)) / np.diff(times)[:, None]
+        over = speed / QD_MAX
+        if over.size and over.max() > 1.0:
+            flat = np.unravel_index(int(np.argmax(over)), over.shape)
+            k, j = int(flat[0]), int(flat[1])
+            raise DeviceError(f"{what} is too fast: {JOINT_NAMES[j]} at "
+                              f"{speed[k, j]:.2f} rad/s between samples {k} and {k + 1} exceeds "
+                              f"{QD_MAX[j]:.2f} rad/s; slow it down", device=ARM)
+        now = w.clock.now()
+        motion = FakeMotion(w.sync, w.clock.now, now, float(times[-1]), self._cancel)
+        job = ArmJob(motion, times + now, qs)
+        if w.take_fault("collision", ARM):
+            job.collision_at = now + 0.5 * float(times[-1])
+        w.arm_job = job
+        w.emit(ARM, "motion_started", f"{what} started ({times[-1]:.2f} s)")
+        return motion
+
+    def _cancel(self, motion: FakeMotion) -> None:
+        job = self._w.arm_job
+        if job is not None and job.motion is motion:
+            self._w.stop_arm(job, MotionStatus.STOPPED)
+
+    def follow_joint_trajectory(self, t: ArrayLike, q: ArrayLike) -> Motion:
+        """Track joint samples ``q`` (K, 7) at times ``t`` (K,) [s] from now."""
+        self._check_can_move("follow a joint trajectory")
+        times = self._times(t)
+        qs = _float_array(q, "q")
+        if qs.shape != (times.size, 7):
+            raise DeviceError(f"Expected q with shape ({times.size}, 7) to match t, got "
+                              f"{qs.shape}", device=ARM)
+        dev = float(np.abs(qs[0] - self._w.q).max())
+        if dev > START_TOLERANCE_Q:
+            raise DeviceError(f"The joint trajectory starts {dev:.4f} rad from the current "
+                              f"configuration (tolerance {START_TOLERANCE_Q} rad); start it at "
+                              f"arm.state().q", device=ARM)
+        return self._start(times, qs, "Joint trajectory")
+
+    def follow_cartesian_trajectory(self, t: ArrayLike, poses: ArrayLike) -> Motion:
+        """Track flange poses (K, 7) at times ``t`` (K,); see the module docstring."""
+        self._check_can_move("follow a Cartesian trajectory")
+        times = self._times(t)
+        p = _float_array(poses, "poses")
+        if p.shape != (times.size, 7):
+            raise DeviceError(f"Expected poses with shape ({times.size}, 7) to match t, got "
+                              f"{p.shape}", device=ARM)
+        norms = np.linalg.norm(p[:, 3:], axis=1)
+        if np.any(np.abs(norms - 1.0) > 1e-3):
+            raise DeviceError("Expected unit quaternions in poses[:, 3:] (|q| = 1 within 1e-3)",
+                              device=ARM)
+        p = np.concatenate([p[:, :3], p[:, 3:] / norms[:, None]], axis=1)
+        d, a = pose_error(p[0], self._w.flange())
+        if d > START_TOLERANCE_POSE[0] or a > START_TOLERANCE_POSE[1]:
+            raise DeviceError(f"The Cartesian trajectory starts {d * 1e3:.1f} mm / {a:.3f} rad "
+                              f"from the flange (tolerance {START_TOLERANCE_POSE[0] * 1e3:.0f} mm,"
+                              f" {START_TOLERANCE_POSE[1]} rad); start it at "
+                              f"arm.state().tool_pose", device=ARM)
+        base = self._w.base_position()
+        fib = p.copy()
+        fib[:, :3] -= base
+        null = null_space_offset(self._w.q)
+        qs = np.array([q_from_flange_in_base(x) for x in fib]) + null
+        qs[0] = self._w.q
+        return self._start(times, qs, "Cartesian trajectory")
+
+    def play(self, primitive: DMP | CartesianDMP, dt: float = 0.001) -> Motion:
+        """Roll the primitive out from the current state (open loop in the fake) and track it."""
+        if isinstance(primitive, CartesianDMP):
+            t, poses = primitive.retarget(start=self.state().tool_pose).rollout(dt)
+            return self.follow_cartesian_trajectory(t, poses)
+        if isinstance(primitive, DMP):
+            if primitive.n_dims != 7:
+                raise DeviceError(f"Expected a joint-space DMP with 7 dimensions, got "
+                                  f"{primitive.n_dims}", device=ARM)
+            t, q = primitive.retarget(start=self.state().q).rollout(dt)
+            return self.follow_joint_trajectory(t, q)
+        raise DeviceError(f"Expected a DMP or CartesianDMP, got {type(primitive).__name__}",
+                          device=ARM)
+
+    # --- guidance ----------------------------------------------------------------------------
+
+    def set_gravity_compensation(self, on: bool) -> None:
+        """Enter or leave hand-guiding mode; refused while a motion runs."""
+        w = self._w
+        w.sync()
+        if w.arm_job is not None:
+            w.refuse(ARM, "Cannot switch gravity compensation while the arm moves; stop first")
+        if w.gravity_compensation != bool(on):
+            w.gravity_compensation = bool(on)
+            w.emit(ARM, "gravity_compensation", f"Gravity compensation {'on' if on else 'off'}")
+
+    def _check_can_guide(self) -> None:
+        w = self._w
+        w.sync()
+        if not w.gravity_compensation:
+            w.refuse(ARM, "Guiding refused: the arm is not in gravity compensation; switch "
+                          "hand-guiding on (wrist switch 1) first")
+        if w.protective_stop:
+            w.refuse(ARM, f"Guiding refused: protective stop active ({w.protective_stop})")
+        fixed = w.latched_part_fixed()
+        if fixed:
+            w.refuse(ARM, f"Guiding refused: latched onto {fixed}, which is braked or fixed")
+
+    def _guide_to(self, q_new: FloatArray) -> None:
+        w = self._w
+        bad = limit_violation(q_new)
+        if bad:
+            w.refuse(ARM, f"Guiding refused at the joint limit: {bad}")
+        reason = w.apply_q(q_new)
+        if reason:
+            w.protective_stop = reason
+            w.emit(ARM, "protective_stop", f"Protective stop: {reason}", "error")
+            w.make_safe()
+            raise ProtectiveStop(f"Protective stop while guiding: {reason}", device=ARM)
+
+    def guide_joint(self, dq: ArrayLike) -> None:
+        """Nudge the joints by ``dq`` (7,) [rad], at most 0.2 rad per joint."""
+        self._check_can_guide()
+        d = _float_array(dq, "dq")
+        if d.shape != (7,):
+            raise DeviceError(f"Expected dq with shape (7,), got {d.shape}", device=ARM)
+        if np.abs(d).max() > GUIDE_LIMITS[1]:
+            raise DeviceError(f"A guiding nudge is at most {GUIDE_LIMITS[1]} rad per joint, got "
+                              f"{np.abs(d).max():.3f} rad; nudge in smaller steps", device=ARM)
+        self._guide_to(self._w.q + d)
+
+    def guide_cartesian(self, twist: ArrayLike) -> None:
+        """Nudge the flange by ``[dx, dy, dz, rx, ry, rz]`` (world; <= 0.05 m, <= 0.2 rad)."""
+        self._check_can_guide()
+        v = _float_array(twist, "twist")
+        if v.shape != (6,):
+            raise DeviceError(f"Expected twist with shape (6,), got {v.shape}", device=ARM)
+        if np.linalg.norm(v[:3]) > GUIDE_LIMITS[0] or np.linalg.norm(v[3:]) > GUIDE_LIMITS[1]:
+            raise DeviceError(f"A guiding nudge is at most {GUIDE_LIMITS[0]} m and "
+                              f"{GUIDE_LIMITS[1]} rad; nudge in smaller steps", device=ARM)
+        w = self._w
+        pose = w.flange()
+        target = np.concatenate([pose[:3] + v[:3] - w.base_position(),
+                                 qmul(quaternion_from_rotvec(v[3:]), pose[3:])])
+        self._guide_to(q_from_flange_in_base(target) + null_space_offset(w.q))
+
+    def stop(self) -> None:
+        """Stop any motion now and hold position."""
+        w = self._w
+        w.sync()
+        if w.arm_job is not None:
+            w.stop_arm(w.arm_job, MotionStatus.STOPPED)
+            w.emit(ARM, "stopped", "Arm stopped")
+
+    def reset_protective_stop(self) -> None:
+        """Clear the protective stop."""
+        w = self._w
+        w.sync()
+        if w.protective_stop:
+            w.emit(ARM, "protective_stop_reset", f"Protective stop reset ({w.protective_stop})")
+            w.protective_stop = ""

@@ -10,7 +10,7 @@ Extra constraints (collisions, 3.22) plug in through :class:`ConstraintBuilder`.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -115,6 +115,47 @@ def unpack(problem: LayoutProblem, x: FloatArray) -> tuple[FloatArray, FloatArra
             x[6 * (N + M):].reshape(M, N))
 
 
+#: Per-iteration hook: (iteration, objective, max scaled violation in m or rad) -> stop?
+IterationHook = Callable[[int, float, float], bool]
+
+
+class _IterationCallback(ca.Callback):
+    """CasADi ``iteration_callback`` calling an :data:`IterationHook` after every IPOPT iteration
+    (iteration 0 is the start point); a true return value stops IPOPT (User_Requested_Stop)."""
+
+    def __init__(self, hook: IterationHook, n_x: int, lbg: FloatArray, ubg: FloatArray,
+                 scale: FloatArray) -> None:
+        ca.Callback.__init__(self)
+        self._hook, self._n_x, self._lbg, self._ubg, self._scale = hook, n_x, lbg, ubg, scale
+        self.count = 0
+        self.construct("layout_iteration", {})
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        size = {"f": 1, "x": self._n_x, "lam_x": self._n_x, "g": self._lbg.size,
+                "lam_g": self._lbg.size}.get(str(ca.nlpsol_out(i)), 0)
+        return ca.Sparsity.dense(size) if size else ca.Sparsity(0, 0)
+
+    def eval(self, arg: Sequence[ca.DM]) -> list[int]:
+        g = np.array(arg[2]).ravel()
+        viol = np.maximum(np.nan_to_num(self._lbg - g, neginf=0.0),
+                          np.nan_to_num(g - self._ubg, neginf=0.0)) * self._scale
+        it, self.count = self.count, self.count + 1
+        stop = self._hook(it, float(arg[1]), float(max(float(np.max(viol, initial=0.0)), 0.0)))
+        return [1 if stop else 0]
+
+
 class LayoutNLP:
     """The layout programme, built once and solved from any number of starts.
 
@@ -130,11 +171,14 @@ class LayoutNLP:
         exactly when there are no extra constraints.
     ipopt_options : dict, optional
         Overrides of the IPOPT options (``"tol"``, ``"mu_strategy"``, ...).
+    on_iteration : IterationHook, optional
+        Called after every IPOPT iteration of :meth:`solve` (progress of background jobs);
+        returning True stops the solve.
     """
 
     def __init__(self, problem: LayoutProblem, extra_constraints: Sequence[ConstraintBuilder] = (),
-                 *, expand: bool | None = None, ipopt_options: dict[str, Any] | None = None
-                 ) -> None:
+                 *, expand: bool | None = None, ipopt_options: dict[str, Any] | None = None,
+                 on_iteration: IterationHook | None = None) -> None:
         t_start = time.perf_counter()
         self.problem = problem
         N, M = problem.n_hexapods, problem.n_workpieces
@@ -204,9 +248,12 @@ class LayoutNLP:
                    "mu_strategy": "adaptive"}
         options.update(ipopt_options or {})
         self.ipopt_options = options
+        self._hook = None if on_iteration is None else _IterationCallback(
+            on_iteration, self.n_x, self.lbg, self.ubg, self.scale)
+        hook_opts = {} if self._hook is None else {"iteration_callback": self._hook}
         self.solver = _nlpsol("layout", "ipopt", {"x": x, "f": cost, "g": self.g},
                                 {"ipopt": options, "print_time": False,
-                                 "expand": self.expand, "error_on_fail": False})
+                                 "expand": self.expand, "error_on_fail": False, **hook_opts})
         self._elastic: ca.Function | None = None
         self.build_seconds = time.perf_counter() - t_start
         self.n_rows = int(self.g.shape[0])
@@ -230,6 +277,8 @@ class LayoutNLP:
             ``lam_x`` (n_x,) bound multipliers.
         """
         t = time.perf_counter()
+        if self._hook is not None:
+            self._hook.count = 0
         out = self.solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         stats = self.solver.stats()
         return {"x": np.array(out["x"]).ravel(), "return_status": stats["return_status"],

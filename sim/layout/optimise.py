@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from skills.rotations import pose_from_transform
 
-from .nlp import ConstraintBuilder, LayoutNLP, bound_labels, pack, unpack
+from .nlp import ConstraintBuilder, IterationHook, LayoutNLP, bound_labels, pack, unpack
 from .problem import LayoutProblem
 from .solution import LayoutSolution, Status
 from .start import perturbed_start, thesis_guess
@@ -74,7 +74,8 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
              feasibility_tol: float = 1e-8, expand: bool | None = None,
              ipopt_options: dict[str, Any] | None = None,
              progress: Callable[[str], None] | None = None,
-             nlp: LayoutNLP | None = None) -> LayoutSolution:
+             nlp: LayoutNLP | None = None,
+             on_iteration: IterationHook | None = None) -> LayoutSolution:
     """Compute the fixture layout: bases p_b,i, workpiece poses p_w,j and cone angles theta_ij.
 
     Parameters
@@ -98,6 +99,9 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
         Called with one-line progress messages (e.g. printed to stderr).
     nlp : LayoutNLP, optional
         A programme already built for this problem (reuse across calls).
+    on_iteration : IterationHook, optional
+        Per-IPOPT-iteration hook ``(iteration, objective, violation) -> stop`` of the programme
+        built here (see :class:`LayoutNLP`); ignored when ``nlp`` is given.
 
     Returns
     -------
@@ -111,7 +115,8 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     if nlp is None:
         say(f"building the programme ({problem.n_workpieces} workpieces x "
             f"{problem.n_hexapods} hexapods)")
-        nlp = LayoutNLP(problem, extra_constraints, expand=expand, ipopt_options=ipopt_options)
+        nlp = LayoutNLP(problem, extra_constraints, expand=expand, ipopt_options=ipopt_options,
+                        on_iteration=on_iteration)
     build_seconds = nlp.build_seconds
     say(f"built in {build_seconds:.3f} s: {nlp.n_x} variables, {nlp.n_rows} rows")
     guess = thesis_guess(problem)

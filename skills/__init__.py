@@ -15,8 +15,17 @@ from .aldmp import ALDMP
 from .cartesian_dmp import CartesianDMP
 from .dmp import DMP
 from .family import SkillFamily
-from .recognition import SkillRecognizer
 from .trajectory import Trajectory
+
+
+def __getattr__(name: str) -> object:
+    """Load :class:`SkillRecognizer` (and scikit-learn with it) only when it is asked for."""
+    if name == "SkillRecognizer":
+        from .recognition import SkillRecognizer
+
+        return SkillRecognizer
+    raise AttributeError(f"module 'skills' has no attribute {name!r}")
+
 
 __all__ = ["ALDMP", "DMP", "CartesianDMP", "SkillFamily", "SkillRecognizer", "Trajectory",
            "errors"]

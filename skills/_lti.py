@@ -22,7 +22,6 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
-from scipy.signal import lfilter
 
 FloatArray = NDArray[np.float64]
 
@@ -89,6 +88,9 @@ def integrate(w: FloatArray, y0: FloatArray, z0: FloatArray, alpha_z: float, bet
     y, z : ndarray, shape (K, d)
         Exact solution at the sample points (for piecewise-linear ``w``).
     """
+    # Imported here: scipy.signal costs about 0.5 s at import, which every `cell` start would pay.
+    from scipy.signal import lfilter
+
     n = w.shape[0]
     y = np.empty_like(w)
     z = np.empty_like(w)

@@ -1,0 +1,318 @@
+"""The simulated cell (:class:`engine.ports.Cell`) and its factory :func:`make_sim_cell`.
+
+One PyBullet DIRECT client per cell; close it with :meth:`SimCell.close` or ``with``. The same
+seed and the same calls give the same result (fixed step, fixed solver iterations,
+``deterministicOverlappingPairs``, no wall clock anywhere).
+
+Persistence across processes (each ``cell sim ...`` command is a fresh process):
+:meth:`SimCell.sim_state` returns the mechanical state (rail, table, hexapod plates, arm, tool
+changer, tools, gripper, current workpiece) as plain JSON types; :meth:`SimCell.restore` puts a
+fresh cell into it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from engine.errors import BadInput, DeviceError
+from engine.events import DeviceEvent
+from engine.ports import Component, ComponentKind, FaultKind, MotionStatus, wait
+from sim.conventions import pose7_from_transform, transform_from_pose7
+
+from .clock import SimClock
+from .config import CellConfig, load_config, parse_config
+from .core import CHANGER, RAIL_ANCHOR, TABLE_HANDLE, CellCore
+from .devices.arm import SimArm
+from .devices.frames import SimFrames
+from .devices.passive import SimHexapod, SimRail, SimTable
+from .devices.tool_changer import SimToolChanger
+from .devices.tools import SimGripper, SimScrewdriver
+from .devices.wrist import SimWrist
+from .poses import transform_from_euler, translation
+from .snapshot import Camera, write_png
+from .state import Telemetry
+
+#: Peak joint speed of :meth:`SimCell.go_ready` [rad/s].
+READY_SPEED = 0.8
+#: Distance from the hard end stops that the usable rail range (``status()["rail"]["range"]``)
+#: keeps [m]; the end-stop check trips within 2 mm of them.
+RAIL_END_CLEARANCE = 0.01
+#: Version of the :meth:`SimCell.sim_state` layout.
+STATE_VERSION = 1
+
+
+class SimCell:
+    """The whole simulated cell; see :class:`engine.ports.Cell`.
+
+    Parameters
+    ----------
+    config : CellConfig
+    seed : int
+        Seeds the calibration noise (``calibration.pose_noise``) and IK restarts.
+    frames_path : Path, optional
+        JSON file the calibrated frames persist to.
+    """
+
+    def __init__(self, config: CellConfig, seed: int = 0, frames_path: Path | None = None
+                 ) -> None:
+        self.config = config
+        self.name = config.name
+        self.core = CellCore(config, seed)
+        c = self.core
+        self.clock = SimClock(lambda: c.time, c.advance)
+        self.arm = SimArm(c)
+        self.tool_changer = SimToolChanger(c)
+        self.gripper = SimGripper(c)
+        self.screwdriver = SimScrewdriver(c)
+        self.hexapods = {name: SimHexapod(c, name) for name in c.hexapods}
+        self.rail = SimRail(c)
+        self.table = SimTable(c)
+        self.wrist = SimWrist(self.clock.now)
+        self._coupling2plate = {n: pose7_from_transform(h.bodies.coupling2plate)
+                                for n, h in c.hexapods.items()}
+        station = transform_from_euler(config.section("fingertip_station")["pose"])
+        self._static_kinds: list[tuple[str, ComponentKind]] = (
+            [(f"slot_{n}", "rack_slot") for n in c.slot2world] + [("fingertip_station",
+                                                                  "fingertip_station")]
+            + [(t.name, "trolley") for t in config.trolleys])
+        self._static = {"rail_anchor": pose7_from_transform(c.anchor2world),
+                        "fingertip_station": pose7_from_transform(station),
+                        **{f"slot_{n}": pose7_from_transform(T) for n, T in c.slot2world.items()},
+                        **{t.name: pose7_from_transform(c.trolley_coupling(t.name))
+                           for t in config.trolleys}}
+        noise = float(config.section("calibration")["pose_noise"])
+        nominal = {}
+        rng = np.random.default_rng(seed)
+        for comp in self.components():
+            T = transform_from_pose7(comp.coupling)
+            if noise > 0.0:
+                T = translation(rng.normal(0.0, noise, 3)) @ T
+            nominal[comp.name] = pose7_from_transform(T)
+        self.frames = SimFrames(nominal, frames_path)
+
+    # ------------------------------------------------------------ lifetime
+    def close(self) -> None:
+        """Disconnect the physics client."""
+        self.core.world.close()
+
+    def __enter__(self) -> SimCell:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    # ------------------------------------------------------------ the port
+    def components(self) -> list[Component]:
+        """Everything the robot can couple to or visit, with its current coupling pose."""
+        c = self.core
+        w = c.world
+        out = [Component(RAIL_ANCHOR, "rail_anchor", self._static["rail_anchor"].copy()),
+               Component(TABLE_HANDLE, "table_handle",
+                         w.link_pose(c.scene.table, c.scene.table_handle_link))]
+        out += [Component(n, "hexapod", w.compose(w.base_pose(h.bodies.plate),
+                                                  self._coupling2plate[n]))
+                for n, h in c.hexapods.items()]
+        out += [Component(n, "tool", w.base_pose(c.scene.tools[n])) for n in c.tool_kind]
+        out += [Component(n, kind, self._static[n].copy()) for n, kind in self._static_kinds]
+        return out
+
+    def drain_events(self) -> list[DeviceEvent]:
+        """Device events since the last call, oldest first."""
+        out, self.core.events = self.core.events, []
+        return out
+
+    def safe_stop(self) -> None:
+        """Stop the arm, engage every brake and plunger that can be engaged; never raises."""
+        with contextlib.suppress(DeviceError):
+            self.arm.stop()
+        self.core.engage_latched_brakes()
+        self.core.emit("cell", "safe_stop", "cell: safe stop (arm holding, brakes engaged)")
+
+    def inject_fault(self, kind: FaultKind, device: str = "", *, count: int = 1) -> None:
+        """Make the next ``count`` matching actions fail."""
+        self.core.faults.inject(kind, device, count)
+        self.core.emit("cell", "fault_injected", f"cell: {kind} armed for {device or 'any'} "
+                                                 f"x{count}", fault=kind, device=device,
+                       count=count)
+
+    def status(self) -> dict[str, Any]:
+        """JSON-serialisable snapshot of every device."""
+        c = self.core
+        arm = self.arm.state()
+        tc = self.tool_changer.state()
+        rail = self.rail.state()
+        table = self.table.state()
+        hexa = {}
+        for n, h in self.hexapods.items():
+            s = h.state()
+            hexa[n] = {"brakes_engaged": s.brakes_engaged, "top_pose": s.top_pose.tolist(),
+                       "leg_lengths": s.leg_lengths.tolist(), "min_margin": s.min_margin}
+        g = self.gripper.state()
+        sd = self.screwdriver.state()
+        return {
+            "name": self.name, "time": c.time,
+            "mode": "dynamic" if c.dynamic else "kinematic",
+            "arm": {"q": arm.q.tolist(), "tool_pose": arm.tool_pose.tolist(),
+                    "tau": arm.tau.tolist(), "moving": arm.moving,
+                    "gravity_compensation": arm.gravity_compensation,
+                    "protective_stop": arm.protective_stop},
+            "tool_changer": {"locked": tc.locked, "air": tc.air, "attached": tc.attached},
+            "rail": {"position": rail.position, "brakes_engaged": rail.brakes_engaged,
+                     "range": [RAIL_END_CLEARANCE, c.rail_length - RAIL_END_CLEARANCE],
+                     "axis": c.scene.rail2world[:3, 0].tolist()},
+            "table": {"angle": table.angle, "index": table.index,
+                      "plungers_engaged": table.plungers_engaged,
+                      "index_angles": list(c.indices),
+                      "centre": c.scene.table_centre2world[:3, 3].tolist(),
+                      "axis": c.scene.table_centre2world[:3, 2].tolist()},
+            "hexapods": hexa, "workpiece": c.workpiece,
+            "gripper": {"width": g.width, "holding": g.holding, "fingertips": g.fingertips},
+            "screwdriver": {"running": sd.running, "torque": sd.torque, "angle": sd.angle},
+            "tools": {n: {"slot": f"slot_{n}", "docked": n != c.tool_on_flange,
+                          "kind": k} for n, k in c.tool_kind.items()},
+            "tool_mounted": c.tool_on_flange, "faults_pending": c.faults.pending(),
+        }
+
+    # ------------------------------------------------------ sim extras
+    def go_ready(self, speed: float = READY_SPEED) -> float:
+        """Minimum-jerk joint motion (through the arm port) to the ready configuration
+        (``RobotModel.home``), peak joint speed ``speed`` [rad/s]; returns its duration [s].
+
+        Programs made of straight Cartesian lines start well from there: far from the joint
+        limits, with the wrist free to turn either way.
+        """
+        q0 = self.arm.state().q
+        q1 = self.core.model.home
+        if float(np.max(np.abs(q1 - q0))) < 1e-3:
+            return 0.0
+        duration = max(1.0, 1.875 * float(np.max(np.abs(q1 - q0))) / speed)
+        t = np.linspace(0.0, duration, int(duration / 0.02) + 1)
+        u = t / duration
+        s = u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u)
+        motion = self.arm.follow_joint_trajectory(t, q0 + s[:, None] * (q1 - q0))
+        status = wait(motion, self.clock, duration + 2.0)
+        if status is not MotionStatus.SUCCEEDED:
+            raise motion.error or DeviceError(f"arm: the move to the ready configuration "
+                                              f"ended {status.value}", device="arm")
+        return duration
+
+    def record(self, on: bool = True) -> Telemetry | None:
+        """Start (a fresh) or stop recording dynamic-step telemetry; returns the record."""
+        c = self.core
+        if on:
+            c.telemetry = Telemetry()
+            return c.telemetry
+        tel, c.telemetry = c.telemetry, None
+        return tel
+
+    def snapshot(self, path: str | Path, width: int = 320, height: int = 240,
+                 camera: Camera | None = None) -> dict[str, float]:
+        """Render the cell to a PNG (TinyRenderer); returns timings in ms."""
+        self.core.update_legs()
+        return write_png(self.core.cid, path, width, height, camera)
+
+    def sim_state(self) -> dict[str, Any]:
+        """The mechanical state as plain JSON types (module docstring)."""
+        c = self.core
+        q, _ = c.robot.joint_states()
+        return {
+            "version": STATE_VERSION, "time": c.time,
+            "rail": {"position": c.carriage_position(), "brakes_engaged": c.rail_brakes},
+            "table": {"angle": c.table_angle(), "plungers_engaged": c.table_plungers},
+            "hexapods": {n: {"top2base": pose7_from_transform(c.top2base(n)).tolist(),
+                             "brakes_engaged": h.brakes} for n, h in c.hexapods.items()},
+            "arm": {"q": q.tolist()},
+            "tool_changer": {"locked": c.locked, "air": c.air, "attached": c.attached},
+            "tool_mounted": c.tool_on_flange,
+            "gripper": {"width": self.gripper.width, "holding": c.gripper_holding,
+                        "fingertips": self.gripper.fingertips},
+            "parts": {n: c.world.base_pose(b).tolist() for n, b in c.scene.parts.items()},
+            "workpiece": c.workpiece,
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Put this (fresh) cell into a :meth:`sim_state` (raises BadInput if malformed)."""
+        c = self.core
+        if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
+            raise BadInput(f"sim state: expected version {STATE_VERSION}, got "
+                           f"{state.get('version') if isinstance(state, dict) else state!r}; "
+                           f"delete sim_state.json to start from cell.yaml")
+        try:
+            c.time = float(state["time"])
+            c.set_rail(float(state["rail"]["position"]))
+            c.rail_hold = float(state["rail"]["position"])
+            c.rail_brakes = bool(state["rail"]["brakes_engaged"])
+            c.set_table(float(state["table"]["angle"]))
+            c.table_hold = float(state["table"]["angle"])
+            c.table_plungers = bool(state["table"]["plungers_engaged"])
+            for n, hs in state["hexapods"].items():
+                h = c.hexapods[n]
+                T = h.bodies.base2world @ transform_from_pose7(hs["top2base"])
+                if h.brake_constraint is not None:
+                    c.world.remove_constraint(h.brake_constraint)
+                    h.brake_constraint = None
+                c.world.set_base_pose(h.bodies.plate, pose7_from_transform(T))
+                if bool(hs["brakes_engaged"]):
+                    c._brake_hexapod(h)
+                else:
+                    h.brakes = False
+            c.robot.reset_joints(np.asarray(state["arm"]["q"], dtype=np.float64))
+            for n, pose in state["parts"].items():
+                c.world.set_base_pose(c.scene.parts[n], pose)
+            c.workpiece = str(state["workpiece"])
+            c.air = bool(state["tool_changer"]["air"])
+            self.gripper.width = float(state["gripper"]["width"])
+            self.gripper.fingertips = str(state["gripper"]["fingertips"])
+            c.gripper_holding = str(state["gripper"]["holding"])
+            tc = state["tool_changer"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise BadInput(f"sim state: malformed ({exc!r}); delete sim_state.json to start "
+                           f"from cell.yaml") from None
+        c.place_housings()
+        if tc["locked"]:
+            was_air = c.air
+            c.air = True
+            self.tool_changer.lock()
+            c.air = was_air
+            c.robot.reset_joints(np.asarray(state["arm"]["q"], dtype=np.float64))
+            c.follow_attachments()
+            if c.attached != tc["attached"]:
+                raise BadInput(f"sim state: expected the tool changer latched onto "
+                               f"{tc['attached'] or 'nothing'}, got {c.attached or 'nothing'}")
+        c.events.clear()
+        c.emit(CHANGER, "restored", "cell: state restored")
+        c.events.clear()
+
+
+def make_sim_cell(config: CellConfig | dict[str, Any] | str | Path | None = None,
+                  seed: int = 0, *, state: dict[str, Any] | None = None,
+                  frames_path: Path | None = None) -> SimCell:
+    """Build the simulated cell.
+
+    Parameters
+    ----------
+    config : CellConfig, mapping, path of a ``cell.yaml``, or None
+        None: the default cell (:data:`sim.cell.config.DEFAULTS`).
+    seed : int
+        Determinism seed.
+    state : dict, optional
+        A :meth:`SimCell.sim_state` to restore.
+    frames_path : Path, optional
+        Where calibrated frames persist (JSON).
+    """
+    if isinstance(config, CellConfig):
+        cfg = config
+    elif isinstance(config, str | Path):
+        cfg = load_config(config)
+    else:
+        cfg = parse_config(config)
+    cell = SimCell(cfg, seed, frames_path)
+    if state is not None:
+        cell.restore(state)
+    return cell

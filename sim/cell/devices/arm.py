@@ -1,0 +1,262 @@
+"""The simulated Panda (:class:`engine.ports.Arm`).
+
+Cartesian targets are world poses computed with the robot base where it stands when the motion
+starts (a robot controller knows only its own base frame); they are turned into joint samples
+once, by IK at knots every 20 ms. Latched to the rail anchor with the brakes released, a
+Cartesian motion that moves the flange by -d along the rail therefore pushes the base by +d
+(thesis 3.2, step 4): the flange cannot move, the carriage can. ``tool_pose`` is always the
+true world pose (forward kinematics of the measured joints and carriage).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from engine.errors import DeviceError, ProtectiveStop
+from engine.ports import ArmState, Motion
+from sim.conventions import pose7_from_transform, transform_from_pose7
+from sim.robot.errors import IKError
+from skills import DMP, CartesianDMP
+from skills.rotations import matrix_from_compact_axis_angle, matrix_from_quaternion
+
+from ..core import ARM, IK_KNOT_SPACING, CellCore
+from ..motion import ArmMotion, JointTrajectory
+from ..poses import alignment_error
+
+FloatArray = NDArray[np.float64]
+
+#: How close q[0] must be to the current configuration [rad].
+START_TOLERANCE = 1e-3
+#: How close the first Cartesian pose must be to the current one [m], [rad].
+CARTESIAN_START_TOLERANCE = (1e-3, 1e-2)
+
+
+class SimArm:
+    """The arm of a :class:`~sim.cell.core.CellCore`; see :class:`engine.ports.Arm`."""
+
+    def __init__(self, core: CellCore) -> None:
+        self._c = core
+        self.joint_names: tuple[str, ...] = tuple(core.robot.joint_names)
+
+    # ----------------------------------------------------------------- state
+    def state(self) -> ArmState:
+        """Joint state, flange pose, modes."""
+        c = self._c
+        q, qd = c.robot.joint_states()
+        if not c.stepping_dynamic:
+            qd = c.qd_kin.copy()
+        return ArmState(q=q, qd=qd, tau=c.arm_tau(), tool_pose=c.robot.tool_pose(),
+                        gravity_compensation=c.gravity_comp, moving=c.moving,
+                        protective_stop=c.pstop)
+
+    # ---------------------------------------------------------------- checks
+    def _may_move(self) -> None:
+        c = self._c
+        if c.pstop:
+            raise ProtectiveStop(f"arm: protective stop active ({c.pstop}); call "
+                                 f"reset_protective_stop() first", device=ARM)
+        if c.gravity_comp:
+            raise c.refuse(ARM, "arm: in gravity compensation (hand guiding); switch it off "
+                                "before commanding a motion")
+        if c.moving:
+            raise c.refuse(ARM, "arm: a motion is running; wait for it or stop() first")
+        if c.locked and c.attached and c.part_fixed(c.attached):
+            what = "is fixed" if c.kind_of(c.attached) == "trolley" else \
+                "has its brakes or plungers engaged"
+            raise c.refuse(ARM, f"arm: latched onto {c.attached}, which {what}; a motion "
+                                f"would drag it: release its brakes or unlatch first")
+
+    def _check_joint_path(self, t: FloatArray, q: FloatArray) -> None:
+        c = self._c
+        bad = np.argwhere((q < c.lower - 1e-9) | (q > c.upper + 1e-9))
+        if len(bad):
+            k, j = (int(v) for v in bad[0])
+            raise DeviceError(f"arm: sample {k} puts joint {j + 1} at {q[k, j]:.4f} rad, "
+                              f"outside [{c.lower[j]:.4f}, {c.upper[j]:.4f}] rad", device=ARM)
+        if len(t) > 1:
+            v = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+            over = v - c.vmax
+            if np.any(over > 1e-9):
+                k, j = (int(x) for x in np.argwhere(over > 1e-9)[0])
+                raise DeviceError(f"arm: joint {j + 1} would move at {v[k, j]:.3f} rad/s "
+                                  f"between samples {k} and {k + 1}, above its limit "
+                                  f"{c.vmax[j]:.3f} rad/s; slow the trajectory down",
+                                  device=ARM)
+
+    @staticmethod
+    def _times(t: ArrayLike, n: int) -> FloatArray:
+        ta = np.asarray(t, dtype=np.float64)
+        if ta.ndim != 1 or len(ta) != n or len(ta) < 1 or not np.all(np.isfinite(ta)):
+            raise DeviceError(f"arm: expected times of shape ({n},), finite, got shape "
+                              f"{ta.shape}", device=ARM)
+        if ta[0] < 0 or np.any(np.diff(ta) <= 0):
+            raise DeviceError("arm: expected times starting >= 0 s and strictly increasing",
+                              device=ARM)
+        return ta
+
+    def _start(self, t: FloatArray, q: FloatArray, kind: str) -> Motion:
+        c = self._c
+        c.emit(ARM, "motion_started", f"arm: {kind} motion of {t[-1]:.2f} s", motion=kind,
+               duration=float(t[-1]))
+        collide = 0.5 if c.faults.take("collision", ARM) else None
+        traj = JointTrajectory(t, q)
+        m = ArmMotion(traj, c.time, kind, on_cancel=self._on_cancel, collide_at=collide)
+        c.motion = m
+        return m
+
+    def _on_cancel(self) -> None:
+        c = self._c
+        c.hold()
+        c.emit(ARM, "motion_stopped", "arm: motion cancelled; holding")
+
+    # ---------------------------------------------------------------- motion
+    def follow_joint_trajectory(self, t: ArrayLike, q: ArrayLike) -> Motion:
+        """Track joint positions ``q`` (K, 7) at times ``t`` (K,) [s] from now."""
+        qa = np.asarray(q, dtype=np.float64)
+        if qa.ndim != 2 or qa.shape[1] != 7 or not np.all(np.isfinite(qa)):
+            raise DeviceError(f"arm: expected q of shape (K, 7), finite, got shape {qa.shape}",
+                              device=ARM)
+        ta = self._times(t, len(qa))
+        self._may_move()
+        q_now, _ = self._c.robot.joint_states()
+        err = float(np.max(np.abs(qa[0] - q_now)))
+        if err > START_TOLERANCE:
+            raise DeviceError(f"arm: q[0] is {err:.4f} rad from the current configuration "
+                              f"(tolerance {START_TOLERANCE} rad); start the trajectory where "
+                              f"the arm is", device=ARM)
+        self._check_joint_path(ta, qa)
+        return self._start(ta, qa, "joint")
+
+    def follow_cartesian_trajectory(self, t: ArrayLike, poses: ArrayLike) -> Motion:
+        """Track tool-frame poses (K, 7) at times ``t`` (K,); see the module docstring."""
+        c = self._c
+        pa = np.asarray(poses, dtype=np.float64)
+        if pa.ndim != 2 or pa.shape[1] != 7 or not np.all(np.isfinite(pa)):
+            raise DeviceError(f"arm: expected poses of shape (K, 7), finite, got shape "
+                              f"{pa.shape}", device=ARM)
+        ta = self._times(t, len(pa))
+        self._may_move()
+        d, a = alignment_error(transform_from_pose7(pa[0]), c.tool2world())
+        if d > CARTESIAN_START_TOLERANCE[0] or a > CARTESIAN_START_TOLERANCE[1]:
+            raise DeviceError(f"arm: the first pose is {1000 * d:.1f} mm / {a:.3f} rad from "
+                              f"the current tool pose (tolerance "
+                              f"{1000 * CARTESIAN_START_TOLERANCE[0]:.0f} mm, "
+                              f"{CARTESIAN_START_TOLERANCE[1]} rad)", device=ARM)
+        knots = self._knots(ta)
+        P = np.array([self._interp_pose(ta, pa, tk) for tk in knots])
+        T = np.zeros((len(P), 4, 4))
+        T[:, :3, :3] = matrix_from_quaternion(P[:, 3:])
+        T[:, :3, 3] = P[:, :3]
+        T[:, 3, 3] = 1.0
+        q_now, _ = c.robot.joint_states()
+        qk = c.ik_path(T, q_now, c.base2world())
+        qk[0] = q_now
+        self._check_joint_path(knots, qk)
+        return self._start(knots, qk, "cartesian")
+
+    @staticmethod
+    def _knots(t: FloatArray) -> FloatArray:
+        n = max(int(np.ceil((t[-1] - t[0]) / IK_KNOT_SPACING)), 1)
+        return np.union1d(np.linspace(t[0], t[-1], n + 1), t[[0, -1]])
+
+    @staticmethod
+    def _interp_pose(t: FloatArray, poses: FloatArray, tk: float) -> FloatArray:
+        if tk <= t[0]:
+            return poses[0]
+        if tk >= t[-1]:
+            return poses[-1]
+        k = int(np.searchsorted(t, tk, side="right")) - 1
+        u = (tk - t[k]) / (t[k + 1] - t[k])
+        q0, q1 = poses[k, 3:], poses[k + 1, 3:]
+        if float(np.dot(q0, q1)) < 0.0:
+            q1 = -q1
+        q = (1 - u) * q0 + u * q1
+        return np.concatenate([(1 - u) * poses[k, :3] + u * poses[k + 1, :3],
+                               q / np.linalg.norm(q)])
+
+    def play(self, primitive: DMP | CartesianDMP, dt: float = 0.001) -> Motion:
+        """Roll a joint DMP (7 dims) or a Cartesian DMP out from the current state and track it."""
+        c = self._c
+        if isinstance(primitive, CartesianDMP):
+            start = c.robot.tool_pose()
+            t, y = primitive.retarget(start=start).rollout(dt)
+            return self.follow_cartesian_trajectory(t, y)
+        if isinstance(primitive, DMP):
+            if primitive.n_dims != 7:
+                raise DeviceError(f"arm: expected a joint-space DMP with 7 dims, got "
+                                  f"{primitive.n_dims}", device=ARM)
+            q_now, _ = c.robot.joint_states()
+            t, y = primitive.retarget(start=q_now).rollout(dt)
+            return self.follow_joint_trajectory(t, y)
+        raise DeviceError(f"arm: expected a DMP or CartesianDMP, got {type(primitive).__name__}",
+                          device=ARM)
+
+    # --------------------------------------------------------------- guiding
+    def set_gravity_compensation(self, on: bool) -> None:
+        """Enter or leave hand guiding; refused while moving."""
+        c = self._c
+        if c.moving:
+            raise c.refuse(ARM, "arm: cannot change gravity compensation while a motion runs")
+        if bool(on) != c.gravity_comp:
+            c.gravity_comp = bool(on)
+            word = "on" if on else "off"
+            c.emit(ARM, "gravity_compensation", f"arm: gravity compensation {word}", on=bool(on))
+
+    def guide_joint(self, dq: ArrayLike) -> None:
+        """Nudge the joints by ``dq`` (7,) rad; only in gravity compensation."""
+        c = self._c
+        d = np.asarray(dq, dtype=np.float64)
+        if d.shape != (7,) or not np.all(np.isfinite(d)):
+            raise DeviceError(f"arm: expected dq of shape (7,), got {d.shape}", device=ARM)
+        if not c.gravity_comp:
+            raise c.refuse(ARM, "arm: guiding is accepted only in gravity compensation "
+                                "(wrist switch 1)")
+        if c.locked and c.attached and c.kind_of(c.attached) != "tool":
+            raise c.refuse(ARM, f"arm: latched onto {c.attached}; unlatch before guiding "
+                                f"(guiding a coupled passive part is not simulated)")
+        q, _ = c.robot.joint_states()
+        q_new = q + d
+        if np.any(q_new < c.lower) or np.any(q_new > c.upper):
+            j = int(np.argmax(np.maximum(c.lower - q_new, q_new - c.upper)))
+            raise DeviceError(f"arm: the nudge would put joint {j + 1} at {q_new[j]:.3f} rad, "
+                              f"outside [{c.lower[j]:.3f}, {c.upper[j]:.3f}] rad", device=ARM)
+        c.robot.reset_joints(q_new)
+        c.follow_attachments()
+
+    def guide_cartesian(self, twist: ArrayLike) -> None:
+        """Nudge the tool frame by ``[dx, dy, dz, rx, ry, rz]`` (world, m and rad)."""
+        c = self._c
+        w = np.asarray(twist, dtype=np.float64)
+        if w.shape != (6,) or not np.all(np.isfinite(w)):
+            raise DeviceError(f"arm: expected a twist of shape (6,), got {w.shape}", device=ARM)
+        if not c.gravity_comp:
+            raise c.refuse(ARM, "arm: guiding is accepted only in gravity compensation "
+                                "(wrist switch 1)")
+        T = c.tool2world()
+        target = T.copy()
+        target[:3, 3] += w[:3]
+        target[:3, :3] = matrix_from_compact_axis_angle(w[3:]) @ T[:3, :3]
+        q, _ = c.robot.joint_states()
+        try:
+            q_new = c.model.inverse_kinematics(np.linalg.inv(c.base2world()) @ target, q)
+        except IKError as exc:
+            raise DeviceError(f"arm: cannot guide the tool to "
+                              f"{pose7_from_transform(target)[:3].round(3).tolist()} ({exc})",
+                              device=ARM) from None
+        self.guide_joint(q_new - q)
+
+    # ------------------------------------------------------------------ stop
+    def stop(self) -> None:
+        """Stop any motion now and hold."""
+        c = self._c
+        if c.moving and c.motion is not None:
+            c.motion.cancel()
+        c.hold()
+
+    def reset_protective_stop(self) -> None:
+        """Clear a protective stop."""
+        c = self._c
+        if c.pstop:
+            c.emit(ARM, "protective_stop_reset", f"arm: protective stop cleared ({c.pstop})")
+            c.pstop = ""

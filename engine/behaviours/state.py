@@ -87,8 +87,9 @@ class Operator(Protocol):
 class Journal(Protocol):
     """Where a run's record goes."""
 
-    def record(self, kind: str, **data: Any) -> None:
-        """Append one entry (``kind`` such as ``skill_used``, ``kpi``, ``device_event``)."""
+    def record(self, kind: str, /, **data: Any) -> None:
+        """Append one entry (``kind`` such as ``skill_used``, ``kpi``, ``device_event``);
+        ``kind`` is positional so the data may have a key of that name."""
         ...
 
 
@@ -169,6 +170,14 @@ class State:
 
     def preempt(self, ctx: Context) -> None:
         """Stop motion safely; called before ``on_exit`` when the run is paused or aborted."""
+
+    def progress(self) -> float | None:
+        """Fraction of the state's work done in [0, 1] for the live status (None: unknown).
+
+        Optional; read by the executor between ticks. Return ``motion.progress`` of the
+        Motion the state waits on, for example.
+        """
+        return None
 
     def tick(self, ctx: Context, first: bool) -> str | None:
         """The template the executor calls; do not override.

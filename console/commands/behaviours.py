@@ -1,0 +1,334 @@
+"""``cell check``, ``cell run``, ``cell runs ...`` and ``cell graph``: behaviours (issue 6).
+
+Behaviours are YAML files in ``<workspace>/behaviours/`` (format: :mod:`engine.behaviours.
+schema`); ``NAME`` is a file name without ``.yaml`` or a path to a file. Progress of a run goes
+to stderr; ``--json`` prints one document on stdout at the end.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from typing import Any
+
+import click
+import yaml
+
+from engine.behaviours import control
+from engine.behaviours.executor import Executor, RunOptions, RunResult
+from engine.behaviours.format import coerce_param, find_behaviour, load_tree
+from engine.behaviours.graph import mermaid
+from engine.behaviours.journal import list_runs, show_run
+from engine.behaviours.operator import OperatorMode
+from engine.behaviours.schema import AUTONOMY_LEVELS, Behaviour, BehaviourError
+from engine.behaviours.validate import check as check_tree
+from engine.errors import BadInput
+
+from ..composition_behaviours import CELL_KINDS, keep_cell, make_cell
+from ._common import (
+    CommandError,
+    data_command,
+    emit,
+    handle_errors,
+    home_option,
+    json_option,
+    note,
+    open_store,
+    workspace,
+)
+
+FORMAT_HELP = """\b
+Format (one behaviour per file):
+  parameters: {NAME: {type: enum|number|bool|text|file, default: .., choices: [..]}}
+  userdata:   {KEY: initial value}
+  outcomes:   [finished, failed]        # the first one is success
+  states:
+    NAME: {type: STATE_TYPE | behaviour, args: {ARG: value | $param.NAME | $userdata.KEY},
+           transitions: {OUTCOME: STATE | BEHAVIOUR_OUTCOME},
+           autonomy: {OUTCOME: off|low|high|full}, retry_limit: N}
+"""
+
+
+def _pairs(items: tuple[str, ...], option: str) -> list[tuple[str, str]]:
+    out = []
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise BadInput(f"{option} {item!r}: expected KEY=VALUE")
+        out.append((key.strip(), value))
+    return out
+
+
+def _params(tree: Behaviour, items: tuple[str, ...]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, raw in _pairs(items, "--param"):
+        spec = tree.parameters.get(key)
+        if spec is None:
+            raise BadInput(f"--param {key}: behaviour {tree.name!r} has no parameter {key!r}; "
+                           f"its parameters are {sorted(tree.parameters)}")
+        out[key] = coerce_param(spec, raw)
+    return out
+
+
+def _userdata(items: tuple[str, ...]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, raw in _pairs(items, "--userdata"):
+        try:
+            out[key] = yaml.safe_load(raw) if raw else ""
+        except yaml.YAMLError:
+            out[key] = raw
+    return out
+
+
+def _load(home: str | None, name: str) -> Behaviour:
+    folder = workspace(home).behaviours_dir
+    return load_tree(find_behaviour(name, folder), folder)
+
+
+def _cell_option(fn: Any) -> Any:
+    return click.option("--cell", "cell_kind", type=click.Choice(CELL_KINDS), default="sim",
+                        show_default=True, help="Run on the simulated cell or the scripted "
+                        "fake cell (instant; for tests).")(fn)
+
+
+@click.command("check", epilog=FORMAT_HELP)
+@click.argument("file")
+@click.option("--param", "params", multiple=True, metavar="K=V",
+              help="Check with this parameter value (repeatable).")
+@_cell_option
+@home_option
+@json_option
+@handle_errors
+def check(file: str, params: tuple[str, ...], cell_kind: str, home: str | None,
+          as_json: bool) -> None:
+    """Validate a behaviour FILE (or NAME) before anything moves: structure, outcomes,
+    reachability, cycles, skills in the store, devices and components in the cell."""
+    try:
+        tree = _load(home, file)
+        cell = make_cell(cell_kind, workspace(home).root, note)  # type: ignore[arg-type]
+        problems = check_tree(tree, skills=_skills(home), cell=cell,
+                              params=_params(tree, params))
+    except BehaviourError as exc:
+        problems = exc.problems
+        tree = None
+    if problems:
+        if as_json:
+            emit({"ok": False, "problems": [p.to_dict() for p in problems]}, True, lambda: None)
+        else:
+            for p in problems:
+                click.echo(str(p), err=True)
+        raise CommandError(f"{len(problems)} problem(s) in {file}; nothing was run",
+                           kind="bad_input", as_json=as_json)
+    assert tree is not None
+    emit({"ok": True, "behaviour": tree.name, "file": str(tree.path),
+          "states": len(tree.states), "includes": sorted(tree.subs)}, as_json,
+         lambda: click.echo(f"{tree.path}: ok ({len(tree.states)} states"
+                            + (f", includes {sorted(tree.subs)}" if tree.subs else "") + ")"))
+
+
+def _skills(home: str | None) -> Any:
+    from engine.behaviours.journal import StoreSkills
+    return StoreSkills(open_store(home))
+
+
+_T0 = {"t": 0.0}
+
+
+def _progress(entry: dict[str, Any]) -> None:
+    """One line on stderr per interesting journal entry; time since the run started."""
+    kind = entry.get("kind")
+    if kind == "run_started":
+        _T0["t"] = float(entry.get("t", 0.0))
+    t = f"[{float(entry.get('t', 0.0)) - _T0['t']:8.2f} s]"
+    if kind == "transition":
+        forced = " (forced)" if entry.get("forced") else ""
+        note(f"{t} {entry['state']} --{entry['outcome']}--> {entry['to']}{forced}")
+    elif kind == "run_started":
+        note(f"{t} run of {entry.get('behaviour')} (autonomy {entry.get('autonomy')})")
+    elif kind in ("state_failed", "error"):
+        note(f"{t} {kind}: {entry.get('state') or entry.get('where', '')}: "
+             f"{entry.get('error')}")
+    elif kind == "operator":
+        note(f"{t} operator {entry.get('user')}: {entry.get('action')} {entry.get('arg', '')}"
+             f" -> {entry.get('result')}")
+    elif kind == "operator_request":
+        note(f"{t} waiting for the operator [{entry.get('id')}]: {entry.get('message')}")
+    elif kind == "skill_used":
+        note(f"{t}   skill {entry.get('name')} v{entry.get('version')}")
+
+
+def _sigterm(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt("SIGTERM")
+
+
+@click.command("run", epilog=FORMAT_HELP)
+@click.argument("name")
+@click.option("--param", "params", multiple=True, metavar="K=V", help="Parameter value "
+              "(repeatable).")
+@click.option("--autonomy", type=click.Choice(AUTONOMY_LEVELS), default="high",
+              show_default=True, help="Granted autonomy (FlexBE levels).")
+@click.option("--start-at", "start_at", default=None, metavar="STATE",
+              help="Start at this state (dotted inside sub-behaviours), e.g. after a fault.")
+@click.option("--userdata", multiple=True, metavar="K=V", help="Userdata value (YAML "
+              "scalar; repeatable), e.g. for --start-at.")
+@click.option("--repeat", type=click.IntRange(1, 100000), default=1, show_default=True,
+              help="Run N times (Run@Rate); stops at the first run that does not succeed.")
+@click.option("--operator", "operator", type=click.Choice(["auto", "none", "terminal",
+                                                           "store"]), default="auto",
+              show_default=True, help="Who answers operator requests: auto = the terminal "
+              "when there is one, else nobody (requests fail at once); store = `cell runs "
+              "confirm` from another process.")
+@click.option("--tick", type=click.FloatRange(0.0001, 1.0), default=0.01, show_default=True,
+              help="Executor period [s of cell time].")
+@_cell_option
+@data_command
+def run(name: str, params: tuple[str, ...], autonomy: str, start_at: str | None,
+        userdata: tuple[str, ...], repeat: int, operator: str, tick: float, cell_kind: str,
+        home: str | None, as_json: bool) -> None:
+    """Run behaviour NAME on the cell (validated first; refused while another run holds it)."""
+    tree = _load(home, name)
+    store = open_store(home)
+    mode: OperatorMode = ("terminal" if sys.stdin.isatty() and sys.stderr.isatty()
+                          else "none") if operator == "auto" else operator  # type: ignore[assignment]
+    options = RunOptions(autonomy=autonomy, params=_params(tree, params),  # type: ignore[arg-type]
+                         userdata=_userdata(userdata), start_at=start_at, operator=mode,
+                         tick=tick)
+    cell = make_cell(cell_kind, workspace(home).root, note)  # type: ignore[arg-type]
+    previous = signal.signal(signal.SIGTERM, _sigterm)
+    results: list[RunResult] = []
+    try:
+        for i in range(repeat):
+            if repeat > 1:
+                note(f"-- run {i + 1}/{repeat}")
+            result = Executor(tree, cell=cell, store=store, options=options,
+                              listener=_progress).run()
+            results.append(result)
+            note(f"run {result.run}: {result.status}"
+                 + (f" ({result.outcome})" if result.outcome else "")
+                 + (f": {result.error}" if result.error else ""))
+            if not result.ok:
+                break
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if results:
+            keep_cell(cell_kind, cell, workspace(home).root)  # type: ignore[arg-type]
+    last = results[-1]
+    doc = {"ok": all(r.ok for r in results) and len(results) == repeat,
+           "runs": [r.to_dict() for r in results], **last.to_dict()}
+    emit(doc, as_json, lambda: click.echo(f"{last.run} {last.status} {last.outcome}".strip()))
+    if not doc["ok"]:
+        raise CommandError(f"run {last.run} {last.status}"
+                           + (f" with outcome {last.outcome!r}" if last.outcome else "")
+                           + (f": {last.error}" if last.error else ""), as_json=as_json)
+
+
+@click.command("graph")
+@click.argument("name")
+@click.option("--current", default=None, metavar="STATE", help="Highlight this state.")
+@data_command
+def graph(name: str, current: str | None, home: str | None, as_json: bool) -> None:
+    """Print a Mermaid stateDiagram-v2 of behaviour NAME."""
+    text = mermaid(_load(home, name), current)
+    emit({"mermaid": text}, as_json, lambda: click.echo(text))
+
+
+@click.group("runs")
+def runs() -> None:
+    """List, show and supervise runs (pause, resume, preempt, abort, force, confirm)."""
+
+
+@runs.command("ls")
+@click.option("--behaviour", default=None, help="Only runs of this behaviour.")
+@click.option("--limit", type=click.IntRange(1), default=None, help="The last N runs.")
+@data_command
+def runs_ls(behaviour: str | None, limit: int | None, home: str | None, as_json: bool) -> None:
+    """Every run, oldest first (a run whose process died shows as interrupted)."""
+    found = list_runs(open_store(home).db, behaviour=behaviour, limit=limit)
+
+    def human() -> None:
+        if not found:
+            click.echo("no runs yet")
+        for r in found:
+            click.echo(f"{r.run}  {r.behaviour:<20} {r.status:<11} {r.outcome or '-':<10} "
+                       f"{r.last_state or '-':<20} {r.user}  {r.started}")
+
+    emit({"runs": [r.to_dict() for r in found]}, as_json, human)
+
+
+@runs.command("show")
+@click.argument("run_id", metavar="RUN")
+@data_command
+def runs_show(run_id: str, home: str | None, as_json: bool) -> None:
+    """The summary and journal of RUN (a unique prefix of the id is enough)."""
+    summary, entries = show_run(open_store(home).db, run_id)
+
+    def human() -> None:
+        s = summary
+        click.echo(f"run {s.run}: {s.behaviour} {s.status} {s.outcome}".rstrip())
+        click.echo(f"  by {s.user} on cell {s.cell}, {s.started} .. {s.ended or '-'}")
+        click.echo(f"  last state: {s.last_state or '-'}" + (f"; error: {s.error}"
+                                                             if s.error else ""))
+        for e in entries:
+            rest = {k: v for k, v in e.items() if k not in ("seq", "kind", "t", "wall")}
+            click.echo(f"  {float(e.get('t', 0)):9.3f}  {e.get('kind'):<16} {rest}")
+
+    emit({"summary": summary.to_dict(), "journal": entries}, as_json, human)
+
+
+def _supervise(command: str, arg: str, run_id: str | None, home: str | None, wait: float
+               ) -> dict[str, Any]:
+    db = open_store(home).db
+    live = control.active_run(db, run_id)
+    cid = control.send_command(db, str(live["cell"]), str(live["run"]), command, arg)
+    end = time.monotonic() + wait
+    while time.monotonic() < end:
+        done = control.command_result(db, str(live["cell"]), cid)
+        if done is not None:
+            if not done.get("ok", True):
+                raise CommandError(f"{command}: {done.get('result')}", kind="bad_input")
+            return {"run": live["run"], "command": command, "arg": arg,
+                    "result": done.get("result", "")}
+        time.sleep(0.02)
+    return {"run": live["run"], "command": command, "arg": arg,
+            "result": "sent (not yet handled)"}
+
+
+def _add_supervision(name: str, help_text: str, takes_arg: bool) -> None:
+    def action(run_id: str | None, home: str | None, as_json: bool, arg: str = "",
+               wait: float = 5.0) -> None:
+        out = _supervise(name, arg, run_id, home, wait)
+        emit(out, as_json, lambda: click.echo(f"{out['run']}: {name} {arg} -> "
+                                              f"{out['result']}".replace("  ", " ")))
+
+    fn: Any = action
+    fn = data_command(fn)
+    fn = click.option("--wait", type=click.FloatRange(0.0), default=5.0, show_default=True,
+                      help="Seconds to wait for the executor's answer.")(fn)
+    fn = click.argument("run_id", metavar="[RUN]", required=False)(fn)
+    if takes_arg:
+        fn = click.argument("arg", metavar="OUTCOME" if name == "force" else "LEVEL")(fn)
+    runs.command(name, help=help_text)(fn)
+
+
+for _name, _help, _arg in (
+        ("pause", "Hold RUN before its next state (the active state finishes).", False),
+        ("resume", "Continue a paused RUN.", False),
+        ("preempt", "Stop RUN now: the active state stops its motion; the cell is left safe.",
+         False),
+        ("abort", "Stop RUN now with a safe stop of the cell (brakes and plungers engaged).",
+         False),
+        ("force", "Take OUTCOME of RUN's active state now (the state is preempted).", True),
+        ("autonomy", "Change RUN's autonomy level (off, low, high, full).", True),
+        ("confirm", "Confirm RUN's oldest open operator request.", False),
+        ("decline", "Decline RUN's oldest open operator request.", False)):
+    _add_supervision(_name, _help, _arg)
+
+
+def register(group: click.Group) -> None:
+    """Add the behaviour commands to the ``cell`` group."""
+    for cmd in (check, run, graph, runs):
+        group.add_command(cmd)
+
+
+__all__ = ["check", "graph", "register", "run", "runs"]

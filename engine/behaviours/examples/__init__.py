@@ -1,0 +1,106 @@
+"""The example workspace written by ``cell init`` (issue 6, item 8).
+
+Behaviour files shipped as package data (read with :mod:`importlib.resources`):
+
+=====================  ==================================================================
+file                   what it does
+=====================  ==================================================================
+``headlight_x07``      thesis 4.1.3, Fig. 4.2b: hexapods to the X07 layout, insert the LWR
+                       drive, heat shield and bulb holder, fasten the screw; KPIs of
+                       Table 4.3 (heat-shield and screw height with LSL/USL, OK/NOK parts)
+``headlight_x82``      Fig. 4.2a: hexapods to the X82 layout, insert the LWR drive
+``reposition_rail``    push the robot along its rail to another station and back
+``screw_round_part``   Fig. 2.6b: screw three sides of a round part, turning the rotary
+                       table between them (includes ``screw_side`` three times)
+=====================  ==================================================================
+
+X07 and X82 differ only in the hexapod layout (the first state) and the parts: switching
+between them is a hexapod reconfiguration (thesis 4.1.2). :func:`install_examples` copies the
+files into ``<workspace>/behaviours/``, writes the hexapod plans next to them
+(``headlight_plans.json``; the headlight files' ``plans`` parameter defaults to its absolute
+path, so the run does not depend on how relative ``file`` parameters are resolved) and teaches
+the skills they use into the store from scripted demonstrations on the given cell
+(:func:`teach_example_skills`).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ...ports import Cell
+from ...store import SkillStore
+from ...workspace import Workspace
+from ..library.reconfiguration import check_plans
+from .plans import synthetic_plans
+from .teach import ExampleGeometry, example_poses, teach_example_skills
+
+#: Example behaviours, in the order ``cell init`` lists them.
+EXAMPLES: tuple[str, ...] = ("headlight_x07", "headlight_x82", "reposition_rail",
+                             "screw_round_part", "screw_side")
+#: File (in the behaviours folder) holding the hexapod plans X07 <-> X82.
+PLANS_FILE = "headlight_plans.json"
+
+
+def example_text(name: str) -> str:
+    """The YAML text of example ``name`` (one of :data:`EXAMPLES`)."""
+    if name not in EXAMPLES:
+        raise KeyError(f"no example behaviour {name!r}; examples: {list(EXAMPLES)}")
+    return resources.files(__name__).joinpath(f"{name}.yaml").read_text(encoding="utf-8")
+
+
+def install_examples(workspace: Workspace | str | Path, store: SkillStore, cell: Cell, *,
+                     plans: Mapping[str, Any] | None = None, overwrite: bool = False,
+                     teach: bool = True) -> dict[str, list[str]]:
+    """Write the example behaviours and plans into the workspace and teach their skills.
+
+    Parameters
+    ----------
+    workspace : Workspace or path
+        The workspace (its ``behaviours/`` folder is created).
+    store : SkillStore
+        The workspace's skill store.
+    cell : Cell
+        The cell to teach on (the simulation for ``cell init``; the fake cell in tests). Its
+        hexapods must be in the X07 layout, the arm free, at its start configuration.
+    plans : mapping, optional
+        ``{"plans": [X07 -> X82, X82 -> X07]}`` in the layout module's format
+        (``ReconfigurationPlan.to_dict()``, ``cell layout plan --json``) for this cell's
+        hexapods; when None, :func:`~engine.behaviours.examples.plans.synthetic_plans`.
+    overwrite : bool
+        Replace behaviour files, plans and skills that already exist (default: keep them,
+        so an operator's edits and re-taught skills survive a second ``cell init``).
+    teach : bool
+        Teach the skills (False: files only).
+
+    Returns
+    -------
+    dict
+        ``{"behaviours": [written paths], "skills": [taught names]}``.
+    """
+    root = workspace.root if isinstance(workspace, Workspace) else Path(workspace)
+    folder = root / "behaviours"
+    folder.mkdir(parents=True, exist_ok=True)
+    written: list[str] = []
+    plan_path = folder / PLANS_FILE
+    for name in EXAMPLES:
+        path = folder / f"{name}.yaml"
+        if overwrite or not path.exists():
+            text = example_text(name).replace(f"default: {PLANS_FILE}",
+                                              f"default: {json.dumps(str(plan_path))}")
+            path.write_text(text, encoding="utf-8")
+            written.append(str(path))
+    if overwrite or not plan_path.exists():
+        doc = dict(plans) if plans is not None else synthetic_plans(cell)
+        check_plans(doc, "the example plans")
+        plan_path.write_text(json.dumps(doc), encoding="utf-8")
+        written.append(str(plan_path))
+    taught = teach_example_skills(store, cell, overwrite=overwrite) if teach else []
+    return {"behaviours": written, "skills": taught}
+
+
+__all__ = ["EXAMPLES", "PLANS_FILE", "ExampleGeometry", "example_poses", "example_text",
+           "install_examples", "synthetic_plans", "teach_example_skills"]

@@ -1,0 +1,116 @@
+"""Values of a run: options, result, argument resolution and the cell's safety check."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from ..errors import BadInput, DeviceError
+from ..ports import Cell
+from .journal import _plain
+from .operator import OperatorMode
+from .schema import Autonomy, Ref
+
+
+@dataclass
+class RunOptions:
+    """How to run.
+
+    Attributes
+    ----------
+    autonomy : {"off", "low", "high", "full"}
+        Granted autonomy level.
+    params : dict
+        Parameter values (typed); defaults fill the rest.
+    userdata : dict
+        Userdata values overriding the declared initial ones (recovery).
+    start_at : str or None
+        State to start at (dotted inside sub-behaviours).
+    operator : {"none", "terminal", "store"}
+        Who answers operator requests (:mod:`engine.behaviours.operator`).
+    tick : float
+        Cell-clock period of the loop [s].
+    lease : float or None
+        Run-lock lease [s] (default :func:`control.lease_seconds`).
+    flush_interval : float
+        Wall-clock period of journal flushes and heartbeats [s].
+    """
+
+    autonomy: Autonomy = "high"
+    params: dict[str, Any] = field(default_factory=dict)
+    userdata: dict[str, Any] = field(default_factory=dict)
+    start_at: str | None = None
+    operator: OperatorMode = "none"
+    tick: float = 0.01
+    lease: float | None = None
+    flush_interval: float = 0.2
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How a run ended.
+
+    ``status``: ``finished`` (reached ``outcome``, an outcome of the behaviour), ``failed``,
+    ``preempted`` or ``aborted``. ``ok`` is True when it finished with the behaviour's first
+    outcome (by convention the success outcome).
+    """
+
+    run: str
+    behaviour: str
+    status: str
+    outcome: str
+    last_state: str
+    error: str
+    transitions: int
+    cell_time: float
+    wall_time: float
+    ok: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON form."""
+        return asdict(self)
+
+
+class Stop(Exception):
+    """Ends the tick loop with a status."""
+
+    def __init__(self, status: str, error: str = "") -> None:
+        super().__init__(error)
+        self.status = status
+        self.error = error
+
+
+def resolve(value: Any, params: Mapping[str, Any], userdata: Mapping[str, Any]) -> Any:
+    """An argument value with ``$param`` / ``$userdata`` references replaced."""
+    if isinstance(value, Ref):
+        source = params if value.source == "param" else userdata
+        if value.key not in source:
+            raise BadInput(f"{value} has no value in this run")
+        return source[value.key]
+    return value
+
+
+def control_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """Index fields of a run (JSON-safe copy)."""
+    out = _plain(dict(summary))
+    return out if isinstance(out, dict) else {}
+
+
+def unsafe_reasons(cell: Cell) -> list[str]:
+    """Why the cell is not in a safe resting state (empty when it is): released brakes or
+    plungers, or a moving arm."""
+    out: list[str] = []
+    try:
+        for name, h in cell.hexapods.items():
+            if not h.state().brakes_engaged:
+                out.append(f"hexapod {name} brakes released")
+        if not cell.rail.state().brakes_engaged:
+            out.append("rail brakes released")
+        if not cell.table.state().plungers_engaged:
+            out.append("table plungers retracted")
+        if cell.arm.state().moving:
+            out.append("arm moving")
+    except DeviceError as exc:
+        out.append(f"cannot read the cell: {exc}")
+    return out

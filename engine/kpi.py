@@ -1,0 +1,260 @@
+"""Run@Rate statistics of key performance indicators (thesis 4.1.3, Tables 4.3-4.4).
+
+Measure states (:class:`engine.behaviours.library.flow.Measure`) write one journal entry of
+kind ``kpi`` per measurement: ``{"name", "value", "lsl", "usl", "target", "unit", "binary",
+"ok", "state"}``. This module turns the entries of many runs into, per KPI:
+
+* the **success rate**: the share of measurements within ``[LSL, USL]`` (binary OK/NOK KPIs:
+  the share of OK), in percent as in Table 4.4;
+* the process mean ``mu`` and standard deviation ``sigma`` (the sample standard deviation,
+  ``ddof = 1``, as process-capability studies estimate it from a sample);
+* ``Cp = (USL - LSL) / (6 sigma)`` (4.1) and ``Cpk = min(USL - mu, mu - LSL) / (3 sigma)``
+  (4.2); a process is confirmed when ``Cpk >= 1.33`` (the thesis cites [104]).
+
+``Cp``/``Cpk`` are ``None`` (shown as "n/a") for binary KPIs, when a limit is missing, with
+fewer than two values, or when ``sigma == 0`` (every value equal: capability is unbounded,
+which a JSON number cannot say). Runs are summarised too: how many ended ``finished`` and the
+cycle time (run duration) statistics, to compare with Table 4.2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .behaviours.journal import list_runs, read_journal
+from .errors import BadInput
+from .store import Database
+
+#: Cpk needed to confirm a process (thesis 4.1.3.2, [104]).
+CPK_REQUIRED = 1.33
+#: Relative spread below which measurements count as identical (sigma = 0): floating-point
+#: round-off of equal values must not report a Cp of 1e13.
+SIGMA_ZERO = 1e-9
+
+
+def process_capability(values: Sequence[float], lsl: float | None, usl: float | None
+                       ) -> tuple[float, float, float | None, float | None]:
+    """``(mu, sigma, Cp, Cpk)`` of measurements against their limits, (4.1) and (4.2).
+
+    Parameters
+    ----------
+    values : sequence of float, length n >= 1
+        Measurements.
+    lsl, usl : float or None
+        Lower and upper specification limits.
+
+    Returns
+    -------
+    mu : float
+        Sample mean.
+    sigma : float
+        Sample standard deviation (ddof = 1; 0 for one value, and 0 when below
+        ``SIGMA_ZERO * max(|mu|, 1)``, i.e. round-off of identical values).
+    cp, cpk : float or None
+        (4.1), (4.2); None when a limit is missing, n < 2 or sigma = 0.
+    """
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    if x.size == 0:
+        raise BadInput("Expected at least one measurement to compute process capability, "
+                       "got none")
+    if not np.all(np.isfinite(x)):
+        raise BadInput("Expected finite measurements, got NaN or infinity")
+    mu = float(np.mean(x))
+    sigma = float(np.std(x, ddof=1)) if x.size > 1 else 0.0
+    if sigma <= SIGMA_ZERO * max(abs(mu), 1.0):
+        sigma = 0.0        # round-off of identical values: no spread to speak of
+    if lsl is None or usl is None or x.size < 2 or sigma == 0.0:
+        return mu, sigma, None, None
+    if usl < lsl:
+        raise BadInput(f"Expected LSL <= USL, got LSL {lsl} and USL {usl}")
+    cp = (usl - lsl) / (6.0 * sigma)
+    cpk = min(usl - mu, mu - lsl) / (3.0 * sigma)
+    return mu, sigma, cp, cpk
+
+
+@dataclass(frozen=True)
+class KpiStats:
+    """Run@Rate statistics of one KPI (one column of Table 4.4)."""
+
+    name: str
+    unit: str
+    binary: bool
+    n: int
+    n_ok: int
+    success_rate: float
+    lsl: float | None
+    usl: float | None
+    target: float | None
+    mean: float | None
+    std: float | None
+    cp: float | None
+    cpk: float | None
+    values: tuple[float, ...] = field(default=(), repr=False)
+
+    @property
+    def capable(self) -> bool | None:
+        """Cpk >= 1.33 (None when Cpk is undefined)."""
+        return None if self.cpk is None else self.cpk >= CPK_REQUIRED
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types."""
+        return {"name": self.name, "unit": self.unit, "binary": self.binary, "n": self.n,
+                "n_ok": self.n_ok, "success_rate": self.success_rate, "lsl": self.lsl,
+                "usl": self.usl, "target": self.target, "mean": self.mean, "std": self.std,
+                "cp": self.cp, "cpk": self.cpk, "capable": self.capable,
+                "values": list(self.values)}
+
+
+def _opt(v: Any) -> float | None:
+    return None if v is None else float(v)
+
+
+def kpi_statistics(records: Iterable[Mapping[str, Any]]) -> list[KpiStats]:
+    """Statistics per KPI name from ``kpi`` journal entries (any order), sorted by name.
+
+    The limits, unit and target of a KPI are taken from its latest record (a behaviour that
+    changed its limits reports against the current ones).
+    """
+    groups: dict[str, list[Mapping[str, Any]]] = {}
+    for rec in records:
+        name = rec.get("name")
+        if not isinstance(name, str) or "value" not in rec:
+            continue
+        groups.setdefault(name, []).append(rec)
+    out: list[KpiStats] = []
+    for name in sorted(groups):
+        recs = groups[name]
+        last = recs[-1]
+        binary = bool(last.get("binary", False))
+        lsl, usl = _opt(last.get("lsl")), _opt(last.get("usl"))
+        values = [float(r["value"]) for r in recs]
+        if binary:
+            oks = [bool(r.get("ok", r["value"] >= 0.5)) for r in recs]
+        else:
+            oks = [(lsl is None or v >= lsl) and (usl is None or v <= usl) for v in values]
+        n_ok = sum(oks)
+        if binary:
+            mean = std = cp = cpk = None
+        else:
+            mean, std, cp, cpk = process_capability(values, lsl, usl)
+        out.append(KpiStats(name=name, unit=str(last.get("unit") or ""), binary=binary,
+                            n=len(values), n_ok=n_ok, success_rate=100.0 * n_ok / len(values),
+                            lsl=lsl, usl=usl, target=_opt(last.get("target")), mean=mean,
+                            std=std, cp=cp, cpk=cpk, values=tuple(values)))
+    return out
+
+
+@dataclass(frozen=True)
+class RunSample:
+    """What the report needs of one run: its id, behaviour, end status, duration and KPIs.
+
+    Attributes
+    ----------
+    run_id : str
+    behaviour : str
+    status : str
+        ``finished`` for a run that reached its success outcome; anything else counts as not
+        successful (``failed``, ``aborted``, ``interrupted``, ...).
+    duration : float or None
+        Cycle time [s] of cell clock (None when unknown).
+    kpis : list of dict
+        Its ``kpi`` journal entries.
+    """
+
+    run_id: str
+    behaviour: str
+    status: str
+    duration: float | None
+    kpis: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class RunAtRate:
+    """A Run@Rate report over a set of runs."""
+
+    runs: int
+    finished: int
+    behaviours: tuple[str, ...]
+    cycle_mean: float | None
+    cycle_std: float | None
+    cycle_min: float | None
+    cycle_max: float | None
+    kpis: list[KpiStats]
+
+    @property
+    def run_success_rate(self) -> float | None:
+        """Percent of runs that finished (None without runs)."""
+        return None if self.runs == 0 else 100.0 * self.finished / self.runs
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types."""
+        return {"runs": self.runs, "finished": self.finished,
+                "run_success_rate": self.run_success_rate, "behaviours": list(self.behaviours),
+                "cycle_time": {"mean": self.cycle_mean, "std": self.cycle_std,
+                               "min": self.cycle_min, "max": self.cycle_max},
+                "kpis": [k.to_dict() for k in self.kpis]}
+
+
+def run_at_rate(runs: Iterable[RunSample]) -> RunAtRate:
+    """Summarise runs: run success, cycle times, and :func:`kpi_statistics` of their KPIs."""
+    samples = list(runs)
+    durations = [r.duration for r in samples
+                 if r.duration is not None and r.status == "finished"
+                 and math.isfinite(r.duration)]
+    d = np.asarray(durations, dtype=np.float64)
+    return RunAtRate(
+        runs=len(samples), finished=sum(r.status == "finished" for r in samples),
+        behaviours=tuple(sorted({r.behaviour for r in samples})),
+        cycle_mean=float(d.mean()) if d.size else None,
+        cycle_std=float(d.std(ddof=1)) if d.size > 1 else (0.0 if d.size else None),
+        cycle_min=float(d.min()) if d.size else None,
+        cycle_max=float(d.max()) if d.size else None,
+        kpis=kpi_statistics(k for r in samples for k in r.kpis))
+
+
+#: Run outcomes that count as unsuccessful even when the run status is ``finished``.
+FAILURE_OUTCOMES = ("failed", "aborted", "preempted", "error")
+
+
+def _cycle_time(entries: list[dict[str, Any]]) -> float | None:
+    """Cell time from ``run_started`` (else the first entry) to ``run_ended`` (else None)."""
+    ts = [float(e["t"]) for e in entries if isinstance(e.get("t"), int | float)]
+    start = [float(e["t"]) for e in entries if e.get("kind") == "run_started"]
+    end = [float(e["t"]) for e in entries if e.get("kind") == "run_ended"]
+    if not end or not ts:
+        return None
+    return end[-1] - (start[0] if start else min(ts))
+
+
+def run_samples(db: Database, *, behaviour: str | None = None, last: int | None = None
+                ) -> list[RunSample]:
+    """Runs from the store's journals (:mod:`engine.behaviours.journal`), oldest first.
+
+    A run counts as ``finished`` when its status is ``finished`` and its outcome is not one of
+    :data:`FAILURE_OUTCOMES` (a behaviour that ends in its ``failed`` outcome finished, but
+    did not assemble). Its cycle time is the cell-clock time from ``run_started`` (or its
+    first journal entry) to ``run_ended``; None for a run that did not end. ``last`` keeps
+    only the most recent runs.
+    """
+    out: list[RunSample] = []
+    for summary in list_runs(db, behaviour=behaviour, limit=last):
+        entries = read_journal(db, summary.run)
+        duration = _cycle_time(entries)
+        ok = summary.status == "finished" and summary.outcome not in FAILURE_OUTCOMES
+        status = "finished" if ok else (summary.status if summary.status != "finished"
+                                        else summary.outcome)
+        kpis = [{k: v for k, v in e.items() if k not in ("seq", "kind", "wall")}
+                for e in entries if e.get("kind") == "kpi"]
+        out.append(RunSample(summary.run, summary.behaviour, status, duration, kpis))
+    return out
+
+
+def gaussian_density(x: Sequence[float] | np.ndarray, mu: float, sigma: float) -> np.ndarray:
+    """Normal density N(mu, sigma^2) at ``x`` (the red curve of Fig. 4.3)."""
+    xs = np.asarray(x, dtype=np.float64)
+    return np.exp(-0.5 * ((xs - mu) / sigma) ** 2) / (sigma * math.sqrt(2.0 * math.pi))

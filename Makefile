@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $@
 
 run: $(STAMP)
-	$(BIN)/cell demo
+	$(BIN)/cell
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -15,8 +15,12 @@ from engine.errors import EngineError
 from skills.errors import SkillsError
 
 from .commands._common import show_error
+from .commands.behaviours import register as register_behaviours
 from .commands.demo import demo
+from .commands.jobs import jobs, layout_submit, worker
+from .commands.kpi import kpi
 from .commands.layout import layout
+from .commands.sim import init, sim
 from .commands.skills import skills
 
 #: Exit codes of every ``cell`` command.
@@ -30,19 +34,35 @@ EXIT_CODES = {
 }
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(context_settings={"help_option_names": ["-h", "--help"]},
+             invoke_without_command=True)
 @click.version_option(package_name="adaptive-cell")
-def cell() -> None:
+@click.pass_context
+def cell(ctx: click.Context) -> None:
     """Operator console and runtime for the adaptive robot assembly cell.
+
+    Without a command, opens the console (Teach, Skills, Sequences, Jobs, Cell) on the
+    workspace's cell ($CELL_HOME or ~/.local/share/adaptive-cell).
 
     \b
     Exit codes: 0 ok, 1 error, 2 bad input or usage, 3 not found, 4 conflict, 5 busy.
     """
+    if ctx.invoked_subcommand is None:
+        from .composition_tui import run_console
+
+        run_console()
 
 
 cell.add_command(demo)
 cell.add_command(layout)
 cell.add_command(skills)
+cell.add_command(init)
+cell.add_command(sim)
+register_behaviours(cell)
+cell.add_command(jobs)
+cell.add_command(kpi)
+cell.add_command(worker)
+layout.add_command(layout_submit)
 
 
 def main() -> None:

@@ -1,0 +1,325 @@
+"""The console's link to the cell: one thread owns the :class:`~engine.ports.Cell`.
+
+Device calls never run on the UI's event loop. The driver thread
+
+* executes commands submitted from the UI (:meth:`CellDriver.submit`, returns a
+  :class:`concurrent.futures.Future`), one at a time, in order;
+* lets cell time pass: a simulated clock (:class:`~engine.clock.ManualClock`, the simulation's
+  physics clock) is advanced by ``period`` every tick so the cell moves in real time; a wall
+  clock (hardware) runs by itself;
+* spreads keyboard guiding over a few ticks (a *jog*: a press moves by the step size within
+  ``jog_ticks`` ticks, like a hand pushing the arm, so a recorded demonstration has velocities);
+* samples the arm while a recording runs;
+* publishes a :class:`CellSnapshot` and the wrist and device events every tick through the
+  ``on_tick`` callback (the app posts it as a message; ``post_message`` is thread-safe).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.clock import WallClock
+from engine.errors import DeviceError
+from engine.events import DeviceEvent, WristEvent
+from engine.ports import Cell
+
+FloatArray = NDArray[np.float64]
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class CellSnapshot:
+    """What the console shows of the cell at one instant (plain values, safe to share).
+
+    Attributes
+    ----------
+    time : float
+        Cell clock [s].
+    q : ndarray, shape (n_joints,)
+        Joint positions [rad].
+    tool_pose : ndarray, shape (7,)
+        Flange pose ``[x, y, z, qw, qx, qy, qz]`` in the world frame [m].
+    gravity_compensation, moving : bool
+    protective_stop : str
+    locked, air : bool
+        Tool changer latch and air.
+    attached : str
+        Coupled tool or part ("" when nothing).
+    rail_position : float
+        [m].
+    rail_brakes : bool
+    table_index : int or None
+    table_angle : float
+        [rad].
+    plungers : bool
+    hexapod_brakes : dict of str to bool
+    leds : dict of str to bool
+        Wrist LEDs.
+    recording : bool
+        A recording is running.
+    n_samples : int
+        Samples recorded so far.
+    status : dict
+        ``cell.status()`` (JSON), refreshed about once a second.
+    """
+
+    time: float
+    q: FloatArray
+    tool_pose: FloatArray
+    gravity_compensation: bool
+    moving: bool
+    protective_stop: str
+    locked: bool
+    air: bool
+    attached: str
+    rail_position: float
+    rail_brakes: bool
+    table_index: int | None
+    table_angle: float
+    plungers: bool
+    hexapod_brakes: dict[str, bool]
+    leds: dict[str, bool]
+    recording: bool = False
+    n_samples: int = 0
+    status: dict[str, Any] = field(default_factory=dict)
+
+    def key(self) -> tuple[Any, ...]:
+        """Everything shown except the clock, to skip publishing unchanged snapshots."""
+        return (tuple(np.round(self.q, 6)), tuple(np.round(self.tool_pose, 6)),
+                self.gravity_compensation, self.moving, self.protective_stop, self.locked,
+                self.air, self.attached, round(self.rail_position, 6), self.rail_brakes,
+                self.table_index, round(self.table_angle, 6), self.plungers,
+                tuple(sorted(self.hexapod_brakes.items())), tuple(sorted(self.leds.items())),
+                self.recording, self.n_samples // 25)
+
+    def cell_state(self) -> dict[str, Any]:
+        """Cell configuration for a skill's provenance (``Provenance.cell_state`` keys)."""
+        return {"tool": self.attached, "rail_position": round(self.rail_position, 6),
+                "table_index": self.table_index,
+                "hexapods": {k: {"brakes_engaged": v} for k, v in self.hexapod_brakes.items()}}
+
+
+def snapshot_from_cell(cell: Cell, *, recording: bool = False, n_samples: int = 0,
+                       status: dict[str, Any] | None = None) -> CellSnapshot:
+    """Read every device once into a :class:`CellSnapshot`."""
+    arm = cell.arm.state()
+    tc = cell.tool_changer.state()
+    rail = cell.rail.state()
+    table = cell.table.state()
+    return CellSnapshot(
+        time=float(cell.clock.now()), q=np.array(arm.q, dtype=float),
+        tool_pose=np.array(arm.tool_pose, dtype=float),
+        gravity_compensation=bool(arm.gravity_compensation), moving=bool(arm.moving),
+        protective_stop=str(arm.protective_stop), locked=bool(tc.locked), air=bool(tc.air),
+        attached=str(tc.attached), rail_position=float(rail.position),
+        rail_brakes=bool(rail.brakes_engaged), table_index=table.index,
+        table_angle=float(table.angle), plungers=bool(table.plungers_engaged),
+        hexapod_brakes={n: bool(h.state().brakes_engaged) for n, h in cell.hexapods.items()},
+        leds={str(k): bool(v) for k, v in cell.wrist.leds().items()},
+        recording=recording, n_samples=n_samples, status=dict(status or {}))
+
+
+@dataclass
+class Recording:
+    """Samples of the arm taken every tick while recording (driver thread only)."""
+
+    t: list[float] = field(default_factory=list)
+    q: list[FloatArray] = field(default_factory=list)
+    tool_pose: list[FloatArray] = field(default_factory=list)
+
+    def add(self, time_s: float, q: FloatArray, tool_pose: FloatArray) -> None:
+        """Append one sample (skips a sample with a time stamp that does not increase)."""
+        if self.t and time_s <= self.t[-1]:
+            return
+        self.t.append(time_s)
+        self.q.append(q.copy())
+        self.tool_pose.append(tool_pose.copy())
+
+
+TickCallback = Callable[[CellSnapshot, list[WristEvent], list[DeviceEvent]], None]
+
+
+@dataclass
+class _Jog:
+    kind: str          # "joint" or "cartesian"
+    step: FloatArray
+    ticks_left: int
+
+
+class CellDriver:
+    """Owns the cell in a background thread (see the module docstring).
+
+    Parameters
+    ----------
+    cell : Cell
+        The cell; after :meth:`start` only the driver thread touches it.
+    on_tick : callable, optional
+        ``on_tick(snapshot, wrist_events, device_events)`` from the driver thread every tick.
+    period : float
+        Tick period [s] of wall time (and of cell time for simulated clocks).
+    jog_ticks : int
+        Ticks over which one guiding press is spread.
+    status_every : int
+        Ticks between two ``cell.status()`` reads.
+    quiet_period : float
+        An unchanged snapshot is published again only after this many seconds (an idle cell
+        costs the UI nothing).
+    """
+
+    def __init__(self, cell: Cell, on_tick: TickCallback | None = None, *,
+                 period: float = 0.04, jog_ticks: int = 5, status_every: int = 25,
+                 quiet_period: float = 1.0) -> None:
+        self.cell = cell
+        self.on_tick = on_tick
+        self.period = float(period)
+        self.jog_ticks = int(jog_ticks)
+        self.status_every = int(status_every)
+        self._commands: queue.SimpleQueue[tuple[Callable[[Cell], Any], Future[Any]] | None] = \
+            queue.SimpleQueue()
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._jogs: list[_Jog] = []
+        self._recording: Recording | None = None
+        self._status: dict[str, Any] = {}
+        self._tick = 0
+        self.latest: CellSnapshot | None = None
+        self.quiet_period = float(quiet_period)
+        self._posted_key: tuple[Any, ...] | None = None
+        self._posted_at = 0.0
+        self.simulated_clock = not isinstance(cell.clock, WallClock)
+
+    # -- life cycle -------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the driver thread (idempotent)."""
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="cell-driver", daemon=True)
+            self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        """Stop the thread after the command in progress."""
+        self._stop.set()
+        self._commands.put(None)
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    # -- commands ---------------------------------------------------------------------------
+    def submit(self, fn: Callable[[Cell], T]) -> Future[T]:
+        """Run ``fn(cell)`` on the driver thread; the future holds its result or exception."""
+        fut: Future[T] = Future()
+        self._commands.put((fn, fut))
+        return fut
+
+    def jog(self, kind: str, delta: FloatArray) -> Future[None]:
+        """Guide by ``delta`` (joint: (n_joints,) rad; cartesian: (6,) m and rad) spread over
+        ``jog_ticks`` ticks. The future fails at once with the interlock when guiding is refused
+        (gravity compensation off)."""
+        step = np.asarray(delta, dtype=float) / self.jog_ticks
+
+        def start(cell: Cell) -> None:
+            self._guide(kind, step)
+            self._jogs.append(_Jog(kind, step, self.jog_ticks - 1))
+
+        return self.submit(start)
+
+    def start_recording(self) -> Future[None]:
+        """Begin sampling the arm every tick."""
+        def start(cell: Cell) -> None:
+            self._recording = Recording()
+            arm = cell.arm.state()
+            self._recording.add(cell.clock.now(), np.asarray(arm.q, float),
+                                np.asarray(arm.tool_pose, float))
+
+        return self.submit(start)
+
+    def stop_recording(self) -> Future[Recording | None]:
+        """End the recording; the future holds its samples (None when none was running)."""
+        def stop(cell: Cell) -> Recording | None:
+            rec, self._recording = self._recording, None
+            if rec is not None:
+                arm = cell.arm.state()
+                rec.add(cell.clock.now() + 1e-9, np.asarray(arm.q, float),
+                        np.asarray(arm.tool_pose, float))
+            return rec
+
+        return self.submit(stop)
+
+    # -- thread -----------------------------------------------------------------------------
+    def _guide(self, kind: str, step: FloatArray) -> None:
+        if kind == "joint":
+            self.cell.arm.guide_joint(step)
+        else:
+            self.cell.arm.guide_cartesian(step)
+
+    def _run(self) -> None:
+        next_tick = time.monotonic()
+        while not self._stop.is_set():
+            timeout = max(0.0, next_tick - time.monotonic())
+            try:
+                item = self._commands.get(timeout=timeout)
+            except queue.Empty:
+                item = None
+                self._do_tick()
+                next_tick = max(next_tick + self.period, time.monotonic())
+                continue
+            if item is None:
+                continue
+            fn, fut = item
+            if fut.set_running_or_notify_cancel():
+                try:
+                    fut.set_result(fn(self.cell))
+                except BaseException as exc:  # delivered to the caller through the future
+                    fut.set_exception(exc)
+            if time.monotonic() >= next_tick:
+                self._do_tick()
+                next_tick = max(next_tick + self.period, time.monotonic())
+
+    def _do_tick(self) -> None:
+        cell = self.cell
+        self._tick += 1
+        wrist: list[WristEvent] = []
+        events: list[DeviceEvent] = []
+        try:
+            if self.simulated_clock:
+                cell.clock.sleep(self.period)
+            for jog in list(self._jogs):
+                try:
+                    self._guide(jog.kind, jog.step)
+                except DeviceError:
+                    jog.ticks_left = 0
+                jog.ticks_left -= 1
+                if jog.ticks_left <= 0:
+                    self._jogs.remove(jog)
+            wrist = list(cell.wrist.poll())
+            events = list(cell.drain_events())
+            if self._tick % self.status_every == 1:
+                self._status = cell.status()
+            rec = self._recording
+            snap = snapshot_from_cell(cell, recording=rec is not None,
+                                      n_samples=0 if rec is None else len(rec.t),
+                                      status=self._status)
+            if rec is not None:
+                rec.add(snap.time, snap.q, snap.tool_pose)
+        except Exception as exc:  # a device read failed: report it, keep the link alive
+            events.append(DeviceEvent(time=0.0, device="console", kind="read_failed",
+                                      message=f"reading the cell failed: {exc}",
+                                      level="error"))
+            if self.on_tick is not None and self.latest is not None:
+                self.on_tick(self.latest, wrist, events)
+            return
+        self.latest = snap
+        now = time.monotonic()
+        key = snap.key()
+        if self.on_tick is not None and (wrist or events or key != self._posted_key
+                                         or now - self._posted_at >= self.quiet_period):
+            self._posted_key, self._posted_at = key, now
+            self.on_tick(snap, wrist, events)

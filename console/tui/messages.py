@@ -1,0 +1,56 @@
+"""Messages of the console app (posted from the cell driver thread and by widgets).
+
+High-rate telemetry (:class:`CellTick`) implements ``can_replace`` so that the message queue
+coalesces ticks the UI had no time to show (the toolong habit); ticks that carry wrist or device
+events are never dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from textual.message import Message
+
+from engine.events import DeviceEvent, WristEvent
+
+from .cell_driver import CellSnapshot
+
+
+@dataclass
+class CellTick(Message, bubble=False):
+    """A new snapshot of the cell, with the wrist and device events since the last tick."""
+
+    snapshot: CellSnapshot
+    wrist: list[WristEvent]
+    events: list[DeviceEvent]
+
+    def can_replace(self, message: Message) -> bool:
+        """Replace an older queued tick that carried no events (it only had telemetry)."""
+        return isinstance(message, CellTick) and not message.wrist and not message.events
+
+
+@dataclass
+class WristApplied(Message):
+    """A wrist input was carried out (or refused) on the cell."""
+
+    event: WristEvent
+    ok: bool
+    text: str
+    mark: bool
+
+
+@dataclass
+class ControlChanged(Message):
+    """This console gained or lost control of the cell."""
+
+    in_control: bool
+    holder: str
+
+
+@dataclass
+class CellResult(Message, bubble=False):
+    """A command submitted to the cell driver finished: ``result`` or ``error``."""
+
+    callback: object
+    result: object
+    error: BaseException | None

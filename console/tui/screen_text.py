@@ -1,0 +1,20 @@
+"""The current screen as plain text (for tests, the pseudo-terminal check and debugging)."""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+from rich.console import Console
+from textual.app import App
+
+
+def screen_text(app: App[Any]) -> str:
+    """Text of every row of the app's current screen (what an operator reads), no styles."""
+    width, height = app.size
+    console = Console(width=width, height=height, file=io.StringIO(), force_terminal=True,
+                      color_system=None, record=True, legacy_windows=False, safe_box=False)
+    render = app.screen._compositor.render_update(full=True,
+                                                  screen_stack=app._background_screens)
+    console.print(render)
+    return console.export_text(styles=False)

@@ -1,0 +1,1 @@
+"""Screens of the console: Teach, Skills, Sequences, Jobs, Cell, and the modal dialogs."""

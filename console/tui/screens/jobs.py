@@ -1,0 +1,254 @@
+"""The Jobs screen: submit a layout problem file, follow every job (state, progress bar with
+iteration, objective and constraint violation), cancel, show the result (base poses and
+margins, and the layout plot) and accept a solution into the cell.
+
+Jobs run in ``cell worker`` processes (never in the console); this screen only reads and writes
+the job queue in the store (:class:`engine.jobs.JobQueue`). The composition root provides
+``extras["submit_layout"]``, ``extras["plot_layout"]`` and ``extras["accept_layout"]``.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Header, ProgressBar, Static
+
+from engine.errors import EngineError
+from engine.jobs import Job, JobQueue
+
+from ..widgets.halfblock_image import HalfblockImage
+from ..widgets.job_table import JobTable
+from .cell import read_png
+from .dialogs import ConfirmDialog, PromptDialog
+
+if TYPE_CHECKING:
+    from ..app import CellConsole
+
+
+def result_rows(result: dict[str, Any]) -> list[tuple[str, ...]]:
+    """Rows ``(hexapod, x, y, z, yaw°)`` of a layout solution's base poses, then the margins."""
+    rows: list[tuple[str, ...]] = []
+    for h in result.get("hexapods", []):
+        b = list(h.get("base", [])) + [0.0] * 6
+        rows.append((str(h.get("name", "")), f"{b[0]:.3f}", f"{b[1]:.3f}", f"{b[2]:.3f}",
+                     f"{np.degrees(b[5]):.1f}"))
+    for key, value in dict(result.get("margins", {})).items():
+        rows.append((f"margin {key}"[:18], f"{float(value):.4f}", "", "", ""))
+    return rows
+
+
+class JobsScreen(Screen[None]):
+    """Layout jobs."""
+
+    BINDINGS = [
+        Binding("n", "submit", "Submit"),
+        Binding("c", "cancel_job", "Cancel"),
+        Binding("v", "view", "Results"),
+        Binding("a", "accept", "Accept"),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.result: dict[str, Any] | None = None
+        self.result_job = ""
+
+    @property
+    def console(self) -> CellConsole:
+        return cast("CellConsole", self.app)
+
+    @property
+    def queue(self) -> JobQueue:
+        return JobQueue(self.console.ctx.store.db)
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Vertical():
+            yield JobTable()
+            with Horizontal(id="job-progress"):
+                yield Static(id="job-line")
+                yield ProgressBar(total=1.0, show_eta=False, id="job-bar")
+            with Horizontal(id="job-results"):
+                yield DataTable(id="result-table")
+                yield HalfblockImage(id="layout-plot")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one("#result-table", DataTable)
+        table.border_title = "Result"
+        table.add_columns("hexapod", "x", "y", "z", "yaw°")
+        self.query_one("#layout-plot", HalfblockImage).message = "v: show a result"
+        self.query_one(JobTable).focus()
+        self.poll()
+        self.set_interval(1.0, self.poll)
+
+    @work(thread=True, exclusive=True, group="jobs-poll", exit_on_error=False)
+    def poll(self) -> None:
+        try:
+            jobs = self.queue.list_jobs()
+        except EngineError:
+            return
+        self.app.call_from_thread(self._polled, jobs)
+
+    def _polled(self, jobs: list[Job]) -> None:
+        table = self.query_one(JobTable)
+        table.show(jobs)
+        self._show_selected()
+
+    def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        if event.data_table is self.query_one(JobTable):
+            self._show_selected()
+
+    def _selected(self) -> Job | None:
+        table = self.query_one(JobTable)
+        jid = table.selected_id()
+        return None if jid is None else table.jobs.get(jid)
+
+    def _show_selected(self) -> None:
+        job = self._selected()
+        line = self.query_one("#job-line", Static)
+        bar = self.query_one("#job-bar", ProgressBar)
+        if job is None:
+            line.update("no jobs: n submits a layout problem")
+            bar.update(progress=0.0)
+            return
+        p = job.progress or {}
+        frac = 1.0 if job.state == "succeeded" else float(p.get("fraction") or 0.0)
+        msg = str(p.get("message", "") or job.error or "")
+        line.update(f"{job.id[-10:]} {job.state}: {msg}"[:48])
+        bar.update(progress=frac)
+
+    # -- actions ----------------------------------------------------------------------------
+    def action_submit(self) -> None:
+        if not self.console.require_control():
+            return
+        submit = self.console.ctx.extras.get("submit_layout")
+        if submit is None:
+            self.notify("layout jobs are not available in this console", severity="error")
+            return
+        default = str(self.console.ctx.extras.get("default_problem", ""))
+
+        def answered(path: str | None) -> None:
+            if path:
+                self._submit(path)
+
+        self.app.push_screen(PromptDialog("Layout problem file (YAML)", value=default,
+                                          hint="Enter submit · a `cell worker` runs it"),
+                             answered)
+
+    @work(thread=True, group="jobs-op", exit_on_error=False)
+    def _submit(self, path: str) -> None:
+        submit = self.console.ctx.extras["submit_layout"]
+        try:
+            job = submit(self.queue, path)
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, f"not submitted: {exc}", severity="error")
+            return
+        self.app.call_from_thread(self.notify, f"submitted {job.id}; start `cell worker` if "
+                                  "none is running")
+        self.poll()
+
+    def action_cancel_job(self) -> None:
+        job = self._selected()
+        if job is None or not self.console.require_control():
+            return
+        if job.done:
+            self.notify(f"{job.id} already {job.state}")
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self._cancel(job.id)
+
+        self.app.push_screen(ConfirmDialog("Cancel job?", f"{job.id} ({job.label}) is "
+                                           f"{job.state}."), answered)
+
+    @work(thread=True, group="jobs-op", exit_on_error=False)
+    def _cancel(self, job_id: str) -> None:
+        try:
+            job = self.queue.cancel(job_id)
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, f"cancel failed: {exc}", severity="error")
+            return
+        self.app.call_from_thread(self.notify, f"{job.id}: {job.state}"
+                                  + (" (cancel requested)" if job.cancel_requested else ""))
+        self.poll()
+
+    def action_view(self) -> None:
+        job = self._selected()
+        if job is None:
+            return
+        if job.state != "succeeded":
+            self.notify(f"{job.id} is {job.state}; results come when it succeeded",
+                        severity="warning")
+            return
+        self._view(job.id)
+
+    @work(thread=True, exclusive=True, group="jobs-view", exit_on_error=False)
+    def _view(self, job_id: str) -> None:
+        queue = self.queue
+        try:
+            result = queue.result(job_id)
+            params = queue.params(job_id)
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, str(exc), severity="error")
+            return
+        self.app.call_from_thread(self._show_result, job_id, result)
+        plot = self.console.ctx.extras.get("plot_layout")
+        if plot is None:
+            return
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "layout.png"
+            try:
+                plot(params, result, out)        # a separate process draws the figure
+                rgb = read_png(out)
+            except Exception as exc:  # the table is shown anyway; the plot is optional
+                self.app.call_from_thread(self._plot_failed, str(exc))
+                return
+        self.app.call_from_thread(self._show_plot, rgb)
+
+    def _show_result(self, job_id: str, result: dict[str, Any]) -> None:
+        self.result, self.result_job = result, job_id
+        table = self.query_one("#result-table", DataTable)
+        table.clear()
+        for row in result_rows(result):
+            table.add_row(*row)
+        table.border_title = f"Result {job_id[-10:]} ({result.get('status', '')})"
+        self.query_one("#layout-plot", HalfblockImage).message = "drawing the layout ..."
+
+    def _show_plot(self, rgb: np.ndarray) -> None:
+        self.query_one("#layout-plot", HalfblockImage).image = rgb
+
+    def _plot_failed(self, reason: str) -> None:
+        self.query_one("#layout-plot", HalfblockImage).message = f"no plot: {reason}"[:60]
+
+    def action_accept(self) -> None:
+        if not self.console.require_control():
+            return
+        if self.result is None:
+            self.notify("show a result first (v)", severity="warning")
+            return
+        accept = self.console.ctx.extras.get("accept_layout")
+        if accept is None:
+            self.notify("this console cannot change the cell's layout", severity="error")
+            return
+        job_id, result = self.result_job, self.result
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                try:
+                    self.notify(str(accept(self.console.ctx.workspace, job_id, result)))
+                except (EngineError, OSError) as exc:
+                    self.notify(f"not accepted: {exc}", severity="error")
+
+        self.app.push_screen(ConfirmDialog("Accept this layout?",
+                                           f"Place the hexapods of the cell as job {job_id} "
+                                           "found (cell.yaml; the simulated cell uses it when "
+                                           "the console restarts)."), answered)

@@ -1,0 +1,340 @@
+"""The Sequences screen: behaviours with their validation status; start a run with parameters
+and an autonomy level; follow it (state machine with the current state, the journal); pause,
+resume, preempt, force an outcome; answer operator confirmations.
+
+The console is a *client* of the executor: a run is a separate ``cell run`` process started in
+its own session (``start_new_session``), so closing the console or losing the SSH connection
+never stops it. Everything shown is read from the store (the run's live document and journal,
+:mod:`engine.behaviours.control`); commands go through the store's supervision channel. A
+console opened later attaches to the running run the same way.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import shlex
+import subprocess
+from typing import TYPE_CHECKING, Any, cast
+
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Header, Static
+
+from engine.behaviours import control
+from engine.behaviours.format import load_tree
+from engine.behaviours.journal import StoreSkills, read_journal
+from engine.behaviours.schema import AUTONOMY_LEVELS, BehaviourError
+from engine.behaviours.validate import check as check_tree
+from engine.errors import EngineError
+
+from ..widgets.journal_log import JournalLog
+from ..widgets.state_graph import StateGraph
+from .dialogs import ConfirmDialog, PromptDialog
+
+if TYPE_CHECKING:
+    from ..app import CellConsole
+
+
+def journal_line(entry: dict[str, Any]) -> str:
+    """One journal entry as a log line (Rich markup)."""
+    kind = entry.get("kind", "")
+    t = float(entry.get("t", 0.0))
+    if kind == "state_entered":
+        body = f"→ [b]{entry.get('state')}[/b]"
+    elif kind == "transition":
+        body = f"{entry.get('state')} [cyan]{entry.get('outcome')}[/]"
+    elif kind == "operator":
+        body = (f"[yellow]operator {entry.get('action')} {entry.get('arg', '')}[/] "
+                f"({entry.get('user', '')}): {entry.get('result', '')}")
+    elif kind == "operator_request":
+        body = f"[yellow]asks: {entry.get('message')}[/]"
+    elif kind == "error":
+        body = f"[red]error in {entry.get('where')}: {entry.get('error')}[/]"
+    elif kind == "run_ended":
+        body = f"[b]run ended: {entry.get('status')} {entry.get('outcome', '')}[/b]"
+    elif kind == "skill_used":
+        body = f"skill {entry.get('name')} v{entry.get('version')}"
+    elif kind == "device_event":
+        body = f"[grey62]{entry.get('device')}: {entry.get('message')}[/]"
+    else:
+        body = kind
+    return f"{t:7.2f} {body}"
+
+
+class SequencesScreen(Screen[None]):
+    """Behaviours, runs and supervision."""
+
+    BINDINGS = [
+        Binding("s", "start", "Run"),
+        Binding("p", "command('pause')", "Pause"),
+        Binding("c", "command('resume')", "Resume"),
+        Binding("x", "command('preempt')", "Preempt"),
+        Binding("f", "force", "Force"),
+        Binding("ctrl+r", "refresh", "Refresh", show=False),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.trees: dict[str, Any] = {}
+        self.problems: dict[str, list[str]] = {}
+        self.live: dict[str, Any] | None = None
+        self.run_id = ""
+        self._seen_seq = -1
+        self._asked: set[str] = set()
+        self.launched: subprocess.Popen[bytes] | None = None
+
+    @property
+    def console(self) -> CellConsole:
+        return cast("CellConsole", self.app)
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Horizontal():
+            with Vertical(id="seq-left"):
+                yield DataTable(id="behaviours", cursor_type="row")
+                yield Static(id="run-status")
+            with Vertical(id="seq-right"):
+                yield StateGraph()
+                yield JournalLog("Journal", id="journal")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one("#behaviours", DataTable)
+        table.border_title = "Behaviours"
+        table.add_columns("name", "check")
+        table.focus()
+        self.action_refresh()
+        self.set_interval(0.5, self.poll)
+
+    def on_screen_resume(self) -> None:
+        self.action_refresh()
+
+    # -- behaviours -------------------------------------------------------------------------
+    def action_refresh(self) -> None:
+        self.load()
+
+    @work(thread=True, exclusive=True, group="seq-load", exit_on_error=False)
+    def load(self) -> None:
+        ctx = self.console.ctx
+        folder = ctx.workspace.behaviours_dir
+        rows: list[tuple[str, str, Any, list[str]]] = []
+        files = sorted(folder.glob("*.yaml")) + sorted(folder.glob("*.yml")) \
+            if folder.is_dir() else []
+        skills = StoreSkills(ctx.store)
+        for path in files:
+            try:
+                tree = load_tree(path, folder)
+                problems = check_tree(tree, skills=skills)
+            except BehaviourError as exc:
+                rows.append((path.stem, f"✗ {len(exc.problems)}", None,
+                             [str(p) for p in exc.problems]))
+                continue
+            except EngineError as exc:
+                rows.append((path.stem, "✗ error", None, [str(exc)]))
+                continue
+            rows.append((tree.name, "✓ ok" if not problems else f"✗ {len(problems)}", tree,
+                         [str(p) for p in problems]))
+        self.app.call_from_thread(self._loaded, rows)
+
+    def _loaded(self, rows: list[tuple[str, str, Any, list[str]]]) -> None:
+        table = self.query_one("#behaviours", DataTable)
+        current = self._selected()
+        table.clear()
+        self.trees = {}
+        self.problems = {}
+        for name, status, tree, problems in rows:
+            self.trees[name] = tree
+            self.problems[name] = problems
+            table.add_row(name, status, key=name)
+        names = [r[0] for r in rows]
+        if current in names:
+            table.move_cursor(row=names.index(current))
+        if not rows:
+            self.query_one("#run-status", Static).update(
+                f"No behaviours in {self.console.ctx.workspace.behaviours_dir}")
+        self._show_tree()
+
+    def _selected(self) -> str | None:
+        table = self.query_one("#behaviours", DataTable)
+        if table.row_count == 0:
+            return None
+        key = table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
+        return None if key is None else str(key)
+
+    def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        self._show_tree()
+
+    def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
+        self.action_start()
+
+    def _show_tree(self) -> None:
+        graph = self.query_one(StateGraph)
+        if self.live is not None and self.live_active():
+            graph.tree = self.trees.get(str(self.live.get("behaviour"))) or graph.tree
+            return
+        name = self._selected()
+        graph.tree = self.trees.get(name) if name else None
+        problems = self.problems.get(name or "", [])
+        if problems and not self.live_active():
+            first = problems[0].rsplit("/", 1)[-1]
+            self.query_one("#run-status", Static).update(
+                f"{len(problems)} problem(s), cannot run:\n{first}"[:200])
+
+    def live_active(self) -> bool:
+        """Whether a run is going on now."""
+        return bool(self.live and self.live.get("status") == "running"
+                    and not self.live.get("stale"))
+
+    # -- starting ---------------------------------------------------------------------------
+    def action_start(self) -> None:
+        """Ask for the autonomy level and parameters, then start ``cell run`` detached."""
+        if not self.console.require_control():
+            return
+        name = self._selected()
+        if name is None:
+            return
+        tree = self.trees.get(name)
+        if tree is None or self.problems.get(name):
+            self.notify(f"{name} does not pass validation; fix it first (`cell check {name}`)",
+                        severity="error")
+            return
+        defaults = " ".join(f"{p}={spec.default}" for p, spec in tree.parameters.items()
+                            if spec.default is not None)
+
+        def answered(text: str | None) -> None:
+            if text is not None:
+                self._launch(name, text)
+
+        self.app.push_screen(PromptDialog(
+            f"Run {name}: autonomy ({'/'.join(AUTONOMY_LEVELS)}) and parameters",
+            value=f"autonomy=high {defaults}".strip(),
+            hint="KEY=VALUE separated by spaces · Enter start · Esc cancel"), answered)
+
+    def _launch(self, name: str, text: str) -> None:
+        ctx = self.console.ctx
+        autonomy = "high"
+        params: list[str] = []
+        for item in shlex.split(text):
+            key, _, value = item.partition("=")
+            if key == "autonomy":
+                autonomy = value
+            elif key and value:
+                params += ["--param", f"{key}={value}"]
+        logs = ctx.workspace.root / "run-logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        log = logs / f"{name}-{dt.datetime.now():%Y%m%d-%H%M%S}.log"
+        cmd = [*ctx.run_command, "run", name, "--autonomy", autonomy, *params,
+               "--operator", "store", "--cell", str(ctx.extras.get("run_cell", "sim")),
+               "--home", str(ctx.workspace.root)]
+        with log.open("w", encoding="utf-8") as out:
+            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=out,
+                                    stderr=subprocess.STDOUT, start_new_session=True,
+                                    cwd=str(ctx.workspace.root))
+        self.launched = proc
+        self.notify(f"started {name} (pid {proc.pid}); it runs on without this console")
+        self.query_one("#journal", JournalLog).add(f"[b]started {name}[/b] log {log.name}")
+
+    # -- following --------------------------------------------------------------------------
+    @work(thread=True, exclusive=True, group="seq-poll", exit_on_error=False)
+    def poll(self) -> None:
+        db = self.console.ctx.store.db
+        try:
+            docs = control.live_status(db)
+        except EngineError:
+            return
+        running = [d for d in docs if d.get("status") == "running" and not d.get("stale")]
+        live = running[0] if running else (self.live if self.live else None)
+        if running:
+            live = running[0]
+        elif self.run_id:
+            live = next((d for d in docs if d.get("run") == self.run_id), self.live)
+        entries: list[dict[str, Any]] = []
+        if live is not None:
+            try:
+                entries = read_journal(db, str(live.get("run")))
+            except EngineError:
+                entries = []
+        self.app.call_from_thread(self._polled, live, entries)
+
+    def _polled(self, live: dict[str, Any] | None, entries: list[dict[str, Any]]) -> None:
+        if live is None:
+            if not self.problems.get(self._selected() or ""):
+                self.query_one("#run-status", Static).update("no run (s starts one)")
+            return
+        run = str(live.get("run", ""))
+        if run != self.run_id:
+            self.run_id = run
+            self._seen_seq = -1
+            self.query_one("#journal", JournalLog).add(f"[b]attached to run {run}[/b]")
+        self.live = live
+        log = self.query_one("#journal", JournalLog)
+        for e in entries:
+            if int(e.get("seq", -1)) > self._seen_seq:
+                self._seen_seq = int(e.get("seq", -1))
+                log.add(journal_line(e))
+        graph = self.query_one(StateGraph)
+        self._show_tree()
+        active = live.get("status") == "running" and not live.get("stale")
+        graph.current = str(live.get("state", "")) if active else ""
+        ended = [e for e in entries if e.get("kind") == "run_ended"]
+        graph.outcome = str(ended[-1].get("outcome") or ended[-1].get("status")) if ended else ""
+        status = "PAUSED" if live.get("paused") else str(live.get("status", ""))
+        if live.get("stale") and live.get("status") == "running":
+            status = "interrupted (no heartbeat)"
+        self.query_one("#run-status", Static).update(
+            f"run {run}\n{live.get('behaviour', '')} by {live.get('user', '')}\n"
+            f"status: {status}\nstate: {live.get('state', '')}\n"
+            f"autonomy: {live.get('autonomy', '')}")
+        requests = live.get("requests") or {}
+        if active and isinstance(requests, dict):
+            for rid, message in requests.items():
+                if rid not in self._asked and self.console.in_control:
+                    self._asked.add(rid)
+                    self._ask(str(rid), str(message))
+
+    def _ask(self, rid: str, message: str) -> None:
+        def answered(yes: bool | None) -> None:
+            self._send("confirm" if yes else "decline", rid)
+
+        self.app.push_screen(ConfirmDialog("The run asks", message), answered)
+
+    # -- supervision ------------------------------------------------------------------------
+    def action_command(self, command: str) -> None:
+        if not self.console.require_control():
+            return
+        if not self.live or self.live.get("status") != "running":
+            self.notify("no run is active", severity="warning")
+            return
+        self._send(command, "")
+
+    def action_force(self) -> None:
+        if not self.console.require_control():
+            return
+        if not self.live or self.live.get("status") != "running":
+            self.notify("no run is active", severity="warning")
+            return
+
+        def answered(outcome: str | None) -> None:
+            if outcome:
+                self._send("force", outcome)
+
+        self.app.push_screen(PromptDialog(f"Force an outcome of {self.live.get('state')}",
+                                          placeholder="outcome"), answered)
+
+    @work(thread=True, group="seq-send", exit_on_error=False)
+    def _send(self, command: str, arg: str) -> None:
+        live = self.live or {}
+        try:
+            control.send_command(self.console.ctx.store.db, str(live.get("cell", "")),
+                                 str(live.get("run", "")), command, arg, self.console.ctx.user)
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, f"{command} failed: {exc}",
+                                      severity="error")
+            return
+        self.app.call_from_thread(self.notify, f"sent {command} {arg}".strip())
+
+
+__all__ = ["SequencesScreen", "journal_line"]

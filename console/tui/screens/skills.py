@@ -1,0 +1,266 @@
+"""The Skills screen: every skill with kind, version, author, time and where it is used;
+details with a plot (the AL-DMP speed profile too); history with restore; delete to the trash,
+undelete; rename with a where-used check. All store work runs on worker threads."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import Screen
+from textual.widgets import DataTable, Footer, Header, Static
+
+from engine.errors import EngineError
+from engine.store import SkillInfo
+from engine.where_used import find_references
+from skills.arclength import speeds_and_arc_length
+from skills.errors import SkillsError
+
+from ..widgets.skill_plot import SkillPlot
+from ..widgets.skill_table import SkillTable
+from .dialogs import ConfirmDialog, PromptDialog
+from .history_dialog import HistoryDialog
+
+if TYPE_CHECKING:
+    from ..app import CellConsole
+
+
+class SkillsScreen(Screen[None]):
+    """Browse and manage the skill store."""
+
+    BINDINGS = [
+        Binding("h", "history", "History"),
+        Binding("d", "delete", "Delete"),
+        Binding("u", "undelete", "Undelete"),
+        Binding("n", "rename", "Rename"),
+        Binding("p", "toggle_plot", "Plot/speed"),
+        Binding("ctrl+r", "refresh", "Refresh"),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.used: dict[str, list[str]] = {}
+        self.plot_speed = False
+        self._shown = ""
+
+    @property
+    def console(self) -> CellConsole:
+        return cast("CellConsole", self.app)
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        with Vertical():
+            yield SkillTable()
+            with Horizontal(id="skill-details"):
+                yield Static(id="skill-info")
+                yield SkillPlot(id="skill-plot")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.query_one(SkillTable).focus()
+        self.action_refresh()
+
+    def on_screen_resume(self) -> None:
+        self.action_refresh()
+
+    # -- loading ----------------------------------------------------------------------------
+    def action_refresh(self) -> None:
+        self.load()
+
+    @work(thread=True, exclusive=True, group="skills-load", exit_on_error=False)
+    def load(self) -> None:
+        ctx = self.console.ctx
+        try:
+            infos = ctx.store.entries()
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, str(exc), severity="error")
+            return
+        used = {i.name: [str(r) for r in find_references(ctx.workspace.behaviours_dir,
+                                                          i.name).references] for i in infos}
+        self.app.call_from_thread(self._loaded, infos, used)
+
+    def _loaded(self, infos: list[SkillInfo], used: dict[str, list[str]]) -> None:
+        self.used = used
+        table = self.query_one(SkillTable)
+        table.show(infos, {k: len(v) for k, v in used.items()})
+        if not infos:
+            self.query_one("#skill-info", Static).update(
+                "No skills yet. Teach one on the Teach screen (F1): mark with a, save with "
+                "ctrl+s.")
+            self.query_one(SkillPlot).show_message("no skill")
+        else:
+            self._show_selected()
+
+    def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        self._show_selected()
+
+    def _show_selected(self) -> None:
+        name = self.query_one(SkillTable).selected_name()
+        if name is None:
+            return
+        info = self.query_one(SkillTable).infos.get(name)
+        if info is None:
+            return
+        prov = info.provenance
+        refs = self.used.get(name, [])
+        lines = [f"[b]{name}[/b]  {info.kind} v{info.version}",
+                 f"by {info.written_by}", f"at {info.written_at[:19].replace('T', ' ')}",
+                 f"source {prov.source}" + (f", tool {prov.cell_state.get('tool') or '-'}"
+                                            if prov.cell_state else ""),
+                 f"used in {len(refs)}: " + ", ".join(r.rsplit('/', 1)[-1] for r in refs[:3])]
+        if info.description:
+            lines.append(info.description[:80])
+        self.query_one("#skill-info", Static).update("\n".join(lines))
+        self._shown = name
+        self.plot(name)
+
+    @work(thread=True, exclusive=True, group="skills-plot", exit_on_error=False)
+    def plot(self, name: str) -> None:
+        from ...commands.skills_motion import reproduce
+
+        store = self.console.ctx.store
+        try:
+            skill = store.get(name)
+            if skill.kind in ("joint_pose", "cartesian_pose"):
+                values = skill.payload.get("q") or skill.payload.get("pose") or []
+                self.app.call_from_thread(self._plot_message,
+                                          f"{skill.kind}: " + " ".join(f"{v:.2f}"
+                                                                      for v in values))
+                return
+            t, y, columns = reproduce(skill, 0.01)
+        except (EngineError, SkillsError) as exc:
+            self.app.call_from_thread(self._plot_message, str(exc)[:60])
+            return
+        self.app.call_from_thread(self._plot_data, name, skill.kind, t, y, columns)
+
+    def _plot_message(self, text: str) -> None:
+        self.query_one(SkillPlot).show_message(text)
+
+    def _plot_data(self, name: str, kind: str, t: np.ndarray, y: np.ndarray,
+                   columns: list[str]) -> None:
+        if name != self._shown:
+            return
+        plot = self.query_one(SkillPlot)
+        if self.plot_speed and t.size >= 2:
+            sdot, _ = speeds_and_arc_length(t, y)
+            plot.show(f"{name}: speed profile" + (" (AL-DMP time law)" if kind == "aldmp"
+                                                  else ""), t, sdot[:, None], ["speed"])
+        else:
+            plot.show(f"{name} ({kind})", t, y, columns)
+
+    def action_toggle_plot(self) -> None:
+        self.plot_speed = not self.plot_speed
+        if self._shown:
+            self.plot(self._shown)
+
+    # -- management -------------------------------------------------------------------------
+    def _selected(self) -> SkillInfo | None:
+        table = self.query_one(SkillTable)
+        name = table.selected_name()
+        if name is None:
+            self.notify("no skill selected", severity="warning")
+            return None
+        return table.infos.get(name)
+
+    def _store_op(self, label: str, fn: Any) -> None:
+        self._run_store_op(label, fn)
+
+    @work(thread=True, group="skills-op", exit_on_error=False)
+    def _run_store_op(self, label: str, fn: Any) -> None:
+        try:
+            result = fn()
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, f"{label} failed: {exc}", severity="error")
+            return
+        self.app.call_from_thread(self.notify, f"{label}: {result}")
+        self.app.call_from_thread(self.load)
+
+    def action_history(self) -> None:
+        info = self._selected()
+        if info is None:
+            return
+        store = self.console.ctx.store
+        try:
+            history = store.history(info.name)
+        except EngineError as exc:
+            self.notify(str(exc), severity="error")
+            return
+        if not history:
+            self.notify(f"{info.name} has no older versions")
+            return
+
+        def picked(version: int | None) -> None:
+            if version is None or not self.console.require_control():
+                return
+            self._store_op("restore", lambda: f"{info.name} v{version} restored as "
+                           f"v{store.restore(info.name, version).version}")
+
+        self.app.push_screen(HistoryDialog(info.name, info, history), picked)
+
+    def action_delete(self) -> None:
+        info = self._selected()
+        if info is None or not self.console.require_control():
+            return
+        refs = self.used.get(info.name, [])
+        warn = (f"\nIt is used by {len(refs)} behaviour(s): {', '.join(refs[:3])}; they will "
+                "not run until it is back." if refs else "")
+        store = self.console.ctx.store
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self._store_op("delete", lambda: f"{info.name} moved to the trash (v"
+                               f"{store.delete(info.name, info.version).version}); u undeletes")
+
+        self.app.push_screen(ConfirmDialog(f"Delete {info.name}?",
+                                           f"Move {info.name} v{info.version} to the trash "
+                                           f"(its history is kept).{warn}"), answered)
+
+    def action_undelete(self) -> None:
+        if not self.console.require_control():
+            return
+        store = self.console.ctx.store
+        trash = [t.name for t in store.trash()]
+        if not trash:
+            self.notify("the trash is empty")
+            return
+
+        def named(name: str | None) -> None:
+            if name:
+                self._store_op("undelete", lambda: f"{name} is back as v"
+                               f"{store.undelete(name).version}")
+
+        self.app.push_screen(PromptDialog("Undelete which skill?", value=trash[-1],
+                                          hint="in the trash: " + ", ".join(trash[-6:])), named)
+
+    def action_rename(self) -> None:
+        info = self._selected()
+        if info is None or not self.console.require_control():
+            return
+        store = self.console.ctx.store
+        refs = self.used.get(info.name, [])
+
+        def do_rename(new: str) -> None:
+            self._store_op("rename", lambda: f"{info.name} -> "
+                           f"{store.rename(info.name, new, info.version).name}")
+
+        def named(new: str | None) -> None:
+            if not new or new == info.name:
+                return
+            if not refs:
+                do_rename(new)
+                return
+
+            def answered(yes: bool | None) -> None:
+                if yes:
+                    do_rename(new)
+
+            self.app.push_screen(ConfirmDialog(
+                f"{info.name} is used by {len(refs)} behaviour(s)",
+                "\n".join(refs[:5]) + f"\nThey refer to it by name and will not find "
+                f"{new!r}. Rename anyway?"), answered)
+
+        self.app.push_screen(PromptDialog(f"Rename {info.name} to:", value=info.name), named)

@@ -19,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from engine.behaviours.examples import install_examples
 from engine.errors import BadInput, DeviceError
 from engine.programs import ProgramReport, move_rail, reconfigure_hexapods, turn_table
+from engine.store import SkillStore
 from engine.workspace import Workspace, open_workspace
 from sim.cell import SimCell, load_config, make_sim_cell
 from sim.cell.config import config_yaml
@@ -81,6 +83,8 @@ def init_workspace(home: str | None, force: bool = False) -> dict[str, Any]:
     t0 = time.perf_counter()
     with open_cell(ws) as cell:
         build_ms = 1000.0 * (time.perf_counter() - t0)
+        examples = install_examples(ws, SkillStore(ws.store_dir), cell,
+                                    plans=example_plans(cell), overwrite=force)
         st = cell.status()
         save_state(cell, ws)
     checks = [lower("hexapod min margin", min(h["min_margin"] for h in st["hexapods"].values()),
@@ -88,7 +92,29 @@ def init_workspace(home: str | None, force: bool = False) -> dict[str, Any]:
               lower("rail position in range", st["rail"]["position"], 0.0, "m")]
     return {"home": str(ws.root), "cell_yaml": str(path), "written": wrote,
             "state": str(ws.root / STATE_FILE), "build_ms": build_ms,
-            "checks": [c.to_dict() for c in checks], "status": st}
+            "checks": [c.to_dict() for c in checks], "status": st, "examples": examples}
+
+
+def example_plans(cell: SimCell) -> dict[str, Any] | None:
+    """Hexapod plans X07 <-> X82 of the installed layout (world frame) for the example
+    behaviours (:func:`engine.behaviours.examples.install_examples`); None when the layout has
+    no such workpieces (the examples then plan small synthetic moves)."""
+    sc = cell.core.scene
+    plans = []
+    for a, b in (("X07", "X82"), ("X82", "X07")):
+        try:
+            rp = plan_reconfiguration(sc.problem, sc.solution, a, b)
+        except ValueError:
+            return None
+        doc = rp.to_dict()
+        for hp, out in zip(rp.hexapods, doc["hexapods"], strict=True):
+            if hp.chosen is not None:
+                layout2world = sc.layout2world
+                out["poses_world"] = [
+                    pose7_from_transform(layout2world @ transform_from_pose7(p)).tolist()
+                    for p in hp.poses_world()]
+        plans.append(doc)
+    return {"plans": plans}
 
 
 def open_cell(ws: Workspace) -> SimCell:

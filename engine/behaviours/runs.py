@@ -99,7 +99,7 @@ def control_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
 
 def unsafe_reasons(cell: Cell) -> list[str]:
     """Why the cell is not in a safe resting state (empty when it is): released brakes or
-    plungers, or a moving arm."""
+    plungers, a moving arm or a running screwdriver."""
     out: list[str] = []
     try:
         for name, h in cell.hexapods.items():
@@ -111,6 +111,8 @@ def unsafe_reasons(cell: Cell) -> list[str]:
             out.append("table plungers retracted")
         if cell.arm.state().moving:
             out.append("arm moving")
+        if cell.screwdriver.state().running:
+            out.append("screwdriver running")
     except DeviceError as exc:
         out.append(f"cannot read the cell: {exc}")
     return out

@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q -e '.[dev,cluster]'
 	rm -f $(VENV)/.installed-*
 	touch $@
 
@@ -27,7 +27,7 @@ test: lint
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q cython wheel setuptools pytransform3d
 	$(BIN)/python -m pip install -q --no-build-isolation movement-primitives==0.9.1
-	$(BIN)/python -m pip install -q -e '.[dev,bench]'
+	$(BIN)/python -m pip install -q -e '.[dev,cluster,bench]'
 	$(BIN)/python bench/run.py
 
 clean:

@@ -19,7 +19,8 @@ from .commands.behaviours import register as register_behaviours
 from .commands.demo import demo
 from .commands.jobs import jobs, layout_submit, worker
 from .commands.kpi import kpi
-from .commands.layout import layout
+from .commands.layout import example, layout
+from .commands.layout_search import example_search, search
 from .commands.sim import init, sim
 from .commands.skills import skills
 
@@ -63,6 +64,8 @@ cell.add_command(jobs)
 cell.add_command(kpi)
 cell.add_command(worker)
 layout.add_command(layout_submit)
+layout.add_command(search)
+example.add_command(example_search)
 
 
 def main() -> None:

@@ -131,4 +131,7 @@ LAYOUT = JobKind(LAYOUT_KIND, run_layout, summarise_layout,
 
 def registry() -> dict[str, JobKind]:
     """Every job kind the console's worker runs."""
-    return {LAYOUT.name: LAYOUT}
+    from .composition_layout_pool import LAYOUT_BATCH, LAYOUT_MULTISTART
+    from .composition_search import LAYOUT_SEARCH
+
+    return {k.name: k for k in (LAYOUT, LAYOUT_MULTISTART, LAYOUT_BATCH, LAYOUT_SEARCH)}

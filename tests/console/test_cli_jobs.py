@@ -50,7 +50,7 @@ class WorkerProcess:
 
     def wait_ready(self, timeout: float = 20.0) -> None:
         deadline = time.monotonic() + timeout
-        while b"kinds ['layout']" not in self.log.read_bytes():
+        while b"kinds ['layout'" not in self.log.read_bytes():
             assert self.proc.poll() is None, self.log.read_text()
             assert time.monotonic() < deadline, self.log.read_text()
             time.sleep(0.05)

@@ -1,0 +1,11 @@
+"""Layout search in simulation (thesis 3.2.2): search files, placed configs, metrics, reports."""
+
+from __future__ import annotations
+
+from .metrics import torque_sum, uniform_joint_trajectory
+from .report import heat_map_png, heat_map_text, summarise
+from .spec import COMPONENTS, SearchSpec, load_search, placed_config, search_from_dict
+
+__all__ = ["COMPONENTS", "SearchSpec", "heat_map_png", "heat_map_text", "load_search",
+           "placed_config", "search_from_dict", "summarise", "torque_sum",
+           "uniform_joint_trajectory"]

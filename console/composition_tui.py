@@ -32,15 +32,12 @@ CELL_VAR = "CELL_CONSOLE_CELL"
 
 def _sim_factory(root: Path) -> Callable[[], Cell]:
     def make() -> Cell:
-        from sim.cell.config import config_yaml
+        from .composition_sim import CELL_FILE, init_workspace, open_cell
 
-        from .composition_sim import CELL_FILE, open_cell
-
-        config = root / CELL_FILE
-        if not config.exists():            # first use: the default simulated cell
-            tmp = config.with_suffix(".yaml.tmp")
-            tmp.write_text(config_yaml(), encoding="utf-8")
-            tmp.replace(config)
+        if not (root / CELL_FILE).exists():
+            # First use: what `cell init` does — the default simulated cell, the example
+            # behaviours and the skills they need.
+            init_workspace(str(root))
         return cast(Cell, open_cell(Workspace(root)))
 
     return make

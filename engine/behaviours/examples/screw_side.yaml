@@ -14,6 +14,12 @@ states:
   turn:
     type: turn_table
     args: {index: $param.index}
+    transitions: {done: unwind, failed: failed}
+  unwind:
+    # Back to the home configuration in joint space: a long turn leaves the wrist wound up,
+    # and the straight approach to the tool rack would leave the arm's reach from there.
+    type: move_joint_pose
+    args: {skill: home}
     transitions: {done: pick_screwdriver, failed: failed}
   pick_screwdriver:
     type: pick_tool

@@ -86,12 +86,11 @@ from .arclength import (
     pause_index_ranges,
     speeds_and_arc_length,
 )
-from .dmp import AMPLITUDE_TOL, DMP, SCALINGS
+from .dmp import AMPLITUDE_TOL, DMP, Scaling, check_gains, gain_params
 from .errors import PauseError, ShapeError, SkillsError, ZeroLengthError
 from .speed_profile import SPEED_FITS, hermite, speed_from_phase
 
 FloatArray = NDArray[np.float64]
-Scaling = Literal["none", "amplitude"]
 SpeedFit = Literal["time", "thesis"]
 
 #: A path shorter than this times the largest coordinate magnitude has zero length.
@@ -152,10 +151,8 @@ class ALDMP:
         self.goal_ = check_vector(goal, "goal", d)
         self.start_tangent_ = (np.zeros(d) if start_tangent is None
                                else check_vector(start_tangent, "start_tangent", d))
-        self.alpha_z = check_positive(alpha_z, "alpha_z")
-        self.beta_z = check_positive(beta_z, "beta_z")
-        self.alpha_x = check_positive(alpha_x, "alpha_x")
-        self.scaling: Scaling = check_option(scaling, "scaling", SCALINGS)  # type: ignore[assignment]
+        self.alpha_z, self.beta_z, self.alpha_x, self.scaling = check_gains(
+            alpha_z, beta_z, alpha_x, scaling)
         for a in (self.weights_, self.speed_weights_, self.start_, self.goal_,
                   self.start_tangent_):
             a.setflags(write=False)
@@ -178,8 +175,7 @@ class ALDMP:
         return int(self.weights_.shape[1])
 
     def _params(self) -> dict[str, Any]:
-        return {"alpha_z": self.alpha_z, "beta_z": self.beta_z, "alpha_x": self.alpha_x,
-                "scaling": self.scaling}
+        return gain_params(self)
 
     @classmethod
     def fit(cls, t: ArrayLike, y: ArrayLike, n_weights: int = 20, n_speed_weights: int = 20, *,
@@ -224,11 +220,8 @@ class ALDMP:
         n = check_count(n_weights, "n_weights")
         m = check_count(n_speed_weights, "n_speed_weights")
         t_arr, y_arr = check_trajectory(t, y, min_samples=max(n, m, 3))
-        check_option(scaling, "scaling", SCALINGS)
+        az, bz, ax, scaling = check_gains(alpha_z, beta_z, alpha_x, scaling)
         check_option(speed_fit, "speed_fit", SPEED_FITS)
-        az = check_positive(alpha_z, "alpha_z")
-        bz = check_positive(beta_z, "beta_z")
-        ax = check_positive(alpha_x, "alpha_x")
         sdot, s = speeds_and_arc_length(t_arr, y_arr)
         length = float(s[-1])
         scale = float(np.abs(y_arr).max())

@@ -28,19 +28,20 @@ from ._validation import (
     as_float_array,
     check_array,
     check_count,
-    check_option,
     check_positive,
     check_trajectory,
 )
 from .basis import RBFBasis
 from .dmp import (
     DMP,
-    SCALINGS,
     Scaling,
     check_amplitude,
+    check_gains,
+    check_regularization,
     dmp_forcing_targets,
     dmp_rollout,
     forcing_weights_from_targets,
+    gain_params,
     n_steps_for,
 )
 from .errors import ShapeError, SkillsError, TimeError
@@ -244,8 +245,7 @@ class CartesianDMP:
         return self._position
 
     def _params(self) -> dict[str, Any]:
-        return {"alpha_z": self.alpha_z, "beta_z": self.beta_z, "alpha_x": self.alpha_x,
-                "scaling": self.scaling}
+        return gain_params(self)
 
     @classmethod
     def fit(cls, t: ArrayLike, poses: ArrayLike, n_weights: int = 20, *, alpha_z: float = 48.0,
@@ -266,13 +266,8 @@ class CartesianDMP:
         n = check_count(n_weights, "n_weights")
         t_arr, p_arr = check_trajectory(as_float_array(t, "t"), as_float_array(poses, "poses"),
                                         min_samples=max(n, 3), n_dims=7)
-        check_option(scaling, "scaling", SCALINGS)
-        az = check_positive(alpha_z, "alpha_z")
-        bz = check_positive(beta_z, "beta_z")
-        ax = check_positive(alpha_x, "alpha_x")
-        reg = float(regularization)
-        if not math.isfinite(reg) or reg < 0.0:
-            raise SkillsError(f"Expected regularization >= 0, got {regularization!r}")
+        az, bz, ax, scaling = check_gains(alpha_z, beta_z, alpha_x, scaling)
+        reg = check_regularization(regularization)
         q = make_quaternions_continuous(check_quaternion(p_arr[:, 3:], "poses[:, 3:]", ndim=2))
         pos = p_arr[:, :3]
         tau, x, f_pos = dmp_forcing_targets(t_arr, pos, az, bz, ax)

@@ -48,6 +48,29 @@ SCALINGS = ("none", "amplitude")
 AMPLITUDE_TOL = 1e-6
 
 
+
+def check_gains(alpha_z: float, beta_z: float, alpha_x: float, scaling: str
+                ) -> tuple[float, float, float, Scaling]:
+    """Validated gains ``(alpha_z, beta_z, alpha_x, scaling)`` shared by every DMP variant."""
+    checked: Scaling = check_option(scaling, "scaling", SCALINGS)  # type: ignore[assignment]
+    return (check_positive(alpha_z, "alpha_z"), check_positive(beta_z, "beta_z"),
+            check_positive(alpha_x, "alpha_x"), checked)
+
+
+def check_regularization(regularization: float) -> float:
+    """The ridge factor of :func:`dmp_fit_weights` as a float >= 0, else :class:`SkillsError`."""
+    reg = float(regularization)
+    if not math.isfinite(reg) or reg < 0.0:
+        raise SkillsError(f"Expected regularization >= 0, got {regularization!r}")
+    return reg
+
+
+def gain_params(p: DMP | Any) -> dict[str, Any]:
+    """The gain keyword arguments of primitive ``p`` (for copies and :meth:`to_dict`)."""
+    return {"alpha_z": p.alpha_z, "beta_z": p.beta_z, "alpha_x": p.alpha_x,
+            "scaling": p.scaling}
+
+
 def check_amplitude(y: FloatArray) -> None:
     """Raise :class:`SkillsError` if ``|y[-1] - y[0]|`` is tiny against the demonstrated range
     in some dimension of ``y`` (K, d): "amplitude" scaling would divide by it."""
@@ -210,10 +233,8 @@ class DMP:
         self.start_ = check_vector(start, "start", n_dims)
         self.goal_ = check_vector(goal, "goal", n_dims)
         self.duration_ = check_positive(duration, "duration")
-        self.alpha_z = check_positive(alpha_z, "alpha_z")
-        self.beta_z = check_positive(beta_z, "beta_z")
-        self.alpha_x = check_positive(alpha_x, "alpha_x")
-        self.scaling: Scaling = check_option(scaling, "scaling", SCALINGS)  # type: ignore[assignment]
+        self.alpha_z, self.beta_z, self.alpha_x, self.scaling = check_gains(
+            alpha_z, beta_z, alpha_x, scaling)
         for a in (self.weights_, self.start_, self.goal_):
             a.setflags(write=False)
 
@@ -228,8 +249,7 @@ class DMP:
         return int(self.weights_.shape[1])
 
     def _params(self) -> dict[str, Any]:
-        return {"alpha_z": self.alpha_z, "beta_z": self.beta_z, "alpha_x": self.alpha_x,
-                "scaling": self.scaling}
+        return gain_params(self)
 
     @classmethod
     def fit(cls, t: ArrayLike, y: ArrayLike, n_weights: int = 20, *, alpha_z: float = 48.0,
@@ -254,13 +274,8 @@ class DMP:
         n = check_count(n_weights, "n_weights")
         t_arr, y_arr = check_trajectory(as_float_array(t, "t"), as_float_array(y, "y"),
                                         min_samples=max(n, 3))
-        check_option(scaling, "scaling", SCALINGS)
-        reg = float(regularization)
-        if not math.isfinite(reg) or reg < 0.0:
-            raise SkillsError(f"Expected regularization >= 0, got {regularization!r}")
-        az = check_positive(alpha_z, "alpha_z")
-        bz = check_positive(beta_z, "beta_z")
-        ax = check_positive(alpha_x, "alpha_x")
+        az, bz, ax, scaling = check_gains(alpha_z, beta_z, alpha_x, scaling)
+        reg = check_regularization(regularization)
         if scaling == "amplitude":
             check_amplitude(y_arr)
         weights, tau = dmp_fit_weights(t_arr, y_arr, n, az, bz, ax, scaling, reg)

@@ -62,6 +62,14 @@ def _env(home: Path, kind: str) -> dict[str, str]:
             "TERM": "xterm-256color", "TEXTUAL_ANIMATIONS": "none"}
 
 
+def _stop_server(home: Path) -> None:
+    """Stop the cell server the console started for a temporary workspace."""
+    from console.composition_server import stop_server
+
+    with contextlib.suppress(Exception):
+        stop_server(home)
+
+
 def _drain(child: pexpect.spawn, quiet: float = 0.15) -> None:
     """Read until the console is quiet for ``quiet`` s, and forget what was read."""
     while True:
@@ -114,6 +122,7 @@ def pty_figures(kind: str, presses: int) -> dict[str, Any]:
             child.expect(pexpect.EOF, timeout=10)
         finally:
             child.close(force=True)
+            _stop_server(Path(tmp) / "ws")
     return {"cell": kind, "startup_s": startup, "key_ms_median": statistics.median(lat),
             "key_ms_max": max(lat), "key_ms_p90": sorted(lat)[int(0.9 * (len(lat) - 1))],
             "presses": presses}
@@ -222,6 +231,7 @@ def frame_figures(seconds: float) -> dict[str, Any]:
                     p.wait(10)
                 except subprocess.TimeoutExpired:
                     os.killpg(p.pid, 9)
+            _stop_server(home)
     return {"seconds": seconds, "stall_ms_max": max(stalls), "stall_ms_p99":
             sorted(stalls)[int(0.99 * (len(stalls) - 1))], "stall_ms_median":
             statistics.median(stalls), "render_ms_max": max(renders), "render_ms_median":

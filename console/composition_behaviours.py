@@ -28,6 +28,13 @@ def make_cell(kind: CellKind, workspace_root: Path,
     cannot be imported)."""
     if kind == "fake":
         return default_fake_cell()
+    from engine.remote import connect
+
+    served = connect(workspace_root)
+    if served is not None:
+        if note is not None:
+            note(f"note: running on the cell server's cell ({served.mode}, rate {served.rate:g})")
+        return cast(Cell, served)
     try:
         from sim.cell import make_sim_cell
 
@@ -47,8 +54,18 @@ def make_cell(kind: CellKind, workspace_root: Path,
 
 def keep_cell(kind: CellKind, cell: Cell, workspace_root: Path) -> None:
     """Persist the simulated cell's state after a run (nothing for the fake cell)."""
-    if kind != "sim":
+    from engine.remote import RemoteCell
+
+    if kind != "sim" or isinstance(cell, RemoteCell):   # the server keeps its own state
         return
     from .composition_sim import CELL_FILE, save_state
     if (workspace_root / CELL_FILE).is_file() and hasattr(cell, "sim_state"):
         save_state(cast(Any, cell), Workspace(workspace_root))
+
+
+def close_cell(cell: Cell) -> None:
+    """Release the cell after a command: a simulation's physics client and its ownership of the
+    workspace's cell, or a served cell's connection."""
+    close = getattr(cell, "close", None)
+    if callable(close):
+        close()

@@ -22,6 +22,7 @@ import numpy as np
 from engine.behaviours.examples import install_examples
 from engine.errors import BadInput, DeviceError
 from engine.programs import ProgramReport, move_rail, reconfigure_hexapods, turn_table
+from engine.remote import hold_cell
 from engine.store import SkillStore
 from engine.workspace import Workspace, open_workspace
 from sim.cell import SimCell, load_config, make_sim_cell
@@ -117,11 +118,28 @@ def example_plans(cell: SimCell) -> dict[str, Any] | None:
     return {"plans": plans}
 
 
-def open_cell(ws: Workspace) -> SimCell:
-    """The simulated cell of the workspace, in its persisted state."""
+def open_cell(ws: Workspace, owner: str = "a cell command") -> SimCell:
+    """The simulated cell of the workspace, in its persisted state.
+
+    The calling process becomes the owner of the workspace's cell until the cell is closed
+    (:func:`engine.remote.hold_cell`): a second process that tries — another command, or a
+    cell server — gets :class:`~engine.errors.CellBusy` naming ``owner``, instead of moving a
+    second copy of the cell and overwriting the saved state.
+    """
     path = ws.root / CELL_FILE
     if not path.exists():
         raise BadInput(f"no {CELL_FILE} in {ws.root}; run 'cell init --home {ws.root}' first")
+    lock = hold_cell(ws.root, owner)
+    try:
+        cell = _build_cell(ws, path)
+    except BaseException:
+        lock.release()
+        raise
+    cell.on_close(lock.release)
+    return cell
+
+
+def _build_cell(ws: Workspace, path: Path) -> SimCell:
     cfg = load_config(path)
     state = None
     state_path = ws.root / STATE_FILE

@@ -2,8 +2,9 @@
 the app. The only console module besides the other ``composition*`` modules that may import
 :mod:`sim`.
 
-The cell is the workspace's simulated cell (:func:`console.composition_sim.open_cell`: its
-``cell.yaml``, written with the defaults on first use, and its persisted state) unless
+The cell is the workspace's simulated cell served by the workspace's cell server
+(:mod:`console.composition_server`; started detached when none runs; on first use it writes
+the default ``cell.yaml``, the example behaviours and their skills), unless
 ``$CELL_CONSOLE_CELL=fake`` asks for the engine's scripted fake cell (instant start, no
 physics; used by the pseudo-terminal test). When the simulation cannot be imported the console
 uses the fake cell and says so in its title.
@@ -11,6 +12,7 @@ uses the fake cell and says so in its title.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -32,13 +34,12 @@ CELL_VAR = "CELL_CONSOLE_CELL"
 
 def _sim_factory(root: Path) -> Callable[[], Cell]:
     def make() -> Cell:
-        from .composition_sim import CELL_FILE, init_workspace, open_cell
+        from .composition_server import start_server
 
-        if not (root / CELL_FILE).exists():
-            # First use: what `cell init` does — the default simulated cell, the example
-            # behaviours and the skills they need.
-            init_workspace(str(root))
-        return cast(Cell, open_cell(Workspace(root)))
+        # The simulation runs in the cell server's process, never in the console's: connect
+        # to the workspace's server, starting a detached one on first use (which does what
+        # `cell init` does when the workspace is new).
+        return cast(Cell, start_server(root))
 
     return make
 
@@ -58,9 +59,7 @@ def cell_setup(ws: Workspace, kind: str | None = None
     kind = kind or os.environ.get(CELL_VAR, "sim")
     if kind == "fake":
         return default_fake_cell, None, "fake cell"
-    try:
-        import sim.cell  # noqa: F401  (the import is the availability check)
-    except ImportError:
+    if importlib.util.find_spec("pybullet") is None:   # the server would need it
         return default_fake_cell, None, "fake cell (simulation not available)"
     return _sim_factory(ws.root), render_sim, "simulated cell"
 
@@ -208,7 +207,12 @@ def save_screens(out_dir: Path) -> list[Path]:
                     await pilot.pause(3.0 if name in ("jobs", "cell") else 1.0)
                     saved.append(Path(app.save_screenshot(f"{name}.svg", path=str(out_dir))))
 
-        asyncio.run(go())
+        try:
+            asyncio.run(go())
+        finally:
+            from .composition_server import stop_server
+
+            stop_server(home)
         del job
     return saved
 

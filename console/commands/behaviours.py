@@ -25,7 +25,7 @@ from engine.behaviours.schema import AUTONOMY_LEVELS, Behaviour, BehaviourError
 from engine.behaviours.validate import check as check_tree
 from engine.errors import BadInput
 
-from ..composition_behaviours import CELL_KINDS, keep_cell, make_cell
+from ..composition_behaviours import CELL_KINDS, close_cell, keep_cell, make_cell
 from ._common import (
     CommandError,
     data_command,
@@ -107,8 +107,11 @@ def check(file: str, params: tuple[str, ...], cell_kind: str, home: str | None,
     try:
         tree = _load(home, file)
         cell = make_cell(cell_kind, workspace(home).root, note)  # type: ignore[arg-type]
-        problems = check_tree(tree, skills=_skills(home), cell=cell,
-                              params=_params(tree, params))
+        try:
+            problems = check_tree(tree, skills=_skills(home), cell=cell,
+                                  params=_params(tree, params))
+        finally:
+            close_cell(cell)
     except BehaviourError as exc:
         problems = exc.problems
         tree = None
@@ -211,8 +214,11 @@ def run(name: str, params: tuple[str, ...], autonomy: str, start_at: str | None,
                 break
     finally:
         signal.signal(signal.SIGTERM, previous)
-        if results:
-            keep_cell(cell_kind, cell, workspace(home).root)  # type: ignore[arg-type]
+        try:
+            if results:
+                keep_cell(cell_kind, cell, workspace(home).root)  # type: ignore[arg-type]
+        finally:
+            close_cell(cell)
     last = results[-1]
     doc = {"ok": all(r.ok for r in results) and len(results) == repeat,
            "runs": [r.to_dict() for r in results], **last.to_dict()}

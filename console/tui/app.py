@@ -130,7 +130,11 @@ class CellConsole(App[None]):
 
     def _mode_screens(self) -> list[Screen[Any]]:
         out: list[Screen[Any]] = []
-        for stack in self._screen_stacks.values():
+        for mode in self.MODES:
+            try:
+                stack = self.get_screen_stack(mode)
+            except KeyError:       # a screen not opened yet
+                continue
             out.extend(s for s in stack if not getattr(s, "is_modal", False))
         return out
 
@@ -157,10 +161,11 @@ class CellConsole(App[None]):
             self.notify(self.cell_error or "the cell is not connected yet", severity="warning")
             return False
         fut = self.driver.submit(fn)
-        self._deliver(fut, done)
+        self.deliver(fut, done)
         return True
 
-    def _deliver(self, fut: Future[Any], done: ResultCallback | None) -> None:
+    def deliver(self, fut: Future[Any], done: ResultCallback | None) -> None:
+        """Post ``done(result, error)`` to the UI thread when ``fut`` finishes."""
         def finished(f: Future[Any]) -> None:
             err = f.exception()
             self.post_message(CellResult(done, None if err else f.result(), err))

@@ -1,5 +1,8 @@
 """The console's link to the cell: one thread owns the :class:`~engine.ports.Cell`.
 
+For the simulated cell that cell is a :class:`~engine.remote.RemoteCell`: the physics runs in
+the cell server's process and lets time pass there; this thread only reads and commands it.
+
 Device calls never run on the UI's event loop. The driver thread
 
 * executes commands submitted from the UI (:meth:`CellDriver.submit`, returns a
@@ -31,6 +34,7 @@ from engine.clock import WallClock
 from engine.errors import DeviceError
 from engine.events import DeviceEvent, WristEvent
 from engine.ports import Cell
+from engine.remote import read_cell
 
 FloatArray = NDArray[np.float64]
 T = TypeVar("T")
@@ -110,22 +114,19 @@ class CellSnapshot:
 
 def snapshot_from_cell(cell: Cell, *, recording: bool = False, n_samples: int = 0,
                        status: dict[str, Any] | None = None) -> CellSnapshot:
-    """Read every device once into a :class:`CellSnapshot`."""
-    arm = cell.arm.state()
-    tc = cell.tool_changer.state()
-    rail = cell.rail.state()
-    table = cell.table.state()
+    """Read every device once into a :class:`CellSnapshot` (one request for a served cell)."""
+    r = read_cell(cell)
+    arm, tc, rail, table = r.arm, r.tool_changer, r.rail, r.table
     return CellSnapshot(
-        time=float(cell.clock.now()), q=np.array(arm.q, dtype=float),
+        time=float(r.time), q=np.array(arm.q, dtype=float),
         tool_pose=np.array(arm.tool_pose, dtype=float),
         gravity_compensation=bool(arm.gravity_compensation), moving=bool(arm.moving),
         protective_stop=str(arm.protective_stop), locked=bool(tc.locked), air=bool(tc.air),
         attached=str(tc.attached), rail_position=float(rail.position),
         rail_brakes=bool(rail.brakes_engaged), table_index=table.index,
         table_angle=float(table.angle), plungers=bool(table.plungers_engaged),
-        hexapod_brakes={n: bool(h.state().brakes_engaged) for n, h in cell.hexapods.items()},
-        leds={str(k): bool(v) for k, v in cell.wrist.leds().items()},
-        recording=recording, n_samples=n_samples, status=dict(status or {}))
+        hexapod_brakes={n: bool(h.brakes_engaged) for n, h in r.hexapods.items()},
+        leds=dict(r.leds), recording=recording, n_samples=n_samples, status=dict(status or {}))
 
 
 @dataclass
@@ -195,7 +196,10 @@ class CellDriver:
         self.quiet_period = float(quiet_period)
         self._posted_key: tuple[Any, ...] | None = None
         self._posted_at = 0.0
-        self.simulated_clock = not isinstance(cell.clock, WallClock)
+        # A wall clock (hardware) and a served cell's clock (the server lets time pass) run by
+        # themselves; a local simulated clock is advanced here, in real time.
+        self.simulated_clock = not (isinstance(cell.clock, WallClock)
+                                    or getattr(cell.clock, "realtime", False))
 
     # -- life cycle -------------------------------------------------------------------------
     def start(self) -> None:

@@ -13,6 +13,7 @@ fresh cell into it.
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -62,6 +63,7 @@ class SimCell:
                  ) -> None:
         self.config = config
         self.name = config.name
+        self._on_close: list[Callable[[], None]] = []
         self.core = CellCore(config, seed)
         c = self.core
         self.clock = SimClock(lambda: c.time, c.advance)
@@ -97,8 +99,15 @@ class SimCell:
 
     # ------------------------------------------------------------ lifetime
     def close(self) -> None:
-        """Disconnect the physics client."""
+        """Disconnect the physics client (then call the :meth:`on_close` callbacks)."""
         self.core.world.close()
+        callbacks, self._on_close = self._on_close, []
+        for fn in callbacks:
+            fn()
+
+    def on_close(self, fn: Callable[[], None]) -> None:
+        """Call ``fn()`` once when the cell is closed (e.g. to release its owner lock)."""
+        self._on_close.append(fn)
 
     def __enter__(self) -> SimCell:
         return self

@@ -1,12 +1,18 @@
 """The ``cell`` fixture: one fresh cell per test, over every implementation of the ports.
 
 "fake" is :func:`engine.fake.default_fake_cell`; "sim" is ``sim.cell.make_sim_cell(config=None,
-seed=0)`` and is skipped (with the reason) while that factory does not exist.
+seed=0)`` and is skipped (with the reason) while that factory does not exist. "remote-fake" and
+"remote-sim" are the same cells served by an :class:`engine.remote.CellServer` (lockstep, a real
+Unix socket) and used through a :class:`engine.remote.RemoteCell`: every rule holds over the
+wire too.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
+import shutil
+import tempfile
 from collections.abc import Iterator
 from typing import Any
 
@@ -14,11 +20,42 @@ import pytest
 
 from engine.fake import default_fake_cell
 
-IMPLEMENTATIONS = ("fake", "sim")
+IMPLEMENTATIONS = ("fake", "sim", "remote-fake", "remote-sim")
+
+
+class ServedCell:
+    """A served cell's client that stops its server on close."""
+
+    def __init__(self, inner: Any) -> None:
+        from engine.remote import CellServer, RemoteCell
+        from engine.remote.info import new_authkey
+
+        self.folder = tempfile.mkdtemp(prefix="acell-")
+        key = bytes.fromhex(new_authkey())
+        self.inner = inner
+        self.server = CellServer(inner, os.path.join(self.folder, "s.sock"), key,
+                                 mode="lockstep")
+        self.server.start()
+        self.remote = RemoteCell(self.server.address, key)
+
+    def close(self) -> None:
+        self.remote.close()
+        self.server.stop()
+        close = getattr(self.inner, "close", None)
+        if callable(close):
+            close()
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+_SERVED: dict[int, ServedCell] = {}
 
 
 def make_cell(implementation: str) -> Any:
     """A fresh default cell of ``implementation`` (skips when the sim is not there yet)."""
+    if implementation.startswith("remote-"):
+        served = ServedCell(make_cell(implementation.removeprefix("remote-")))
+        _SERVED[id(served.remote)] = served
+        return served.remote
     if implementation == "fake":
         return default_fake_cell()
     try:
@@ -37,6 +74,10 @@ def make_cell(implementation: str) -> Any:
 def cell(request: pytest.FixtureRequest) -> Iterator[Any]:
     c = make_cell(request.param)
     yield c
+    served = _SERVED.pop(id(c), None)
+    if served is not None:
+        served.close()
+        return
     close = getattr(c, "close", None)
     if callable(close):
         close()

@@ -7,9 +7,9 @@ import re
 from pathlib import Path
 
 import numpy as np
+from _screen_text import screen_text
 from _tui_helpers import fake_app, ready, run, settle, until
 
-from console.tui.screen_text import screen_text
 from engine.store import Skill
 from skills import ALDMP
 

@@ -24,12 +24,12 @@ class HistoryDialog(ModalScreen[int | None]):
 
     def __init__(self, name: str, current: SkillInfo, history: list[SkillInfo]) -> None:
         super().__init__()
-        self._name = name
+        self.skill_name = name
         self._rows = [current, *reversed(history)]
 
     def compose(self) -> ComposeResult:
         with Vertical():
-            yield Label(f"History of {self._name} (Enter restore · Esc close)")
+            yield Label(f"History of {self.skill_name} (Enter restore · Esc close)")
             yield DataTable(cursor_type="row")
 
     def on_mount(self) -> None:

@@ -1,4 +1,9 @@
-"""The current screen as plain text (for tests, the pseudo-terminal check and debugging)."""
+"""The current screen as plain text, for tests.
+
+Textual 8 has no public plain-text export (``App.export_screenshot`` returns SVG and is built on
+the same compositor call), so this test helper reads the compositor directly; textual is pinned
+in pyproject.toml.
+"""
 
 from __future__ import annotations
 

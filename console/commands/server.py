@@ -1,0 +1,87 @@
+"""``cell server``: the process that owns the workspace's simulated cell.
+
+The console starts it when it opens (and leaves it running when it closes, so runs go on);
+``cell run`` uses it when it runs, so the console shows the run's motion. Without a server,
+``cell run`` and ``cell sim`` simulate the cell in their own process.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import click
+
+from console import composition_server as comp
+
+from ._common import emit, handle_errors, home_option, json_option, workspace
+
+_MODE_HELP = ("realtime: cell time passes by itself at --rate (what the console shows); "
+              "lockstep: time passes only while a client waits (as fast as possible; for "
+              "headless batches).")
+
+
+@click.group("server")
+def server() -> None:
+    """Start, stop or inspect the workspace's cell server.
+
+    \b
+    The server owns the simulated cell: the console, `cell run` and scripts are its clients
+    and all act on the one cell. It keeps running when the console closes (runs go on) and
+    saves the cell's state every few seconds and when it stops.
+    """
+
+
+@server.command("start")
+@click.option("--mode", type=click.Choice(["realtime", "lockstep"]), default="realtime",
+              show_default=True, help=_MODE_HELP)
+@click.option("--rate", type=click.FloatRange(min=0.01, max=1000.0), default=1.0,
+              show_default=True, help="Cell seconds per wall second in realtime mode.")
+@click.option("--foreground", is_flag=True,
+              help="Serve in this process until Ctrl+C or SIGTERM (for systemd); by default "
+              "the server is started detached and this command returns once it answers.")
+@home_option
+@json_option
+@handle_errors
+def start(mode: str, rate: float, foreground: bool, home: str | None, as_json: bool) -> None:
+    """Start the cell server of the workspace (the first start builds the workspace)."""
+    root = workspace(home).root
+    if foreground:
+        comp.serve(str(root), mode=mode, rate=rate)  # type: ignore[arg-type]
+        return
+    t0 = time.monotonic()
+    remote = comp.start_server(root, mode=mode, rate=rate)  # type: ignore[arg-type]
+    remote.close()
+    st = comp.server_status(root)
+    st["start_s"] = time.monotonic() - t0
+    emit(st, as_json, lambda: click.echo(_status_line(st)))
+
+
+@server.command("stop")
+@home_option
+@json_option
+@handle_errors
+def stop(home: str | None, as_json: bool) -> None:
+    """Stop the cell server (it safe-stops the cell: brakes engaged, arm holding; and saves
+    the cell's state). Runs using it fail with a lost-connection error."""
+    res = comp.stop_server(workspace(home).root)
+    emit(res, as_json, lambda: click.echo(f"cell server pid {res['pid']} stopped"
+                                          if res["stopped"] else res["reason"]))
+
+
+@server.command("status")
+@home_option
+@json_option
+@handle_errors
+def status(home: str | None, as_json: bool) -> None:
+    """Whether the server runs, its mode, uptime, clients and real-time factor."""
+    st = comp.server_status(workspace(home).root)
+    emit(st, as_json, lambda: click.echo(_status_line(st)))
+
+
+def _status_line(st: dict[str, Any]) -> str:
+    if not st.get("running"):
+        return f"no cell server runs for {st['home']} (the console starts one)"
+    return (f"cell server pid {st['pid']}: {st['label']} {st['cell']!r}, {st['mode']} rate "
+            f"{st['rate']:g}, up {st['uptime']:.0f} s, cell time {st['cell_time']:.1f} s "
+            f"(x{st['rtf']:.2f}), {st['sessions']} client(s)")

@@ -1,0 +1,160 @@
+"""Composition root of the cell server (``cell server``): the workspace's simulated cell served
+to the console, behaviour runs and scripts (:mod:`engine.remote`).
+
+The server process owns the simulation (and the workspace's ``cell.owner.lock``); it is started
+by the console when none runs (detached: a new session, so closing the console or losing the
+SSH connection does not stop it, nor the runs that use it), or by ``cell server start``. It
+saves the cell's state (``sim_state.json``) every few seconds while clients act on it and when
+it stops (SIGTERM or SIGINT: ``cell server stop``); at stop it safe-stops the cell.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from engine.errors import CellBusy, DeviceFault
+from engine.remote import (
+    CellServer,
+    RemoteCell,
+    ServerInfo,
+    ServerMode,
+    connect,
+    read_info,
+    remove_info,
+    socket_address,
+    write_info,
+)
+from engine.remote.info import new_authkey
+from engine.workspace import Workspace, open_workspace
+
+RUN_CLI = "from console.cli import main; main()"
+#: Log of the detached server, inside the workspace.
+SERVER_LOG = Path("logs") / "cell-server.log"
+#: Seconds the console waits for a server it started (first use builds the workspace).
+START_TIMEOUT = 120.0
+
+
+def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
+          ready: Any = None) -> None:
+    """Serve the workspace's simulated cell until SIGTERM/SIGINT (blocks).
+
+    ``ready(info)`` (optional) is called once the server listens.
+    """
+    from .composition_sim import CELL_FILE, init_workspace, open_cell, save_state
+
+    ws = open_workspace(home)
+    if not (ws.root / CELL_FILE).exists():
+        init_workspace(str(ws.root))      # first use: what `cell init` does
+    cell = open_cell(ws, owner="the cell server")
+    address = socket_address(ws.root)
+    Path(address).unlink(missing_ok=True)   # we own the cell: an old socket is stale
+    key = new_authkey()
+    server = CellServer(cell, address, bytes.fromhex(key), mode=mode, rate=rate,
+                        persist=lambda c: save_state(c, ws))  # type: ignore[arg-type]
+
+    def stop(signum: int, frame: FrameType | None) -> None:
+        server.stop()
+
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        server.start()
+        info = ServerInfo(os.getpid(), address, key, mode, rate, "simulated cell", time.time())
+        write_info(ws.root, info)
+        print(f"cell server pid {info.pid} serving {cell.name} on {address} ({mode}, rate "
+              f"{rate:g})", flush=True)
+        if ready is not None:
+            ready(info)
+        server.serve_forever()
+    finally:
+        server.stop()
+        remove_info(ws.root, os.getpid())
+        Path(address).unlink(missing_ok=True)
+        cell.close()
+        for s, h in previous.items():
+            signal.signal(s, h)
+        print(f"cell server pid {os.getpid()} stopped; state saved", flush=True)
+
+
+def start_server(root: Path, *, mode: ServerMode = "realtime", rate: float = 1.0,
+                 timeout: float = START_TIMEOUT) -> RemoteCell:
+    """A client of the workspace's cell server, starting a detached one when none answers.
+
+    Raises :class:`~engine.errors.CellBusy` when another process owns the cell and
+    :class:`~engine.errors.DeviceFault` when the server did not come up (with its last log
+    line).
+    """
+    remote = connect(root)
+    if remote is not None:
+        return remote
+    log = root / SERVER_LOG
+    log.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-c", RUN_CLI, "server", "start", "--foreground", "--home",
+           str(root), "--mode", mode, "--rate", repr(rate)]
+    with log.open("a", encoding="utf-8") as out:
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=out,
+                                stderr=subprocess.STDOUT, start_new_session=True,
+                                cwd=str(root))
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        remote = connect(root)
+        if remote is not None:
+            return remote
+        if proc.poll() is not None:
+            last = _last_line(log)
+            if "in use by" in last:
+                raise CellBusy(last.removeprefix("error: "))
+            raise DeviceFault(f"the cell server did not start: {last} (log {log})")
+        time.sleep(0.1)
+    proc.terminate()
+    raise DeviceFault(f"the cell server did not answer within {timeout:.0f} s (log {log})")
+
+
+def _last_line(path: Path) -> str:
+    try:
+        lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip()]
+    except OSError:
+        return "no log"
+    return lines[-1] if lines else "no output"
+
+
+def server_status(root: Path) -> dict[str, Any]:
+    """``{"running": bool, ...}``: pid, socket, mode, rate, uptime, cell time and the real-time
+    factor achieved when it runs."""
+    remote = connect(root, timeout=2.0)
+    info = read_info(root)
+    if remote is None or info is None:
+        return {"running": False, "home": str(root)}
+    try:
+        stats = remote.server_stats()
+    finally:
+        remote.close()
+    return {"running": True, "home": str(root), **info.to_dict(), **stats}
+
+
+def stop_server(root: Path, timeout: float = 20.0) -> dict[str, Any]:
+    """Stop the workspace's server (SIGTERM; it safe-stops the cell and saves its state)."""
+    info = read_info(root)
+    remote = connect(root, timeout=2.0)
+    if info is None or remote is None:
+        remove_info(root)
+        return {"stopped": False, "reason": "no cell server runs for this workspace"}
+    remote.close()
+    os.kill(info.pid, signal.SIGTERM)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if read_info(root) is None:
+            return {"stopped": True, "pid": info.pid}
+        time.sleep(0.1)
+    raise DeviceFault(f"the cell server (pid {info.pid}) did not stop within {timeout:.0f} s")
+
+
+def served_cell(ws: Workspace) -> RemoteCell | None:
+    """The workspace's running server as a cell, or None."""
+    return connect(ws.root)

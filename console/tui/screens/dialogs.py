@@ -1,17 +1,23 @@
-"""Modal dialogs: save a capture (name and kind), confirm (y/n), ask for text."""
+"""Modal dialogs: save a capture (name and kind), confirm (y/n), confirm overwriting a
+calibrated frame, ask for text."""
 
 from __future__ import annotations
 
+import numpy as np
+from numpy.typing import ArrayLike
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label, Select
 
+from engine.programs.moves import pose_distance
+
 _DIALOG_CSS = """
 {name} {{ align: center middle; }}
 {name} > Vertical {{ width: 70; max-width: 95%; height: auto; border: thick $accent;
                      background: $surface; padding: 1 2; }}
+{name} Label {{ width: 100%; }}
 {name} Label.title {{ text-style: bold; margin-bottom: 1; }}
 {name} Label.hint {{ color: $text-muted; margin-top: 1; }}
 """
@@ -75,6 +81,75 @@ class ConfirmDialog(ModalScreen[bool]):
 
     def action_answer(self, yes: bool) -> None:
         self.dismiss(yes)
+
+
+def frame_overwrite_text(name: str, stored_pose: ArrayLike, new_pose: ArrayLike, version: int,
+                         written_by: str, written_at: str) -> str:
+    """Body of :class:`OverwriteFrameDialog`: who stored the frame, both positions, the change.
+
+    Parameters
+    ----------
+    name : str
+        Component name.
+    stored_pose, new_pose : array_like, shape (7,)
+        Stored and new frame [x, y, z, qw, qx, qy, qz] in the world frame (m, unit quaternion).
+    version : int
+        Version of the stored frame.
+    written_by, written_at : str
+        ``user@host`` and UTC ISO 8601 time of the stored version.
+
+    Returns
+    -------
+    str
+        Plain text (no markup): positions in mm, the position change in mm and the rotation
+        change in degrees (angle of the relative rotation).
+    """
+    old = np.asarray(stored_pose, dtype=np.float64)
+    new = np.asarray(new_pose, dtype=np.float64)
+    d_pos, d_rot = pose_distance(old, new)
+    when = written_at[:19].replace("T", " ") + " UTC" if written_at else "an unknown time"
+
+    def row(label: str, pose: np.ndarray) -> str:
+        x, y, z = pose[:3] * 1e3
+        return f"{label:<8}{x:>11.2f}{y:>11.2f}{z:>11.2f}"
+
+    return (f"'{name}' has a calibrated frame: version {version}, stored by "
+            f"{written_by or 'unknown'} at {when}.\n"
+            f"{'':<8}{'x mm':>11}{'y mm':>11}{'z mm':>11}\n"
+            f"{row('stored', old)}\n{row('new', new)}\n"
+            f"Change: {d_pos * 1e3:.2f} mm in position, {np.degrees(d_rot):.2f}° in rotation.\n"
+            f"Overwrite it with the new pose? Version {version} stays in the history.")
+
+
+class OverwriteFrameDialog(ModalScreen[bool]):
+    """Ask before replacing a component's calibrated frame: ``y`` overwrites, ``n`` or Escape
+    keeps the stored one. Shows the stored and the new pose (see :func:`frame_overwrite_text`).
+
+    Dismisses with True (overwrite) or False (keep).
+    """
+
+    DEFAULT_CSS = _DIALOG_CSS.format(name="OverwriteFrameDialog")
+    BINDINGS = [Binding("y", "answer(True)", "Overwrite"), Binding("n", "answer(False)", "Keep"),
+                Binding("escape", "answer(False)", "Keep", show=False)]
+
+    def __init__(self, name: str, stored_pose: ArrayLike, new_pose: ArrayLike, version: int,
+                 written_by: str, written_at: str) -> None:
+        super().__init__()
+        self.component = name
+        self.stored_pose = np.array(stored_pose, dtype=np.float64)
+        self.new_pose = np.array(new_pose, dtype=np.float64)
+        self._body = frame_overwrite_text(name, self.stored_pose, self.new_pose, version,
+                                          written_by, written_at)
+
+    def compose(self) -> ComposeResult:
+        with Vertical():
+            yield Label(f"Overwrite the frame of {self.component}?", classes="title",
+                        markup=False)
+            yield Label(self._body, markup=False)
+            yield Label("y overwrite · n keep the stored frame", classes="hint")
+
+    def action_answer(self, overwrite: bool) -> None:
+        self.dismiss(overwrite)
 
 
 class PromptDialog(ModalScreen[str | None]):

@@ -45,7 +45,7 @@ from ..widgets.guide_bar import GuideBar
 from ..widgets.journal_log import JournalLog
 from ..widgets.robot_state import RobotState
 from ..widgets.wrist_panel import WristPanel
-from .dialogs import ConfirmDialog, PromptDialog, SaveCaptureDialog
+from .dialogs import ConfirmDialog, OverwriteFrameDialog, PromptDialog, SaveCaptureDialog
 
 if TYPE_CHECKING:
     from ..app import CellConsole
@@ -216,7 +216,7 @@ class TeachScreen(Screen[None]):
         delta = np.zeros(n)
         delta[bar.axis % n] = sign * bar.step
         fut = self.console.driver.jog(bar.mode, delta)
-        self.console._deliver(fut, self._jogged)
+        self.console.deliver(fut, self._jogged)
 
     def _jogged(self, result: Any, error: BaseException | None) -> None:
         if error is not None:
@@ -230,11 +230,11 @@ class TeachScreen(Screen[None]):
             return
         if not self.recording:
             self.recording = True
-            self.console._deliver(driver.start_recording(), None)
+            self.console.deliver(driver.start_recording(), None)
             self.query_one("#presses", JournalLog).add("[red]● recording[/]")
             return
         self.recording = False
-        self.console._deliver(driver.stop_recording(), self._recorded)
+        self.console.deliver(driver.stop_recording(), self._recorded)
 
     def _recorded(self, rec: Recording | None, error: BaseException | None) -> None:
         snap = self.console.snapshot
@@ -320,7 +320,9 @@ class TeachScreen(Screen[None]):
 
     # -- calibration ------------------------------------------------------------------------
     def action_calibrate(self) -> None:
-        """Store the frame of the component the tool changer is latched onto (thesis 3.2)."""
+        """Store the frame of the component the tool changer is latched onto (thesis 3.2);
+        a component that already has a calibrated frame asks first (never overwrites silently).
+        """
         if not self.console.require_control():
             return
         snap = self.console.snapshot
@@ -328,19 +330,50 @@ class TeachScreen(Screen[None]):
             self.notify("calibrate: latch onto the component first (guide the flange onto its "
                         "coupling, switch 2 to lock)", severity="warning")
             return
+        pose = snap.tool_pose.copy()
 
         def named(name: str | None) -> None:
             if name:
-                self._calibrate(name, snap.tool_pose.copy())
+                self._check_and_calibrate(name, pose)
 
         self.app.push_screen(PromptDialog("Calibrate component: store the flange pose as its "
                                           "frame", value=snap.attached), named)
 
-    @work(thread=True, group="calibrate", exit_on_error=False)
-    def _calibrate(self, name: str, pose: np.ndarray) -> None:
-        frames = VersionedTable(self.console.ctx.store.db, "frames", write_stamp, noun="frame")
+    def _frames(self) -> VersionedTable:
+        """Calibrated frames in the store (versioned: an overwritten frame stays in history)."""
+        return VersionedTable(self.console.ctx.store.db, "frames", write_stamp, noun="frame")
+
+    def _check_and_calibrate(self, name: str, pose: np.ndarray) -> None:
+        """Store ``pose`` (7,) as ``name``'s frame; an existing frame opens a confirmation."""
         try:
-            rec = frames.put(name, {"pose": pose.tolist()}, overwrite=True)
+            stored = self._frames().get(name)
+        except NotFound:
+            self._calibrate(name, pose, None)
+            return
+        except EngineError as exc:
+            self.notify(f"calibration not stored: {exc}", severity="error")
+            return
+
+        def answered(overwrite: bool | None) -> None:
+            if overwrite:
+                self._calibrate(name, pose, stored.version)
+            else:
+                self.notify(f"calibration not stored; the frame of {name} is unchanged "
+                            f"(version {stored.version})")
+
+        self.app.push_screen(OverwriteFrameDialog(
+            name, stored.body["pose"], pose, stored.version, stored.written_by,
+            stored.written_at), answered)
+
+    @work(thread=True, group="calibrate", exit_on_error=False)
+    def _calibrate(self, name: str, pose: np.ndarray, expected: int | None) -> None:
+        """Write the frame (off the UI thread), then set it on the cell; a lost race asks
+        again."""
+        try:
+            rec = self._frames().put(name, {"pose": pose.tolist()}, expected_version=expected)
+        except Conflict:
+            self.app.call_from_thread(self._check_and_calibrate, name, pose)
+            return
         except EngineError as exc:
             self.app.call_from_thread(self.notify, f"calibration not stored: {exc}",
                                       severity="error")

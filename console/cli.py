@@ -20,7 +20,9 @@ from .commands.demo import demo
 from .commands.jobs import jobs, layout_submit, worker
 from .commands.kpi import kpi
 from .commands.layout import example, layout
+from .commands.layout_multi import batch, multistart
 from .commands.layout_search import example_search, search
+from .commands.server import server
 from .commands.sim import init, sim
 from .commands.skills import skills
 
@@ -63,8 +65,11 @@ register_behaviours(cell)
 cell.add_command(jobs)
 cell.add_command(kpi)
 cell.add_command(worker)
+cell.add_command(server)
 layout.add_command(layout_submit)
 layout.add_command(search)
+layout.add_command(multistart)
+layout.add_command(batch)
 example.add_command(example_search)
 
 

@@ -5,10 +5,15 @@ local Ray with ``num_cpus=2`` (the cell PC) and shuts it down on :meth:`RayPool.
 address (``"auto"``, ``"ray://head:10001"``) joins an existing cluster, which outlives us
 (:meth:`RayPool.close` disconnects). A pool made while Ray is already initialised in this
 process uses that connection and leaves it open.
-Each item is one task ``@ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)``
-(research note ecosystem.md section 7: a worker that dies is retried by Ray, an exception in
-``fn`` is a result, not a retry). Ray keeps its worker processes between tasks, so the per-process
-cache :func:`engine.parallel.warm` keeps simulations and robot models warm there too.
+Each item is one task ``@ray.remote(num_cpus=1, max_retries=0, retry_exceptions=False)``
+(research note ecosystem.md section 7: a worker that dies is retried, an exception in ``fn`` is a
+result, not a retry). The retries are ours, not Ray's: a task whose worker process or node died
+(:data:`RETRYABLE`: ``WorkerCrashedError``, ``NodeDiedError``, ``OutOfMemoryError``,
+``ObjectLostError``) is submitted again by :meth:`RayPool.map`, up to ``max_retries`` extra
+attempts, exactly as :class:`engine.parallel.LocalPool` does, so ``Result.attempts`` counts the
+attempts truthfully (Ray's internal retries are invisible to the driver). Ray keeps its worker
+processes between tasks, so the per-process cache :func:`engine.parallel.warm` keeps simulations
+and robot models warm there too.
 
 Work submitted from a driver dies with the driver: for a run that must outlive an SSH session,
 submit it as a store job (``cell layout search --submit``, run by ``cell worker`` under
@@ -25,7 +30,11 @@ from engine.errors import BadInput
 
 from .parallel import CANCELLED, MAX_RETRIES, OnResult, Result, call_task
 
-__all__ = ["RayPool", "ray_available"]
+__all__ = ["RETRYABLE", "RayPool", "ray_available"]
+
+#: Names of the ``ray.exceptions`` of a task whose worker (or node, or result) was lost: the
+#: task is submitted again. Any other ``RayError`` ends the task with ``ok=False``.
+RETRYABLE = ("WorkerCrashedError", "NodeDiedError", "OutOfMemoryError", "ObjectLostError")
 
 _remote: Any = None
 _done_init: set[int] = set()
@@ -48,6 +57,11 @@ def _run(fn: Callable[[Any], Any], item: Any,
     return call_task(fn, item)
 
 
+def _died(exc: Exception, what: str = "worker died") -> str:
+    """``Result.error`` of a task Ray could not run: ``"worker died: Type: message"``."""
+    return f"{what}: {type(exc).__name__}: {exc}"[:2000]
+
+
 class RayPool:
     """Tasks on Ray (see the module docstring).
 
@@ -61,12 +75,15 @@ class RayPool:
         Run once per Ray worker process before its first task of this pool.
     num_cpus : int
         CPUs of the local Ray (``address="local"`` only).
+    max_retries : int
+        Extra attempts of a task whose worker died (:data:`RETRYABLE`).
     """
 
     name = "ray"
 
     def __init__(self, address: str, *, n_workers: int | None = None,
-                 initializer: Callable[[], None] | None = None, num_cpus: int = 2) -> None:
+                 initializer: Callable[[], None] | None = None, num_cpus: int = 2,
+                 max_retries: int = MAX_RETRIES) -> None:
         try:
             import ray
         except ImportError:
@@ -75,6 +92,7 @@ class RayPool:
         global _remote
         self.address = address
         self.initializer = initializer
+        self.max_retries = int(max_retries)
         self._owns = False
         if not ray.is_initialized():
             if address == "local":
@@ -85,8 +103,7 @@ class RayPool:
                 ray.init(address=address, log_to_driver=False)
                 self._owns = True
         if _remote is None:
-            _remote = ray.remote(num_cpus=1, max_retries=MAX_RETRIES,
-                                 retry_exceptions=False)(_run)
+            _remote = ray.remote(num_cpus=1, max_retries=0, retry_exceptions=False)(_run)
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.n_workers = int(n_workers) if n_workers else cpus
 
@@ -95,32 +112,46 @@ class RayPool:
             cancel: threading.Event | None = None) -> list[Result]:
         import ray
 
-        refs = [_remote.remote(fn, item, self.initializer) for item in items]
-        index = {ref: i for i, ref in enumerate(refs)}
+        retryable = tuple(getattr(ray.exceptions, n) for n in RETRYABLE
+                          if hasattr(ray.exceptions, n))
+        todo = list(items)
+        attempts = dict.fromkeys(range(len(todo)), 0)
+        index: dict[Any, int] = {}  # ObjectRef of the current attempt -> item index
         results: dict[int, Result] = {}
-        waiting = list(refs)
-        while waiting:
-            if cancel is not None and cancel.is_set():
-                break
-            done, waiting = ray.wait(waiting, num_returns=1, timeout=0.1)
-            for ref in done:
-                i = index[ref]
-                try:
-                    ok, value = ray.get(ref)
-                    res = Result(i, ok, value if ok else None, "" if ok else value)
-                except ray.exceptions.RayError as exc:  # retries exhausted
-                    res = Result(i, False, None, f"worker died: {type(exc).__name__}: {exc}"[:2000],
-                                 MAX_RETRIES + 1)
-                results[i] = res
-                if on_result is not None:
-                    on_result(res)
-        for ref in waiting:
-            ray.cancel(ref, force=True)
-            res = Result(index[ref], False, None, CANCELLED)
+
+        def submit(i: int) -> None:
+            attempts[i] += 1
+            index[_remote.remote(fn, todo[i], self.initializer)] = i
+
+        def finish(res: Result) -> None:
             results[res.index] = res
             if on_result is not None:
                 on_result(res)
-        return [results[i] for i in range(len(refs))]
+
+        for i in range(len(todo)):
+            submit(i)
+        while index:
+            if cancel is not None and cancel.is_set():
+                break
+            done, _ = ray.wait(list(index), num_returns=1, timeout=0.1)
+            for ref in done:
+                i = index.pop(ref)
+                try:
+                    ok, value = ray.get(ref)
+                except retryable as exc:  # the worker died: run the task again
+                    if attempts[i] > self.max_retries:
+                        finish(Result(i, False, None, _died(exc), attempts[i]))
+                    else:
+                        submit(i)
+                    continue
+                except ray.exceptions.RayError as exc:  # not a lost worker: no retry
+                    finish(Result(i, False, None, _died(exc, "ray error"), attempts[i]))
+                    continue
+                finish(Result(i, ok, value if ok else None, "" if ok else value, attempts[i]))
+        for ref, i in sorted(index.items(), key=lambda kv: kv[1]):  # cancelled
+            ray.cancel(ref, force=True)
+            finish(Result(i, False, None, CANCELLED, attempts[i]))
+        return [results[i] for i in range(len(todo))]
 
     def close(self) -> None:
         import ray

@@ -1,0 +1,270 @@
+"""``cell layout multistart`` and ``cell layout batch``: layout optimisation on the task pool.
+
+* ``multistart PROBLEM.yaml``: best of K starts (thesis 3.1/4.2), one pool task per start; the
+  start points and the choice of the best are those of ``cell layout solve`` with the same seed.
+* ``batch PROBLEM.yaml...``: one pool task per problem, each the full ``cell layout solve``.
+
+The pool (:func:`engine.parallel.make_pool`) is local spawned processes, or Ray with
+``--cluster local|ADDRESS`` (``$CELL_CLUSTER``). ``--submit`` queues the run as a job instead
+(kinds ``layout_multistart`` / ``layout_batch``) for ``cell worker``; the job's parameters keep
+``--cluster`` and ``--workers``, so the worker runs it on the same pool.
+
+Exit codes: 0 a valid layout (batch: for every problem), 1 none (batch: for some problem),
+2 bad input. Progress (one line per finished start or problem) goes to stderr.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+
+from engine.errors import BadInput
+
+from ._common import data_command, emit, note
+
+#: Exit code when no start (multistart) or not every problem (batch) gave a valid layout.
+NO_VALID_LAYOUT = 1
+
+_CLUSTER_HELP = ("Run on Ray: 'local' (a private 2-CPU Ray on this machine) or a Ray address "
+                 "('auto', 'ray://head:10001'); needs adaptive-cell[cluster]. Default: local "
+                 "processes. Env: $CELL_CLUSTER. Stored in the job with --submit.")
+_WORKERS_HELP = ("Local worker processes (default: CPUs; with --cluster, Ray schedules on "
+                 "the cluster's CPUs); stored in the job with --submit.")
+_SUBMIT_HELP = ("Queue as a background job for `cell worker` and print its id (the run "
+                "survives the end of the SSH session); follow it with `cell jobs watch ID`, "
+                "fetch it with `cell jobs result ID`.")
+
+
+def _fmt(v: Any, spec: str = ".6g") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def _pool(cluster: str | None, workers: int | None) -> Any:
+    from engine.parallel import make_pool
+
+    try:
+        return make_pool(cluster, workers)
+    except (ConnectionError, RuntimeError, TimeoutError) as exc:
+        raise BadInput(f"cannot use the cluster {cluster!r}: {exc}") from None
+
+
+def _run_line(prefix: str, v: dict[str, Any]) -> str:
+    return (f"{prefix}: {v.get('status')}, objective {_fmt(v.get('objective'))}, violation "
+            f"{_fmt(v.get('max_violation'), '.1e')}, {_fmt(v.get('seconds'), '.2f')} s")
+
+
+# -- cell layout multistart -------------------------------------------------------------------
+def _print_multistart(doc: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    table = Table(title=f"layout multi-start {doc['problem']}: {doc['starts']} starts "
+                        f"({doc['pool']}, {doc['workers']} workers, {doc['wall']:.1f} s)")
+    for col in ("start", "best", "status", "it", "objective", "violation", "s", "valid"):
+        table.add_column(col)
+    for r in doc["runs"]:
+        table.add_row(str(r["start"] + 1), "*" if r["start"] == doc["best_start"] else "",
+                      str(r["status"]).replace("Solve_", "")[:40], _fmt(r.get("iterations"), "d"),
+                      _fmt(r.get("objective")), _fmt(r.get("max_violation"), ".1e"),
+                      _fmt(r.get("seconds"), ".2f"),
+                      "yes" if r["valid"] else "[red]no[/red]")
+    con.print(table)
+    if doc["best_start"] is None:
+        con.print("[red]no start converged to a valid layout[/red]")
+    else:
+        n_valid = sum(bool(r["valid"]) for r in doc["runs"])
+        con.print(f"best: start {doc['best_start'] + 1}, objective {doc['objective']:.6g} "
+                  f"({n_valid}/{doc['starts']} starts valid)")
+    if doc.get("out"):
+        con.print(f"solution written to {doc['out']}")
+
+
+@click.command("multistart")
+@click.argument("problem", type=click.Path(dir_okay=False))
+@click.option("--starts", type=int, default=None, metavar="K",
+              help="Number of starts K >= 1 (best of K); default from the problem file.")
+@click.option("--seed", type=int, default=None, metavar="N",
+              help="Seed of the start-point rng; default from the problem file.")
+@click.option("--cluster", default=None, metavar="ADDRESS", envvar="CELL_CLUSTER",
+              help=_CLUSTER_HELP)
+@click.option("--workers", type=int, default=None, help=_WORKERS_HELP)
+@click.option("--submit", is_flag=True, help=_SUBMIT_HELP + " Job kind: layout_multistart.")
+@click.option("--out", "out", type=click.Path(dir_okay=False, writable=True), default=None,
+              metavar="SOLUTION.json",
+              help="Write the best start as a solution file (read by `cell layout check`).")
+@data_command
+def multistart(problem: str, starts: int | None, seed: int | None, cluster: str | None,
+               workers: int | None, submit: bool, out: str | None, home: str | None,
+               as_json: bool) -> None:
+    """Best of K starts of PROBLEM (YAML) in parallel, one task per start (thesis 3.1, 4.2).
+
+    Start 1 is the thesis's guess, starts 2..K perturb it with one rng seeded by --seed:
+    the same K points, and the same best start (least objective among the valid ones), as
+    `cell layout solve --starts K --seed N`. Problems with collision constraints (3.22) are
+    refused: use `cell layout batch` or `cell layout solve` for them.
+
+    \b
+    Prints one line per finished start on stderr (start k/K: status, objective, violation,
+    seconds), then a table, or with --json: status,
+    best_start (0-based index into runs), objective, x, runs, pool, workers, wall.
+    Exit codes: 0 a valid layout, 1 no valid start, 2 bad input.
+    """
+    from console import composition_layout_multi as comp
+    from console.composition_layout_pool import multistart as run_multistart
+
+    params, label = comp.multistart_params(problem, starts=starts, seed=seed, cluster=cluster,
+                                           workers=workers)
+    if submit:
+        from .jobs import _queue
+
+        job = _queue(home).submit("layout_multistart", params, label=label)
+        emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
+        return
+    k = int(params["starts"])
+
+    def progress(r: Any) -> None:
+        if r.ok:
+            note(_run_line(f"start {r.index + 1}/{k}", r.value))
+        else:
+            note(f"start {r.index + 1}/{k}: failed: {r.error}")
+
+    pool = _pool(cluster, workers)
+    t0 = time.perf_counter()
+    try:
+        doc = run_multistart({"problem": params["problem"], "source": params["source"]},
+                             starts=k, seed=params["seed"], pool=pool, on_result=progress)
+    finally:
+        pool.close()
+    doc.update(problem=label, pool=pool.name, workers=pool.n_workers,
+               wall=time.perf_counter() - t0, out=None)
+    if out:
+        solution = comp.solution_from_multistart(params, doc)
+        if solution is None:
+            note(f"no valid start: {out} not written")
+        else:
+            Path(out).write_text(solution.to_json() + "\n", encoding="utf-8")
+            doc["out"] = out
+    emit(doc, as_json, lambda: _print_multistart(doc))
+    if doc["best_start"] is None:
+        sys.exit(NO_VALID_LAYOUT)
+
+
+# -- cell layout batch ------------------------------------------------------------------------
+def _valid(result: dict[str, Any]) -> bool:
+    return bool(result.get("status") == "optimal"
+                and (result.get("max_violation") or 0.0) <= 1e-8)
+
+
+def _out_names(labels: list[str]) -> list[str]:
+    """``<stem>.solution.json`` per problem; repeated stems get ``-2``, ``-3`` ..."""
+    names: list[str] = []
+    seen: dict[str, int] = {}
+    for label in labels:
+        stem = Path(label).stem
+        seen[stem] = seen.get(stem, 0) + 1
+        names.append(f"{stem}.solution.json" if seen[stem] == 1
+                     else f"{stem}-{seen[stem]}.solution.json")
+    return names
+
+
+def _print_batch(doc: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    table = Table(title=f"layout batch: {doc['problems']} problems ({doc['pool']}, "
+                        f"{doc['workers']} workers, {doc['wall']:.1f} s)")
+    for col in ("#", "problem", "status", "objective", "violation", "it", "s", "valid"):
+        table.add_column(col)
+    for i, (name, r) in enumerate(zip(doc["names"], doc["results"], strict=True)):
+        if "error" in r:
+            table.add_row(str(i + 1), name, f"[red]{r['error'][:50]}[/red]", "-", "-", "-", "-",
+                          "[red]no[/red]")
+            continue
+        table.add_row(str(i + 1), name, str(r["status"]), _fmt(r.get("objective")),
+                      _fmt(r.get("max_violation"), ".1e"), _fmt(r.get("iterations"), "d"),
+                      _fmt(r.get("solve_seconds"), ".2f"),
+                      "yes" if _valid(r) else "[red]no[/red]")
+    con.print(table)
+    for name, f in zip(doc["names"], doc["files"], strict=True):
+        if f:
+            con.print(f"{name}: solution written to {f}")
+    con.print(f"{doc['valid']}/{doc['problems']} problems with a valid layout")
+
+
+@click.command("batch")
+@click.argument("problems", nargs=-1, type=click.Path(dir_okay=False))
+@click.option("--starts", type=int, default=None, metavar="K",
+              help="Starts K >= 1 per problem; default from each problem file.")
+@click.option("--seed", type=int, default=None, metavar="N",
+              help="Seed of each problem's multi-start rng; default from each problem file.")
+@click.option("--cluster", default=None, metavar="ADDRESS", envvar="CELL_CLUSTER",
+              help=_CLUSTER_HELP)
+@click.option("--workers", type=int, default=None, help=_WORKERS_HELP)
+@click.option("--submit", is_flag=True, help=_SUBMIT_HELP + " Job kind: layout_batch.")
+@click.option("--out-dir", "out_dir", type=click.Path(file_okay=False, writable=True),
+              default=None, metavar="DIR",
+              help="Write each problem's solution to DIR/<problem>.solution.json.")
+@data_command
+def batch(problems: tuple[str, ...], starts: int | None, seed: int | None,
+          cluster: str | None, workers: int | None, submit: bool, out_dir: str | None,
+          home: str | None, as_json: bool) -> None:
+    """Solve several layout PROBLEMS (YAML) in parallel, one task per problem.
+
+    Each task is the whole `cell layout solve` of its problem (best of K starts, serially,
+    with the collision rounds (3.22) when the problem has collision constraints), so batches
+    suit many product families, or problems with collisions.
+
+    \b
+    Prints one line per finished problem on stderr, then a table (or --json: problems,
+    results[i] = the solution mapping or {"error": ...}, names, files, pool).
+    Exit codes: 0 a valid layout for every problem, 1 not for some, 2 bad input.
+    """
+    from console import composition_layout_multi as comp
+    from console.composition_layout_pool import solve_batch
+
+    params, label = comp.batch_params(list(problems), starts=starts, seed=seed,
+                                      cluster=cluster, workers=workers)
+    if submit:
+        from .jobs import _queue
+
+        job = _queue(home).submit("layout_batch", params, label=label)
+        emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
+        return
+    names = [Path(p).name for p in problems]
+    n = len(names)
+
+    def progress(r: Any) -> None:
+        prefix = f"problem {r.index + 1}/{n} {names[r.index]}"
+        if r.ok:
+            v = r.value
+            note(_run_line(prefix, {**v, "seconds": v.get("solve_seconds")}))
+        else:
+            note(f"{prefix}: failed: {r.error}")
+
+    pool = _pool(cluster, workers)
+    t0 = time.perf_counter()
+    try:
+        doc = solve_batch(params["problems"], pool=pool, on_result=progress)
+    finally:
+        pool.close()
+    files: list[str | None] = [None] * n
+    if out_dir:
+        folder = Path(out_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        for i, (fname, r) in enumerate(zip(_out_names(names), doc["results"], strict=True)):
+            if "error" not in r:
+                path = folder / fname
+                path.write_text(comp.solution_json(r) + "\n", encoding="utf-8")
+                files[i] = str(path)
+    valid = sum(_valid(r) for r in doc["results"])
+    doc.update(names=names, files=files, valid=valid, pool=pool.name,
+               workers=pool.n_workers, wall=time.perf_counter() - t0)
+    emit(doc, as_json, lambda: _print_batch(doc))
+    if valid < n:
+        sys.exit(NO_VALID_LAYOUT)

@@ -10,11 +10,22 @@ store: taught once per worker process on the current layout and kept warm, or wi
 is wrapped), and return cycle time (cell time of the run), success and the total sum of torques
 (3.24, 3.25; :func:`sim.search.torque_sum`; the simulation reports no external wrench, so
 ``f_ext = 0``). A placement that fails (cannot reach, interlock, IK failure, a config out of
-range) is a result with a reason. The robot model for (3.25) is warm (one per process).
+range) is a result with a reason: the failed state and its device's message from the run
+journal, and a short kind (:func:`sim.search.failure_kind`) for the heat maps. The robot model
+for (3.25) is warm (one per process). Each row also carries the task's own CPU time
+(:func:`time.process_time`) and worker pid, from which the benchmark derives load-independent
+parallel figures.
+
+:data:`EXAMPLE_SEARCH` (``cell layout example search``) moves the tool rack over a 3 x 3 grid
+while the robot fastens a screw with the screwdriver it takes from the rack (``screw_side``):
+pick and place follow the slots where they are, so cycle time and the torque sum change with
+the rack's placement in both x and y, and the placement the arm cannot serve fails with its
+reason (Fig. 3.5).
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 import threading
 import time
@@ -29,6 +40,8 @@ from engine.jobs import JobContext, JobKind
 from engine.parallel import Result, TaskPool, make_pool, warm
 from sim.search import (
     SearchSpec,
+    failure_kind,
+    failure_legend,
     heat_map_png,
     heat_map_text,
     load_search,
@@ -38,20 +51,25 @@ from sim.search import (
     torque_sum,
 )
 
-__all__ = ["EXAMPLE_SEARCH", "LAYOUT_SEARCH", "SearchSpec", "evaluate_placement", "heat_map_png",
-           "heat_map_text", "load_search", "run_search", "submit_params"]
+__all__ = ["EXAMPLE_SEARCH", "LAYOUT_SEARCH", "SearchSpec", "evaluate_placement",
+           "failure_legend", "heat_map_png", "heat_map_text", "load_search", "run_search",
+           "submit_params"]
 
 EXAMPLE_SEARCH = """\
-# Layout search in simulation (thesis 3.2.2): move the robot's base along the rail and sideways,
-# run the sequence at every placement, compare cycle time and the total sum of torques (3.24).
-search: rail-base
-sequence: reposition_rail
-parameters: {dwell: 0.5}
-component: robot_base            # robot_base | tool_rack | hexapods | trolley:<name>
+# Layout search in simulation (thesis 3.2.2, Fig. 3.5): move the tool rack over a 3 x 3 grid,
+# fasten one screw on the round part at every placement (take the screwdriver from the rack,
+# screw, put it back) and compare cycle time and the total sum of torques (3.24). The rack's
+# slots are read from the cell at run time, so the robot program follows the rack; placements
+# the arm cannot serve fail with the reason (e.g. the path leaves the arm's reach).
+search: tool-rack
+sequence: screw_side
+parameters: {index: 0}
+component: tool_rack             # robot_base | tool_rack | hexapods | trolley:<name>
 grid:
-  x: {from: -0.1, to: 0.1, step: 0.1}    # carriage start along the rail (m)
-  y: {from: -0.05, to: 0.05, step: 0.05} # the rail moved sideways (m)
+  x: {from: -0.3, to: 0.3, step: 0.3}    # rack offset along world x (m), toward the robot: +
+  y: {from: -0.1, to: 0.1, step: 0.1}    # rack offset along world y (m)
 seed: 0
+teach: once                      # the taught skills (home, screw pose) do not depend on the rack
 """
 
 
@@ -116,8 +134,35 @@ def _behaviour_file(root: Path, sequence: str) -> Path:
     return p if p.suffix in (".yaml", ".yml") else root / "behaviours" / f"{sequence}.yaml"
 
 
+def _failure_reason(store: Any, res: Any, cell: Any) -> str:
+    """Why a run did not succeed: the run's error, else the last failed state's error from the
+    run journal (``state_failed``: the device's reason, e.g. the path leaves the arm's reach),
+    else the last error event of the cell."""
+    from engine.behaviours.journal import read_journal
+
+    why = str(res.error or "")
+    if not why:
+        entries = read_journal(store.db, res.run)
+        failed = [e for e in entries if e.get("kind") in ("state_failed", "error")]
+        if failed:
+            why = str(failed[-1].get("error", ""))
+    if not why:
+        errors = [e for e in cell.drain_events() if getattr(e, "level", "") == "error"]
+        why = errors[-1].message if errors else f"{res.status}/{res.outcome}"
+    return f"{res.last_state}: {why}"
+
+
 def evaluate_placement(item: dict[str, Any]) -> dict[str, Any]:
-    """Simulate one placement (pool task; see the module docstring)."""
+    """Simulate one placement (pool task; see the module docstring).
+
+    Returns the row: ``index``, ``offset`` [dx, dy] (m), ``ok``, ``reason`` (``"stage or
+    state: message"``, empty when ok), ``failure`` (:func:`sim.search.failure_kind` of the
+    reason, empty when ok), ``cycle_time`` (s of cell time; up to the failure for a failed
+    run), ``torque_sum`` (3.24) and ``torque_integral``, ``peak_torque``, ``samples``,
+    ``wall`` (s), ``cpu`` (s of this process's CPU time, :func:`time.process_time`, spent on
+    the task: its work content, which other processes' load hardly changes; a worker's first
+    task includes teaching with ``teach: once``) and ``pid`` (the worker process).
+    """
     from engine.behaviours.examples import install_examples
     from engine.behaviours.executor import Executor, RunOptions
     from engine.behaviours.format import load_tree
@@ -125,12 +170,13 @@ def evaluate_placement(item: dict[str, Any]) -> dict[str, Any]:
     from sim.cell import make_sim_cell
     from sim.cell.config import default_config_dict, parse_config
 
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     spec = search_from_dict(item["spec"])
     offset = (float(item["offset"][0]), float(item["offset"][1]))
     out: dict[str, Any] = {"index": int(item["index"]), "offset": list(offset), "ok": False,
-                           "reason": "", "cycle_time": None, "torque_sum": None,
-                           "torque_integral": None, "samples": 0, "wall": 0.0}
-    wall0 = time.perf_counter()
+                           "reason": "", "failure": "", "cycle_time": None, "torque_sum": None,
+                           "torque_integral": None, "samples": 0, "wall": 0.0, "cpu": 0.0,
+                           "pid": os.getpid()}
     model = warm("robot_model", _robot_model)
     base = spec.cell if spec.cell is not None else default_config_dict()
     stage = "config"
@@ -155,20 +201,20 @@ def evaluate_placement(item: dict[str, Any]) -> dict[str, Any]:
             res = Executor(tree, cell=cell, store=store,
                            options=RunOptions(autonomy="full", params=dict(spec.parameters))
                            ).run()
+            if not res.ok:
+                out["reason"] = _failure_reason(store, res, cell)
         out["cycle_time"] = rec.t[-1] - rec.t[0]
         stage = "torques"
         out.update(torque_sum(model, rec.t, np.stack(rec.q)))
         out["ok"] = bool(res.ok)
-        if not res.ok:
-            errors = [e for e in cell.drain_events() if getattr(e, "level", "") == "error"]
-            why = res.error or (errors[-1].message if errors else "")
-            out["reason"] = f"{res.status}/{res.outcome} at {res.last_state}: {why}".strip()
     except Exception as exc:  # a placement that cannot be simulated is a result
         out["reason"] = f"{stage}: {type(exc).__name__}: {exc}"
     finally:
         if cell is not None:
             cell.close()
+    out["failure"] = "" if out["ok"] else failure_kind(out["reason"])
     out["wall"] = time.perf_counter() - wall0
+    out["cpu"] = time.process_time() - cpu0
     return out
 
 
@@ -192,8 +238,9 @@ def run_search(spec: SearchSpec, *, pool: TaskPool | None = None, cluster: str |
             rows.append(r.value)
         else:
             rows.append({"index": it["index"], "offset": it["offset"], "ok": False,
-                         "reason": f"task: {r.error}", "cycle_time": None, "torque_sum": None,
-                         "torque_integral": None, "samples": 0, "wall": 0.0})
+                         "reason": f"task: {r.error}", "failure": failure_kind(r.error),
+                         "cycle_time": None, "torque_sum": None, "torque_integral": None,
+                         "samples": 0, "wall": 0.0, "cpu": 0.0, "pid": 0})
     doc = summarise(spec, rows)
     doc.update(wall=time.perf_counter() - wall0, pool=the_pool.name,
                workers=the_pool.n_workers)

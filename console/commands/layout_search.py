@@ -22,9 +22,10 @@ def _fmt(v: Any, spec: str = ".3f") -> str:
 
 def _print(doc: dict[str, Any]) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
-    from console.composition_search import heat_map_text
+    from console.composition_search import failure_legend, heat_map_text
 
     con = Console()
     table = Table(title=f"layout search {doc['search']}: {doc['sequence']}, moving "
@@ -34,8 +35,9 @@ def _print(doc: dict[str, Any]) -> None:
         table.add_column(col)
     for r in doc["rows"]:
         table.add_row(str(r["index"]), f"{r['offset'][0]:+.3f}", f"{r['offset'][1]:+.3f}",
-                      "yes" if r["ok"] else "[red]no[/red]", _fmt(r["cycle_time"], ".2f"),
-                      _fmt(r["torque_sum"], ".0f"), r["reason"][:60])
+                      "yes" if r["ok"] else "[red]no[/red]",
+                      _fmt(r["cycle_time"] if r["ok"] else None, ".2f"),
+                      _fmt(r["torque_sum"] if r["ok"] else None, ".0f"), escape(r["reason"][:60]))
     con.print(table)
     for key, label in (("cycle_time", "cycle time [s]"), ("torque_sum", "total sum of torques")):
         grid = heat_map_text(doc, key)
@@ -43,6 +45,8 @@ def _print(doc: dict[str, Any]) -> None:
         for row in grid:
             con.print(" ".join(f"[on {c}] {t:>9} [/]" if c not in ("red", "default")
                                else f"[bold red] {t:>9} [/]" for t, c in row))
+    for line in failure_legend(doc, width=300):
+        con.print(f"[red]x[/red] {escape(line)}")
     best, imp = doc["best"], doc["improvement"]
     if best is None:
         con.print("[red]no placement succeeded[/red]")
@@ -98,7 +102,7 @@ def search(search_file: str, cluster: str | None, workers: int | None, plot: str
 
 @click.command("search")
 def example_search() -> None:
-    """A small layout search (3 x 3 robot base placements, reposition_rail)."""
+    """A small layout search: 3 x 3 tool-rack placements, fastening a screw (screw_side)."""
     from console.composition_search import EXAMPLE_SEARCH
 
     click.echo(EXAMPLE_SEARCH, nl=False)

@@ -3,9 +3,17 @@
 from __future__ import annotations
 
 from .metrics import torque_sum, uniform_joint_trajectory
-from .report import heat_map_png, heat_map_text, summarise
+from .report import (
+    FAILURE_KINDS,
+    failure_kind,
+    failure_legend,
+    heat_map_png,
+    heat_map_text,
+    summarise,
+)
 from .spec import COMPONENTS, SearchSpec, load_search, placed_config, search_from_dict
 
-__all__ = ["COMPONENTS", "SearchSpec", "heat_map_png", "heat_map_text", "load_search",
+__all__ = ["COMPONENTS", "FAILURE_KINDS", "SearchSpec", "failure_kind", "failure_legend",
+           "heat_map_png", "heat_map_text", "load_search",
            "placed_config", "search_from_dict", "summarise", "torque_sum",
            "uniform_joint_trajectory"]

@@ -18,7 +18,13 @@ A search file (YAML) names the sequence, the component to move and the placement
 either ``once`` per worker on the current layout (default: the robot program stays as taught
 while the component moves, as when a taught cell is rearranged) or on every ``placement``'s
 own cell (the program follows the component; a placement where some example skill cannot be
-taught fails with that reason).
+taught fails with that reason). States that read a component's pose when they run follow it
+either way: ``pick_tool``/``place_tool`` approach the rack slot where it is, ``move_rail`` the
+rail anchor; taught poses (``cartesian_pose`` skills, recorded transfers) stay where they were
+taught with ``once``. So a search that moves the tool rack under ``screw_side`` (the example,
+``cell layout example search``) needs no re-teaching, while moving a component that taught
+poses refer to (the housing on the hexapods, say) needs ``teach: placement`` for the program
+to follow it.
 
 What an offset ``(dx, dy)`` moves (every pose field of that component, world frame):
 

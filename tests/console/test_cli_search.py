@@ -21,9 +21,9 @@ from sim.layout.problem import problem_from_dict
 def _search_file(tmp_path: Path) -> Path:
     text = CliRunner().invoke(cell, ["layout", "example", "search"]).output
     d = yaml.safe_load(text)
-    assert d["sequence"] == "reposition_rail" and len(d["grid"]["x"]) == 3
-    d["grid"] = {"x": [-0.1, 0.0]}
-    d["parameters"] = {"dwell": 0.2}
+    assert d["sequence"] == "screw_side" and d["component"] == "tool_rack"
+    assert len(d["grid"]) == 2 and d["grid"]["x"]["step"] > 0
+    d["grid"] = {"x": [0.0, 0.3]}                # the rack 0.3 m nearer the robot's base
     path = tmp_path / "search.yaml"
     path.write_text(yaml.safe_dump(d))
     return path
@@ -37,10 +37,24 @@ def test_search_json_and_plot(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     assert doc["placements"] == 2 and doc["succeeded"] == 2 and doc["pool"] == "local"
-    assert doc["best"]["cycle_time"] <= doc["current"]["cycle_time"]
+    assert doc["best"]["offset"] == [0.3, 0.0] and doc["current"]["offset"] == [0.0, 0.0]
+    assert doc["improvement"]["cycle_time"] > 2.0 and doc["improvement"]["torque_sum"] > 0
     assert (tmp_path / "hm.png").stat().st_size > 5000
     bad = CliRunner().invoke(cell, ["layout", "search", str(tmp_path / "missing.yaml")])
     assert bad.exit_code == 2 and "search file" in bad.output
+
+
+def test_search_table_and_terminal_heat_map_show_the_failure(tmp_path: Path) -> None:
+    path = _search_file(tmp_path)
+    d = yaml.safe_load(path.read_text())
+    d["grid"] = {"x": [-0.9, 0.0]}                # the rack out of the arm's reach
+    path.write_text(yaml.safe_dump(d))
+    res = CliRunner().invoke(cell, ["layout", "search", str(path), "--workers", "1",
+                                    "--home", str(tmp_path / "home")], terminal_width=200)
+    assert res.exit_code == 0, res.output
+    out = res.stdout
+    assert "x reach" in out and "unreachable (1x, e.g. at (-0.90, +0.00) m)" in out
+    assert "leaves the arm's reach" in out and "best placement: offset (+0.000, +0.000)" in out
 
 
 def test_search_as_a_job(tmp_path: Path) -> None:

@@ -112,7 +112,7 @@ def test_a_search_gives_the_same_results_on_every_pool(pool: TaskPool) -> None:
     from sim.search import search_from_dict
 
     d = yaml.safe_load(EXAMPLE_SEARCH)
-    d.update(grid={"x": [-0.1, 0.0]}, parameters={"dwell": 0.2})
+    d.update(grid={"x": [-0.1, 0.0]})
     spec = search_from_dict(d)
     doc = run_search(spec, pool=pool)
     here = evaluate_placement({"spec": spec.to_dict(), "offset": [-0.1, 0.0], "index": 0})

@@ -39,11 +39,15 @@ RUN_CLI = "from console.cli import main; main()"
 SERVER_LOG = Path("logs") / "cell-server.log"
 #: Seconds the console waits for a server it started (first use builds the workspace).
 START_TIMEOUT = 120.0
+#: A server the console started stops after this long [s] without any client (no console,
+#: no run); the next console starts it again from the saved state.
+CONSOLE_IDLE_EXIT = 900.0
 
 
 def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
-          ready: Any = None) -> None:
-    """Serve the workspace's simulated cell until SIGTERM/SIGINT (blocks).
+          idle_exit: float | None = None, ready: Any = None) -> None:
+    """Serve the workspace's simulated cell until SIGTERM/SIGINT, or until no client was
+    connected for ``idle_exit`` seconds (blocks).
 
     ``ready(info)`` (optional) is called once the server listens.
     """
@@ -57,7 +61,8 @@ def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
     Path(address).unlink(missing_ok=True)   # we own the cell: an old socket is stale
     key = new_authkey()
     server = CellServer(cell, address, bytes.fromhex(key), mode=mode, rate=rate,
-                        persist=lambda c: save_state(c, ws))  # type: ignore[arg-type]
+                        persist=lambda c: save_state(c, ws),  # type: ignore[arg-type]
+                        idle_exit=idle_exit)
 
     def stop(signum: int, frame: FrameType | None) -> None:
         server.stop()
@@ -83,6 +88,7 @@ def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
 
 
 def start_server(root: Path, *, mode: ServerMode = "realtime", rate: float = 1.0,
+                 idle_exit: float | None = CONSOLE_IDLE_EXIT,
                  timeout: float = START_TIMEOUT) -> RemoteCell:
     """A client of the workspace's cell server, starting a detached one when none answers.
 
@@ -96,7 +102,8 @@ def start_server(root: Path, *, mode: ServerMode = "realtime", rate: float = 1.0
     log = root / SERVER_LOG
     log.parent.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-c", RUN_CLI, "server", "start", "--foreground", "--home",
-           str(root), "--mode", mode, "--rate", repr(rate)]
+           str(root), "--mode", mode, "--rate", repr(rate),
+           "--idle-exit", repr(0.0 if idle_exit is None else idle_exit)]
     with log.open("a", encoding="utf-8") as out:
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=out,
                                 stderr=subprocess.STDOUT, start_new_session=True,

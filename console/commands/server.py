@@ -37,20 +37,26 @@ def server() -> None:
               show_default=True, help=_MODE_HELP)
 @click.option("--rate", type=click.FloatRange(min=0.01, max=1000.0), default=1.0,
               show_default=True, help="Cell seconds per wall second in realtime mode.")
+@click.option("--idle-exit", "idle_exit", type=click.FloatRange(min=0.0), default=0.0,
+              show_default=True, metavar="SECONDS", help="Stop after this long with no client "
+              "(no console, no run); 0 = never. Servers the console starts use 900.")
 @click.option("--foreground", is_flag=True,
               help="Serve in this process until Ctrl+C or SIGTERM (for systemd); by default "
               "the server is started detached and this command returns once it answers.")
 @home_option
 @json_option
 @handle_errors
-def start(mode: str, rate: float, foreground: bool, home: str | None, as_json: bool) -> None:
+def start(mode: str, rate: float, idle_exit: float, foreground: bool, home: str | None,
+          as_json: bool) -> None:
     """Start the cell server of the workspace (the first start builds the workspace)."""
     root = workspace(home).root
+    idle = idle_exit or None
     if foreground:
-        comp.serve(str(root), mode=mode, rate=rate)  # type: ignore[arg-type]
+        comp.serve(str(root), mode=mode, rate=rate, idle_exit=idle)  # type: ignore[arg-type]
         return
     t0 = time.monotonic()
-    remote = comp.start_server(root, mode=mode, rate=rate)  # type: ignore[arg-type]
+    remote = comp.start_server(root, mode=mode, rate=rate,  # type: ignore[arg-type]
+                               idle_exit=idle)
     remote.close()
     st = comp.server_status(root)
     st["start_s"] = time.monotonic() - t0

@@ -100,12 +100,15 @@ class CellServer:
         clients act on the cell, and at :meth:`stop`.
     persist_every : float
         [s] of wall time.
+    idle_exit : float, optional
+        :meth:`serve_forever` returns (and stops the server) after this many seconds [wall]
+        with no client connected; None serves until stopped.
     """
 
     def __init__(self, cell: Cell, address: str, authkey: bytes, *,
                  mode: ServerMode = "realtime", rate: float = 1.0, period: float = 0.01,
                  persist: Callable[[Cell], None] | None = None,
-                 persist_every: float = 5.0) -> None:
+                 persist_every: float = 5.0, idle_exit: float | None = None) -> None:
         if mode not in SERVER_MODES:
             raise BadInput(f"Expected a server mode in {SERVER_MODES}, got {mode!r}")
         if not (np.isfinite(rate) and rate > 0.0):
@@ -117,6 +120,8 @@ class CellServer:
         self.period = float(period)
         self.persist = persist
         self.persist_every = float(persist_every)
+        self.idle_exit = None if idle_exit is None else float(idle_exit)
+        self._idle_since = time.monotonic()
         self._authkey = authkey
         self._lock = threading.RLock()
         self._cond = threading.Condition(self._lock)
@@ -156,7 +161,15 @@ class CellServer:
         if self._listener is None:
             self.start()
         while not self._stop.wait(0.2):
-            pass
+            if self.idle_for() > (self.idle_exit if self.idle_exit is not None else np.inf):
+                log.info("no client for %.0f s: stopping", self.idle_exit)
+                break
+        self.stop()
+
+    def idle_for(self) -> float:
+        """Seconds [wall] since the last client disconnected (0 while one is connected)."""
+        with self._lock:
+            return 0.0 if self._sessions else time.monotonic() - self._idle_since
 
     def stop(self) -> None:
         """Stop serving: safe-stop the cell, save its state, close the socket."""
@@ -292,6 +305,8 @@ class CellServer:
             if s.connections > 0:
                 return
             del self._sessions[sid]
+            if not self._sessions:
+                self._idle_since = time.monotonic()
             for mid in s.motions or ():
                 m = self._motions.get(mid)
                 if m is not None and m.status is MotionStatus.RUNNING:

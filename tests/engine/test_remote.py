@@ -199,3 +199,18 @@ def test_one_owner_per_workspace_cell(tmp_path: Path) -> None:
     done = subprocess.run([sys.executable, "-c", probe, str(tmp_path)], capture_output=True,
                           text=True, timeout=60)
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_an_idle_server_stops_by_itself(tmp_path: Path) -> None:
+    import threading
+
+    server, key = _serve(tmp_path, idle_exit=0.3)
+    done = threading.Event()
+    t = threading.Thread(target=lambda: (server.serve_forever(), done.set()), daemon=True)
+    t.start()
+    remote = RemoteCell(server.address, key)
+    time.sleep(0.6)
+    assert not done.is_set()              # a client is connected
+    remote.close()
+    assert done.wait(3.0)                 # no client for 0.3 s: it stopped
+    assert not server.running

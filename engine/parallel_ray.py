@@ -40,6 +40,27 @@ _remote: Any = None
 _done_init: set[int] = set()
 
 
+#: Seconds to wait for a cluster's head node to accept a connection.
+CONNECT_TIMEOUT = 5.0
+
+
+def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Refuse at once a ``HOST:PORT`` or ``ray://HOST:PORT`` address nobody listens on
+    (``ray.init`` would otherwise wait for minutes). ``auto`` and other forms are left to Ray."""
+    import socket
+
+    host_port = address.removeprefix("ray://")
+    host, sep, port = host_port.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise BadInput(f"cannot reach the Ray cluster at {address} ({exc}); check the address "
+                       "(HOST:PORT of the head node, or ray://HOST:10001) or run without "
+                       "--cluster") from None
+
+
 def ray_available() -> bool:
     """Whether ray can be imported here."""
     try:
@@ -100,6 +121,7 @@ class RayPool:
                          configure_logging=False)
                 self._owns = True
             else:  # join a cluster; close() only disconnects this driver
+                check_reachable(address)
                 ray.init(address=address, log_to_driver=False)
                 self._owns = True
         if _remote is None:

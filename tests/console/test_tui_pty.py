@@ -59,3 +59,42 @@ def test_cell_without_a_terminal_refuses(tmp_path: Path) -> None:
                           stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=30)
     assert done.returncode != 0
     assert "needs a terminal" in done.stderr
+
+
+def test_cell_opens_the_console_on_the_simulated_cell_of_a_new_workspace(tmp_path: Path) -> None:
+    """What `make run` does on a fresh machine: `cell` builds the default workspace and starts
+    the cell server (the simulation runs there, not in the console), then quits leaving the
+    server running for the next console or run."""
+    import time
+
+    from console.composition_server import stop_server
+    from engine.remote import connect
+
+    home = tmp_path / "ws"
+    env = {**os.environ, "CELL_HOME": str(home), "TERM": "xterm-256color",
+           "TEXTUAL_ANIMATIONS": "none", "COLUMNS": "80", "LINES": "24"}
+    env.pop("CELL_CONSOLE_CELL", None)
+    env.pop("TEXTUAL", None)
+    child = pexpect.spawn(_cell(), [], env=env, dimensions=(24, 80), encoding="utf-8",
+                          timeout=30)
+    try:
+        child.expect("Sw1")
+        child.expect("simulated cell")             # the title names the cell
+        deadline = time.monotonic() + 150
+        remote = connect(home)
+        while remote is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+            remote = connect(home)
+        assert remote is not None, "the console did not start the cell server"
+        remote.close()
+        child.expect("in control")
+        time.sleep(1.0)                            # the first snapshot reaches the console
+        child.send("a")
+        child.expect("mark", timeout=30)           # marking needs the live cell state
+        child.send("\x11")
+        child.expect(pexpect.EOF)
+        assert (home / "cell.yaml").is_file() and (home / "behaviours").is_dir()
+        assert connect(home) is not None           # the server outlives the console
+    finally:
+        child.close(force=True)
+        stop_server(home)

@@ -70,3 +70,22 @@ def test_retries_are_bounded_and_counted(pool: TaskPool, tmp_path: Path) -> None
     assert res[0].attempts == 2 == len(counter.read_text())      # 1 + max_retries=1
     if pool.name == "ray":  # on the local pool item 1 shares the broken pools of item 0
         assert res[1].ok and res[1].value == 1 and res[1].attempts == 1
+
+
+def test_an_unreachable_cluster_is_refused_at_once() -> None:
+    import socket
+    import time
+
+    from engine.errors import BadInput
+    from engine.parallel_ray import check_reachable
+
+    with socket.socket() as s:          # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    with pytest.raises(BadInput, match="cannot reach the Ray cluster"):
+        check_reachable(f"127.0.0.1:{port}", timeout=2.0)
+    with pytest.raises(BadInput, match="cannot reach"):
+        check_reachable(f"ray://127.0.0.1:{port}", timeout=2.0)
+    assert time.monotonic() - t0 < 5.0
+    check_reachable("auto")             # left to Ray

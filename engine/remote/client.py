@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import socket
+import struct
 import threading
 from collections.abc import Callable, Mapping
 from multiprocessing import AuthenticationError
-from multiprocessing.connection import Client, Connection
+from multiprocessing.connection import Connection, answer_challenge, deliver_challenge
 from typing import Any
 
 from ..errors import BadInput, DeviceError, DeviceFault
@@ -257,15 +260,19 @@ class RemoteCell:
         if self._closed:
             raise ServerGone("this connection to the cell server was closed")
         try:
-            conn = Client(self.address, family="AF_UNIX", authkey=self._authkey)
+            conn = _handshake(self.address, self._authkey, self._connect_timeout)
+            conn.send(("open", (self._session,)))
+            if not conn.poll(self._connect_timeout):
+                conn.close()
+                raise ServerGone(f"the cell server at {self.address} did not answer within "
+                                 f"{self._connect_timeout:.0f} s")
+            _, sid = conn.recv()
         except AuthenticationError:
             raise ServerGone(f"the cell server at {self.address} refused this client (wrong "
                              "key: is the server file stale? `cell server status`)") from None
         except (OSError, EOFError) as exc:
             raise ServerGone(f"cannot reach the cell server at {self.address} ({exc}); start "
                              "it with `cell server start`") from None
-        conn.send(("open", (self._session,)))
-        _, sid = conn.recv()
         self._session = int(sid)
         with self._conns_lock:
             self._conns.append(conn)
@@ -313,6 +320,33 @@ class RemoteCell:
             owner._kinds[name] = ("cached", mapping)
             return mapping
         return kind[1]
+
+
+def _handshake(address: str, authkey: bytes, timeout: float) -> Connection:
+    """Connect and authenticate like :func:`multiprocessing.connection.Client`, but give up
+    after ``timeout`` seconds when the server does not answer (a kernel receive timeout on the
+    socket during the handshake only)."""
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        sock.settimeout(timeout)
+        sock.connect(address)
+        sock.settimeout(None)
+        limit = struct.pack("ll", int(timeout), int((timeout % 1.0) * 1e6))
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, limit)
+        conn = Connection(sock.detach())
+    except BaseException:
+        sock.close()
+        raise
+    try:
+        answer_challenge(conn, authkey)
+        deliver_challenge(conn, authkey)
+    except BaseException:
+        conn.close()
+        raise
+    # back to blocking reads without a limit (requests have their own timeouts)
+    with socket.socket(fileno=os.dup(conn.fileno())) as view:
+        view.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", 0, 0))
+    return conn
 
 
 def _method(cell: RemoteCell, path: str, name: str) -> Callable[..., Any]:

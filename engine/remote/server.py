@@ -24,12 +24,15 @@ from __future__ import annotations
 import contextlib
 import itertools
 import logging
+import os
+import socket
+import struct
 import threading
 import time
 from collections import OrderedDict, deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, is_dataclass
-from multiprocessing.connection import Client, Connection, Listener
+from multiprocessing.connection import Connection, answer_challenge, deliver_challenge
 from typing import Any, Literal
 
 import numpy as np
@@ -47,6 +50,8 @@ log = logging.getLogger(__name__)
 #: Largest step of cell time the ticker takes at once [s]; a stalled server falls behind real
 #: time instead of jumping.
 MAX_STEP = 0.25
+#: Seconds a client has to complete the connection handshake.
+HANDSHAKE_TIMEOUT = 10
 #: Events kept for clients that read late.
 EVENT_BUFFER = 10_000
 #: Finished motions remembered for status reads.
@@ -127,7 +132,7 @@ class CellServer:
         self._cond = threading.Condition(self._lock)
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
-        self._listener: Listener | None = None
+        self._listener: socket.socket | None = None
         self._objects: dict[str, Any] = {"": cell}
         self._motions: OrderedDict[int, Motion] = OrderedDict()
         self._motion_ids = itertools.count(1)
@@ -146,7 +151,11 @@ class CellServer:
     # -- life cycle -------------------------------------------------------------------------
     def start(self) -> None:
         """Listen and tick in background threads (returns at once)."""
-        self._listener = Listener(self.address, family="AF_UNIX", authkey=self._authkey)
+        listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        listener.bind(self.address)
+        os.chmod(self.address, 0o600)        # the socket is the owner's only
+        listener.listen(16)
+        self._listener = listener
         self.started_at = time.monotonic()
         self.cell_time_at_start = float(self.cell.clock.now())
         for target, name in ((self._accept_loop, "cell-server-accept"),
@@ -184,9 +193,11 @@ class CellServer:
                 log.exception("safe stop at server stop failed")
             self._save()
         if self._listener is not None:
-            # wake the accept loop (closing the socket does not interrupt accept())
-            with contextlib.suppress(OSError, EOFError):
-                Client(self.address, family="AF_UNIX", authkey=self._authkey).close()
+            # wake the accept loop (closing the socket does not interrupt accept()); a bare
+            # connect, no handshake, so this never waits on the loop
+            with contextlib.suppress(OSError), socket.socket(socket.AF_UNIX) as s:
+                s.settimeout(1.0)
+                s.connect(self.address)
             self._listener.close()
         for t in self._threads:
             t.join(timeout=2.0)
@@ -211,18 +222,37 @@ class CellServer:
         assert self._listener is not None
         while not self._stop.is_set():
             try:
-                conn = self._listener.accept()
-            except OSError:   # listener closed by stop()
-                return
-            except Exception as exc:  # failed handshake (wrong key) or a client gone at once
-                log.warning("refused a connection: %s", exc)
+                sock, _ = self._listener.accept()
+            except OSError as exc:
+                if self._stop.is_set():
+                    return
+                log.warning("accept failed: %r", exc)
+                time.sleep(0.05)
                 continue
             if self._stop.is_set():
-                conn.close()
+                sock.close()
                 return
-            t = threading.Thread(target=self._serve, args=(conn,), daemon=True,
+            t = threading.Thread(target=self._serve, args=(sock,), daemon=True,
                                  name="cell-server-client")
             t.start()
+
+    def _authenticate(self, sock: socket.socket) -> Connection | None:
+        """The HMAC handshake of :mod:`multiprocessing.connection`, in the client's own thread
+        and with a time limit, so a client that never answers holds up nobody."""
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
+                        struct.pack("ll", int(HANDSHAKE_TIMEOUT), 0))
+        conn = Connection(sock.detach())
+        try:
+            deliver_challenge(conn, self._authkey)
+            answer_challenge(conn, self._authkey)
+        except Exception as exc:  # wrong key, a client gone, or the stop() wake-up
+            if not self._stop.is_set():
+                log.warning("refused a connection: %r", exc)
+            conn.close()
+            return None
+        with socket.socket(fileno=os.dup(conn.fileno())) as view:
+            view.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", 0, 0))
+        return conn
 
     def _tick_loop(self) -> None:
         last = time.monotonic()
@@ -261,7 +291,10 @@ class CellServer:
             self._wrist.append((self._wrist_seq, press))
 
     # -- one client -------------------------------------------------------------------------
-    def _serve(self, conn: Connection) -> None:
+    def _serve(self, sock: socket.socket) -> None:
+        conn = self._authenticate(sock)
+        if conn is None:
+            return
         session: int | None = None
         try:
             while not self._stop.is_set():

@@ -45,6 +45,53 @@ def result_rows(result: dict[str, Any]) -> list[tuple[str, ...]]:
     return rows
 
 
+def _num(v: Any, spec: str = ".4g") -> str:
+    return "-" if v is None else format(float(v), spec)
+
+
+def job_solution(kind: str, result: dict[str, Any]) -> dict[str, Any] | None:
+    """The layout solution a job produced (the one "accept" would install), None when its
+    result is not one layout (a batch, a search, a multi-start with no valid start)."""
+    if kind == "layout":
+        return result
+    if kind == "layout_multistart":
+        sol = result.get("solution")
+        return sol if isinstance(sol, dict) else None
+    return None
+
+
+def result_view(kind: str, result: dict[str, Any]) -> list[tuple[str, ...]]:
+    """Rows of five cells showing a job's result, whatever its kind."""
+    sol = job_solution(kind, result)
+    rows: list[tuple[str, ...]] = []
+    if kind == "layout_multistart":
+        rows.append(("best start", str(result.get("best_start")), _num(result.get("objective")),
+                     f"of {result.get('starts')}", ""))
+    if sol is not None:
+        return rows + result_rows(sol)
+    if kind == "layout_batch":
+        for i, r in enumerate(result.get("results", [])):
+            state = r.get("error") or r.get("status", "")
+            rows.append((f"problem {i + 1}", str(state)[:14], _num(r.get("objective")),
+                         _num(r.get("max_violation"), ".1e"), ""))
+    elif kind == "layout_search":
+        best, imp = result.get("best") or {}, result.get("improvement") or {}
+        rows.append(("placements", str(result.get("succeeded")), "ok", "", ""))
+        if best:
+            x, y = (list(best.get("offset", [])) + [0.0, 0.0])[:2]
+            rows.append(("best offset", f"{x:+.3f}", f"{y:+.3f}", _num(best.get("cycle_time"),
+                                                                       ".2f"), "s"))
+        if imp:
+            rows.append(("improvement", _num(imp.get("cycle_time"), ".2f") + " s",
+                         _num(imp.get("cycle_time_percent"), ".1f") + " %", "", ""))
+        for r in result.get("rows", []):
+            if not r.get("ok"):
+                x, y = (list(r.get("offset", [])) + [0.0, 0.0])[:2]
+                rows.append((f"{x:+.2f},{y:+.2f}", "failed", str(r.get("failure", ""))[:12],
+                             "", ""))
+    return rows
+
+
 class JobsScreen(Screen[None]):
     """Layout jobs."""
 
@@ -195,15 +242,19 @@ class JobsScreen(Screen[None]):
     def _view(self, job_id: str) -> None:
         queue = self.queue
         try:
+            kind = queue.get(job_id).kind
             result = queue.result(job_id)
             params = queue.params(job_id)
         except EngineError as exc:
             self.app.call_from_thread(self.notify, str(exc), severity="error")
             return
-        self.app.call_from_thread(self._show_result, job_id, result)
+        self.app.call_from_thread(self._show_result, job_id, kind, result)
+        solution = job_solution(kind, result)
         plot = self.console.ctx.extras.get("plot_layout")
-        if plot is None:
+        if plot is None or solution is None:
+            self.app.call_from_thread(self._plot_failed, "a plot is drawn for one layout")
             return
+        result = solution
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "layout.png"
             try:
@@ -214,13 +265,13 @@ class JobsScreen(Screen[None]):
                 return
         self.app.call_from_thread(self._show_plot, rgb)
 
-    def _show_result(self, job_id: str, result: dict[str, Any]) -> None:
-        self.result, self.result_job = result, job_id
+    def _show_result(self, job_id: str, kind: str, result: dict[str, Any]) -> None:
+        self.result, self.result_job = job_solution(kind, result), job_id
         table = self.query_one("#result-table", DataTable)
         table.clear()
-        for row in result_rows(result):
+        for row in result_view(kind, result):
             table.add_row(*row)
-        table.border_title = f"Result {job_id[-10:]} ({result.get('status', '')})"
+        table.border_title = f"Result {job_id[-10:]} ({result.get('status', kind)})"
         self.query_one("#layout-plot", HalfblockImage).message = "drawing the layout ..."
 
     def _show_plot(self, rgb: np.ndarray) -> None:
@@ -233,7 +284,8 @@ class JobsScreen(Screen[None]):
         if not self.console.require_control():
             return
         if self.result is None:
-            self.notify("show a result first (v)", severity="warning")
+            self.notify("show the result of a layout job first (v): batches and searches "
+                        "hold no single layout to accept", severity="warning")
             return
         accept = self.console.ctx.extras.get("accept_layout")
         if accept is None:

@@ -11,7 +11,8 @@
 * Batch: one task per problem, each :func:`optimise_with_collisions` with its own starts/seed.
 
 Job kinds ``"layout_multistart"`` (params ``problem``, ``source``, ``starts``, ``seed``,
-``cluster``, ``workers``) and ``"layout_batch"`` (params ``problems``: a list of
+``cluster``, ``workers``; the result carries the best start's layout as ``solution``) and
+``"layout_batch"`` (params ``problems``: a list of
 ``{problem, source, starts, seed}``, ``cluster``, ``workers``); progress one record per task.
 """
 
@@ -148,6 +149,11 @@ def run_layout_multistart(ctx: JobContext) -> dict[str, Any]:
                      seed=p.get("seed"), cluster=p.get("cluster"), workers=p.get("workers"),
                      on_result=_progress(ctx, starts, "start", cancel), cancel=cancel)
     ctx.check()
+    from .composition_layout_multi import solution_from_multistart
+
+    # the best start as a full layout solution: what the Jobs screen shows, plots and accepts
+    sol = solution_from_multistart({"problem": p["problem"], "source": p.get("source")}, out)
+    out["solution"] = None if sol is None else sol.to_dict()
     ctx.report(message=f"done: {out['status']}", fraction=1.0)
     return out
 

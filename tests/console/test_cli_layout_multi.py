@@ -88,6 +88,9 @@ def test_submit_queues_jobs_of_the_right_kind(tmp_path: Path) -> None:
     assert queue.get(ms_job.id).state == "succeeded" == queue.get(bt_job.id).state
     serial = optimise(problem_from_dict(dp), starts=3, seed=3)
     assert queue.result(ms_job.id)["objective"] == serial.objective
+    sol = queue.result(ms_job.id)["solution"]     # the best start as a full layout
+    assert sol["objective"] == pytest.approx(serial.objective, rel=1e-9)
+    assert [h["name"] for h in sol["hexapods"]] == serial.hexapod_names
     assert [r["status"] for r in queue.result(bt_job.id)["results"]] == ["optimal", "optimal"]
 
     other = str(tmp_path / "home2")  # the cluster goes into the job, for `cell worker`

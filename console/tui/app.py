@@ -80,6 +80,7 @@ class CellConsole(App[None]):
         self._update_subtitle()
         self.acquire_control()
         self.set_interval(max(0.5, self.ctx.lease_ttl / 3.0), self.renew_control)
+        self.set_interval(1.0, self.check_link)
         if self.ctx.cell_factory is not None:
             self.connect_cell()
 
@@ -99,6 +100,17 @@ class CellConsole(App[None]):
         driver.start()
         self.driver = driver
         self.call_from_thread(self.freeze_heap, "cell")
+
+    def check_link(self) -> None:
+        """Reconnect when the link to the cell broke (its server stopped or crashed): the
+        factory connects again, starting a server when none runs."""
+        driver = self.driver
+        if driver is None or not driver.lost:
+            return
+        self.notify(f"{driver.lost[:120]}; reconnecting", severity="warning", timeout=6)
+        self.driver = None
+        driver.stop(timeout=0.5)
+        self.connect_cell()
 
     def freeze_heap(self, reason: str) -> None:
         """Move the objects alive now out of the garbage collector's reach (``gc.freeze``).

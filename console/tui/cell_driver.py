@@ -35,6 +35,7 @@ from engine.errors import DeviceError
 from engine.events import DeviceEvent, WristEvent
 from engine.ports import Cell
 from engine.remote import read_cell
+from engine.remote.client import ServerGone
 
 FloatArray = NDArray[np.float64]
 T = TypeVar("T")
@@ -198,6 +199,8 @@ class CellDriver:
         self._posted_at = 0.0
         # A wall clock (hardware) and a served cell's clock (the server lets time pass) run by
         # themselves; a local simulated clock is advanced here, in real time.
+        #: Why the link to a served cell broke ("" while it works).
+        self.lost = ""
         self.simulated_clock = not (isinstance(cell.clock, WallClock)
                                     or getattr(cell.clock, "realtime", False))
 
@@ -288,6 +291,8 @@ class CellDriver:
                 next_tick = max(next_tick + self.period, time.monotonic())
 
     def _do_tick(self) -> None:
+        if self.lost:           # the link is gone: the app reconnects with a fresh driver
+            return
         cell = self.cell
         self._tick += 1
         wrist: list[WristEvent] = []
@@ -313,6 +318,13 @@ class CellDriver:
                                       status=self._status)
             if rec is not None:
                 rec.add(snap.time, snap.q, snap.tool_pose)
+        except ServerGone as exc:  # the cell server went away: say so once
+            self.lost = str(exc)
+            events.append(DeviceEvent(time=0.0, device="console", kind="link_lost",
+                                      message=f"lost the cell: {exc}", level="error"))
+            if self.on_tick is not None and self.latest is not None:
+                self.on_tick(self.latest, wrist, events)
+            return
         except Exception as exc:  # a device read failed: report it, keep the link alive
             events.append(DeviceEvent(time=0.0, device="console", kind="read_failed",
                                       message=f"reading the cell failed: {exc}",

@@ -119,3 +119,24 @@ def test_the_console_is_a_client_and_leaves_the_server_running(home: Path) -> No
         np.testing.assert_allclose(st.q, seen["q"], atol=5e-3)
     finally:
         other.close()
+
+
+def test_the_console_reconnects_when_the_server_goes_away(home: Path) -> None:
+    app = build_app(str(home), "sim", user="tester")
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await until(pilot, lambda: app.driver is not None and app.snapshot is not None,
+                        timeout=120, what="the served cell")
+            first = read_info(home)
+            stop_server(home)                   # someone stops it (or it crashed)
+            await until(pilot, lambda: read_info(home) is not None
+                        and read_info(home).pid != first.pid,  # type: ignore[union-attr]
+                        timeout=120, what="a new server")
+            await until(pilot, lambda: app.driver is not None and not app.driver.lost,
+                        timeout=60, what="the console on the new server")
+            t0 = app.snapshot.time                # type: ignore[union-attr]
+            await until(pilot, lambda: app.snapshot.time > t0 + 0.2,  # type: ignore[union-attr]
+                        timeout=30, what="cell time passing again")
+
+    run(go())

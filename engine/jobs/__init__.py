@@ -3,6 +3,10 @@
 * :mod:`engine.jobs.queue` -- :class:`JobQueue`: submit, list, show, cancel, result; the
   worker side (pick with a lease, heartbeat, progress, finish exactly once, release) fenced by
   the attempt number;
+* :mod:`engine.jobs.leases` -- the lease, claim and fencing transitions behind the queue's
+  worker side (pick, reap expired leases, renew, finish, release);
+* :mod:`engine.jobs.records` -- the store layout of jobs and the record helpers (documents,
+  events, bounded progress history, ids);
 * :mod:`engine.jobs.context` -- :class:`JobContext`: what a runner sees (parameters, throttled
   progress, cancel and stop flags);
 * :mod:`engine.jobs.executor` -- :class:`Executor` and the local implementations

@@ -76,9 +76,10 @@ class FakeCell:
         self.frames: ComponentFrames = FakeFrames({c.name: c.coupling
                                                    for c in self._w.components()})
 
-    def press(self, which: WristInput, value: bool = True, *, source: str = "script",
+    def press(self, which: WristInput, value: bool | None = None, *, source: str = "script",
               user: str = "") -> None:
-        """Press a wrist button or set a switch (scripts and tests stand in for the operator)."""
+        """Press a wrist button, or flip a switch (``value`` None) or set it (scripts and
+        tests stand in for the operator)."""
         self._wrist.press(which, value, source=source, user=user)
 
     def components(self) -> list[Component]:

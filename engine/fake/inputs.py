@@ -6,41 +6,26 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import BadInput, NotFound
-from ..events import WRIST_INPUTS, WristEvent, WristInput
+from ..events import WristEventQueue
 from ..ports import Clock
 
 FloatArray = NDArray[np.float64]
 
 
-class FakeWrist:
-    """Wrist switches and buttons; tests and scripts press them with :meth:`press`."""
+class FakeWrist(WristEventQueue):
+    """The fake cell's wrist: the shared :class:`engine.events.WristEventQueue` on the cell clock.
+
+    Tests and scripts press it with :meth:`press` (switches flip, or go to ``value``; buttons
+    are momentary) exactly as on the simulated cell's wrist.
+
+    Parameters
+    ----------
+    clock : Clock
+        The fake cell's clock; stamps every event.
+    """
 
     def __init__(self, clock: Clock) -> None:
-        self._clock = clock
-        self._queue: list[WristEvent] = []
-        self._leds: dict[WristInput, bool] = dict.fromkeys(WRIST_INPUTS, False)
-
-    def press(self, which: WristInput, value: bool = True, *, source: str = "script",
-              user: str = "") -> None:
-        """Queue a press (buttons) or a toggle to ``value`` (switches)."""
-        if which not in WRIST_INPUTS:
-            raise BadInput(f"Unknown wrist input {which!r}; expected one of {list(WRIST_INPUTS)}")
-        self._queue.append(WristEvent(self._clock.now(), which, bool(value), source, user))
-
-    def poll(self) -> list[WristEvent]:
-        """Events since the last poll, oldest first."""
-        out, self._queue = self._queue, []
-        return out
-
-    def leds(self) -> dict[WristInput, bool]:
-        """LED state per input."""
-        return dict(self._leds)
-
-    def set_led(self, which: WristInput, on: bool) -> None:
-        """Switch one LED."""
-        if which not in WRIST_INPUTS:
-            raise BadInput(f"Unknown wrist input {which!r}; expected one of {list(WRIST_INPUTS)}")
-        self._leds[which] = bool(on)
+        super().__init__(clock.now)
 
 
 def check_pose(pose: ArrayLike, name: str) -> FloatArray:

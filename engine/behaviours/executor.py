@@ -27,8 +27,9 @@ state, ``T`` the next one.)
 ==  ===============================================  ======  ===================================
 #   step                                             state   exception raised here
 ==  ===============================================  ======  ===================================
-1   parameters, :func:`validate` (tree, skills,      —       refused: nothing moved, no lock
-    devices, components)                                     taken (BehaviourError / BadInput)
+1   parameters (relative ``file`` paths from the     —       refused: nothing moved, no lock
+    behaviour file's folder), :func:`validate`               taken (BehaviourError / BadInput)
+    (tree, skills, devices, components, files)
 2   run lock (:func:`control.acquire`)               —       refused: ``cell busy ...``
 3   ``State.__init__`` of every leaf, then           —       refused (``failed``); lock released,
     ``State.setup(ctx)`` of every leaf                       nothing moved
@@ -78,6 +79,7 @@ from .schema import Autonomy, Behaviour, autonomy_rank, check_autonomy
 from .state import Context, State
 from .supervision import Supervision
 from .validate import Registry, default_registry, missing_parameters, validate
+from .values import resolve_file_params
 
 __all__ = ["Executor", "RunOptions", "RunResult", "resolve", "unsafe_reasons"]
 #: Wall-clock pause [s] per tick while a run waits for a person.
@@ -119,7 +121,7 @@ class Executor(Supervision):
     # -- public ---------------------------------------------------------------------------
     def prepare(self) -> tuple[dict[str, Any], BehaviourMachine]:
         """Parameters of the run and its machine, after validation (step 1; raises)."""
-        params = {**self.tree.defaults(), **self.options.params}
+        params = resolve_file_params(self.tree, {**self.tree.defaults(), **self.options.params})
         missing = missing_parameters(self.tree, params)
         if missing:
             raise BadInput(f"behaviour {self.tree.name!r} needs parameter(s) {missing}; pass "
@@ -237,10 +239,13 @@ class Executor(Supervision):
             chain.append(scope)
             scope = scope.rpartition(".")[0]
         values = params
-        for path in reversed(chain):
+        owner = self.tree
+        for path in reversed(chain):  # file paths: defaults from the sub's file, args from ours
             sub, spec = machine.scopes[path]
-            values = {**sub.defaults(),
-                      **{k: resolve(v, values, userdata) for k, v in spec.args.items()}}
+            given = {k: resolve(v, values, userdata) for k, v in spec.args.items()}
+            values = {**resolve_file_params(sub, sub.defaults()),
+                      **resolve_file_params(sub, given, owner.path)}
+            owner = sub
         return values
 
     def _loop(self, machine: BehaviourMachine, states: dict[str, State],

@@ -13,7 +13,11 @@ Checks, each reported with ``file:line`` and the fix:
 6. every referenced skill exists in the store with a kind the state's argument accepts, and
    every referenced device and component exists in the cell;
 7. included behaviours get arguments for their parameters, have every outcome mapped, and are
-   validated in turn with the values they are given.
+   validated in turn with the values they are given;
+8. every ``file`` parameter names an existing file; a relative path is taken from the folder
+   of the behaviour file it is written in (:func:`~engine.behaviours.values.resolve_file_param`,
+   the rule the executor uses too): defaults and ``--param`` values from the behaviour's own
+   file, literal arguments of an including state from the including file.
 
 A behaviour with problems cannot be started (:func:`validate` raises).
 """
@@ -21,7 +25,7 @@ A behaviour with problems cannot be started (:func:`validate` raises).
 from __future__ import annotations
 
 import difflib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +34,7 @@ from .cycles import unguarded_cycles
 from .format import is_bad_ref, param_fix, param_value_problem
 from .schema import SUB_BEHAVIOUR, Behaviour, BehaviourError, Problem, Ref, StateSpec, Where
 from .state import ArgSpec, SkillSource, State
+from .values import resolve_file_params
 
 Registry = Mapping[str, type[State]]
 
@@ -88,15 +93,25 @@ class _Checker:
             self.problems.append(Problem(where, message, fix))
 
     # -- one behaviour --------------------------------------------------------------------
+    def files(self, b: Behaviour, values: Mapping[str, Any], written_in: Path,
+              where: Callable[[str], Where]) -> dict[str, Any]:
+        """``values`` of ``b``'s parameters with ``file`` paths resolved
+        (:func:`resolve_file_params`, relative to ``written_in``); a missing file is a problem
+        at ``where(name)`` naming the parameter, the value and the resolved path."""
+        resolved = resolve_file_params(b, values, written_in)
+        for name, value in values.items():
+            pspec = b.parameters.get(name)
+            if pspec is None or pspec.type != "file" or not isinstance(value, str) or not value:
+                continue
+            path, folder = Path(resolved[name]), written_in.parent.absolute()
+            if not path.is_file():
+                state = "is a folder" if path.is_dir() else "does not exist"
+                self.add(where(name), f"file parameter {name!r} of {b.name!r} is {value!r}, "
+                         f"resolved to {path}, which {state}", "create the file or give "
+                         f"another path (a relative one is taken from {folder})")
+        return resolved
+
     def behaviour(self, b: Behaviour, params: Mapping[str, Any], chain: tuple[str, ...]) -> None:
-        for name, pspec in b.parameters.items():
-            value = params.get(name)
-            if pspec.type == "file" and isinstance(value, str) and value:
-                path = Path(value) if Path(value).is_absolute() else b.path.parent / value
-                if not path.is_file():
-                    self.add(pspec.where, f"file parameter {name!r} of {b.name!r} is {value!r}, "
-                             f"but {path} does not exist", "create the file or give another "
-                             "path (relative to the behaviour file)")
         for spec in b.states.values():
             outcomes = self.state(b, spec, params, chain)
             if outcomes is not None:
@@ -193,7 +208,10 @@ class _Checker:
                      f"{spec.behaviour!r}, which was not loaded", "check the name of the file "
                      "in the behaviours folder")
             return None
-        sub_params: dict[str, Any] = sub.defaults()
+        sub_where = {n: p.where for n, p in sub.parameters.items()}
+        defaults = {n: v for n, v in sub.defaults().items() if n not in spec.args}
+        sub_params = self.files(sub, defaults, sub.path, sub_where.__getitem__)
+        given: dict[str, Any] = {}
         for arg, raw in spec.args.items():
             pspec = sub.parameters.get(arg)
             if pspec is None:
@@ -210,7 +228,8 @@ class _Checker:
                 self.add(spec.at(f"args.{arg}"), f"argument {arg!r} of state {spec.name!r} "
                          f"(parameter of {sub.name!r}): {msg}", param_fix(pspec))
             else:
-                sub_params[arg] = value
+                given[arg] = value   # relative paths: from the including file, like the executor
+        sub_params.update(self.files(sub, given, b.path, lambda n: spec.at(f"args.{n}")))
         for pname, pspec in sub.parameters.items():
             if pspec.default is None and pname not in spec.args:
                 self.add(spec.where, f"state {spec.name!r} must give parameter {pname!r} of "
@@ -346,6 +365,8 @@ def check(behaviour: Behaviour, *, registry: Registry | None = None,
         msg = param_value_problem(spec, value)
         if msg:
             checker.add(spec.where, f"parameter {name!r}: {msg}", param_fix(spec))
+    values = checker.files(behaviour, values, behaviour.path,
+                           lambda n: behaviour.parameters[n].where)
     checker.behaviour(behaviour, values, (behaviour.name,))
     return checker.problems
 

@@ -1,12 +1,22 @@
-"""Values in behaviour files: ``$param`` / ``$userdata`` references and typed parameters."""
+"""Values in behaviour files: ``$param`` / ``$userdata`` references and typed parameters.
+
+A ``file`` parameter's value (its default, a ``--param``, or an argument of an including
+state) that is a relative path means a path relative to the folder of the behaviour file the
+value is written for: :func:`resolve_file_param` is the one rule, used by the validator and the
+executor alike, so a workspace's ``behaviours/`` folder can be moved or copied with its files.
+Absolute paths (and ``~``) are kept as they are.
+"""
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from engine.errors import BadInput
 
-from .schema import REF_RE, ParamSpec, Ref
+from .schema import REF_RE, Behaviour, ParamSpec, Ref
 
 
 def ref_or_value(value: Any) -> Any:
@@ -84,3 +94,44 @@ def coerce_param(spec: ParamSpec, raw: str) -> Any:
     if msg:
         raise BadInput(f"--param {spec.name}={raw}: {msg}; {param_fix(spec)}")
     return value
+
+
+def resolve_file_param(value: str | os.PathLike[str], behaviour_file: str | os.PathLike[str]
+                       ) -> Path:
+    """Absolute path of a ``file`` parameter value.
+
+    Parameters
+    ----------
+    value : str or path
+        As written (default, ``--param`` or state argument); ``~`` is expanded.
+    behaviour_file : str or path
+        The behaviour file the value belongs to: a relative ``value`` is taken from its folder.
+
+    Returns
+    -------
+    Path
+        ``value`` when absolute, else ``<folder of behaviour_file>/value`` (made absolute, not
+        normalised: symbolic links are kept).
+    """
+    p = Path(value).expanduser()
+    if p.is_absolute():
+        return p
+    return Path(behaviour_file).parent.absolute() / p
+
+
+def resolve_file_params(behaviour: Behaviour, values: Mapping[str, Any],
+                        behaviour_file: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+    """``values`` with every non-empty text value of a ``file`` parameter of ``behaviour``
+    replaced by its absolute path (:func:`resolve_file_param`, as ``str``).
+
+    ``behaviour_file`` is the file the values are written in (default ``behaviour.path``; an
+    including behaviour's file for the literal arguments of its state). Other values, unknown
+    names and absolute paths pass through unchanged, so resolving twice changes nothing.
+    """
+    base = behaviour.path if behaviour_file is None else behaviour_file
+    out = dict(values)
+    for name, value in values.items():
+        spec = behaviour.parameters.get(name)
+        if spec is not None and spec.type == "file" and isinstance(value, str) and value:
+            out[name] = str(resolve_file_param(value, base))
+    return out

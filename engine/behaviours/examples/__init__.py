@@ -16,10 +16,11 @@ file                   what it does
 
 X07 and X82 differ only in the hexapod layout (the first state) and the parts: switching
 between them is a hexapod reconfiguration (thesis 4.1.2). :func:`install_examples` copies the
-files into ``<workspace>/behaviours/``, writes the hexapod plans next to them
-(``headlight_plans.json``; the headlight files' ``plans`` parameter defaults to its absolute
-path, so the run does not depend on how relative ``file`` parameters are resolved) and teaches
-the skills they use into the store from scripted demonstrations on the given cell
+files into ``<workspace>/behaviours/`` as they are, writes the hexapod plans next to them
+(``headlight_plans.json``; the headlight files' ``plans`` parameter defaults to that relative
+name, taken from the behaviour file's folder by
+:func:`~engine.behaviours.values.resolve_file_param`, so the workspace may be moved or copied)
+and teaches the skills they use into the store from scripted demonstrations on the given cell
 (:func:`teach_example_skills`).
 """
 
@@ -89,9 +90,7 @@ def install_examples(workspace: Workspace | str | Path, store: SkillStore, cell:
     for name in EXAMPLES:
         path = folder / f"{name}.yaml"
         if overwrite or not path.exists():
-            text = example_text(name).replace(f"default: {PLANS_FILE}",
-                                              f"default: {json.dumps(str(plan_path))}")
-            path.write_text(text, encoding="utf-8")
+            path.write_text(example_text(name), encoding="utf-8")
             written.append(str(path))
     if overwrite or not plan_path.exists():
         doc = dict(plans) if plans is not None else synthetic_plans(cell)

@@ -4,7 +4,9 @@
 run the reconfiguration programs on the simulated cell, ``cell sim snapshot`` renders it and
 ``cell sim status`` prints every device. Every command prints the checks it made with their
 margins (``--json``: one document with ``checks``, the program report and the status). The
-state persists in the workspace between commands (``sim_state.json``).
+state persists in the workspace between commands (``sim_state.json``). While a cell server runs,
+``status`` and ``snapshot`` read its live cell; the programs need the cell in their own process
+and are refused until the server stops.
 
 Exit codes: 0 ok, 1 a device refused or failed (the cell is left safe), 2 bad input.
 """
@@ -18,6 +20,7 @@ from typing import Any
 import click
 
 from console import composition_sim as comp
+from engine.remote import connect
 
 from ._common import emit, handle_errors, home_option, json_option
 
@@ -63,8 +66,18 @@ def _report_lines(data: dict[str, Any]) -> list[str]:
 
 
 def _run(home: str | None, as_json: bool, action: Callable[[Any], dict[str, Any]],
-         human: Callable[[dict[str, Any]], list[str]]) -> None:
+         human: Callable[[dict[str, Any]], list[str]], *, read_only: bool = False) -> None:
+    """Run ``action`` on the workspace's simulated cell. A ``read_only`` action uses the cell
+    server's live cell when one runs; the others need the cell in this process (and are
+    refused, naming the server, while it holds the cell)."""
     ws = comp.workspace(home)
+    if read_only:
+        served = connect(ws.root)
+        if served is not None:
+            with served:
+                data = action(served)
+            emit(data, as_json, lambda: click.echo("\n".join(human(data))))
+            return
     with comp.open_cell(ws) as cell:
         try:
             data = action(cell)
@@ -110,9 +123,11 @@ def sim() -> None:
 @handle_errors
 def snapshot(home: str | None, as_json: bool, out: str, width: int, height: int) -> None:
     """Render the cell with the TinyRenderer camera into a PNG."""
-    _run(home, as_json, lambda cell: comp.sim_snapshot(cell, Path(out), width, height),
+    target = Path(out).absolute()       # a cell server writes it from its own folder
+    _run(home, as_json, lambda cell: comp.sim_snapshot(cell, target, width, height),
          lambda d: [f"wrote {d['out']} ({d['width']}x{d['height']}, {d['render_ms']:.0f} ms "
-                    f"render + {d['write_ms']:.0f} ms write)", *_checks_lines(d["checks"])])
+                    f"render + {d['write_ms']:.0f} ms write)", *_checks_lines(d["checks"])],
+         read_only=True)
 
 
 @sim.command("rail")
@@ -164,4 +179,4 @@ def hexapods(home: str | None, as_json: bool, solution: str | None, workpiece: s
 def status(home: str | None, as_json: bool) -> None:
     """Every device of the simulated cell and the margins of its current state."""
     _run(home, as_json, comp.sim_status,
-         lambda d: [*_status_lines(d["status"]), *_checks_lines(d["checks"])])
+         lambda d: [*_status_lines(d["status"]), *_checks_lines(d["checks"])], read_only=True)

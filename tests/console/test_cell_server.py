@@ -49,9 +49,18 @@ def test_a_run_moves_the_cell_the_server_owns(home: Path) -> None:
     assert watcher is not None
     try:
         rail0 = watcher.rail.state().position
-        # a second owner of the simulated cell is refused, naming the server
-        busy = _cell(home, "sim", "status")
+        # a second owner of the simulated cell is refused, naming the server ...
+        busy = _cell(home, "sim", "rail", "--to", "0.3")
         assert busy.returncode == 5 and "in use by the cell server" in busy.stderr
+        # ... while reading it goes through the server: the live cell
+        st = _cell(home, "sim", "status", "--json")
+        assert st.returncode == 0, st.stderr
+        assert json.loads(st.stdout)["status"]["time"] > 0.0
+        shot = subprocess.run([str(CELL), "sim", "snapshot", "--out", "live.png", "--home",
+                               str(home)], capture_output=True, text=True, timeout=120,
+                              cwd=home.parent)
+        assert shot.returncode == 0, shot.stderr
+        assert (home.parent / "live.png").stat().st_size > 100
         # the run is a client: it moves the served cell, in the server's time
         t0 = watcher.clock.now()
         done = _cell(home, "run", "reposition_rail", "--operator", "none", "--json")

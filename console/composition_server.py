@@ -32,7 +32,7 @@ from engine.remote import (
     write_info,
 )
 from engine.remote.info import new_authkey
-from engine.workspace import Workspace, open_workspace
+from engine.workspace import open_workspace
 
 RUN_CLI = "from console.cli import main; main()"
 #: Log of the detached server, inside the workspace.
@@ -161,7 +161,3 @@ def stop_server(root: Path, timeout: float = 20.0) -> dict[str, Any]:
         time.sleep(0.1)
     raise DeviceFault(f"the cell server (pid {info.pid}) did not stop within {timeout:.0f} s")
 
-
-def served_cell(ws: Workspace) -> RemoteCell | None:
-    """The workspace's running server as a cell, or None."""
-    return connect(ws.root)

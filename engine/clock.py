@@ -15,7 +15,8 @@ import time
 from .errors import BadInput
 
 
-def _check_seconds(seconds: float) -> float:
+def check_seconds(seconds: float) -> float:
+    """``seconds`` as a float, or :class:`BadInput` unless it is finite and >= 0."""
     value = float(seconds)
     if not math.isfinite(value) or value < 0.0:
         raise BadInput(f"Expected a finite duration >= 0 s to sleep, got {seconds!r}")
@@ -40,7 +41,7 @@ class ManualClock:
 
     def sleep(self, seconds: float) -> None:
         """Advance time by ``seconds`` (>= 0) without waiting."""
-        self._now += _check_seconds(seconds)
+        self._now += check_seconds(seconds)
 
     def advance(self, seconds: float) -> None:
         """Same as :meth:`sleep`; reads better in tests."""
@@ -62,4 +63,4 @@ class WallClock:
 
     def sleep(self, seconds: float) -> None:
         """Block for ``seconds`` of real time."""
-        time.sleep(_check_seconds(seconds))
+        time.sleep(check_seconds(seconds))

@@ -12,21 +12,19 @@ thread waiting on the clock never holds up another one reading the arm.
 from __future__ import annotations
 
 import contextlib
-import math
-import os
 import socket
-import struct
 import threading
 from collections.abc import Callable, Mapping
 from multiprocessing import AuthenticationError
-from multiprocessing.connection import Connection, answer_challenge, deliver_challenge
+from multiprocessing.connection import Connection
 from typing import Any
 
-from ..errors import BadInput, DeviceError, DeviceFault
+from ..clock import check_seconds
+from ..errors import DeviceError, DeviceFault
 from ..events import DeviceEvent, WristEvent
 from ..ports import Component, MotionStatus
 from .reading import CellReading
-from .server import MotionRef
+from .wire import MotionRef, authenticate
 
 #: Seconds a request may take beyond the cell time it asks to wait for.
 ANSWER_TIMEOUT = 60.0
@@ -81,9 +79,7 @@ class RemoteClock:
         return float(self._cell._request("now"))
 
     def sleep(self, seconds: float) -> None:
-        value = float(seconds)
-        if not math.isfinite(value) or value < 0.0:
-            raise BadInput(f"Expected a finite duration >= 0 s to sleep, got {seconds!r}")
+        value = check_seconds(seconds)
         self._cell._request("sleep", value, wait=value)
 
 
@@ -93,7 +89,7 @@ class RemoteObject:
     def __init__(self, cell: RemoteCell, path: str) -> None:
         self._cell = cell
         self._path = path
-        self._kinds: dict[str, tuple[Any, ...]] = {}
+        self._members: dict[str, Any] = {}
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("_"):
@@ -139,13 +135,14 @@ class RemoteCell:
         self._session = 0
         self._closed = False
         self._connect_timeout = connect_timeout
+        self.rate = 1.0
         hello = self._request("hello")
         self._name = str(hello["name"])
         self.mode = str(hello["mode"])
         self.rate = float(hello["rate"])
         self._event_seq = int(hello["event_seq"])
         self._root = RemoteObject(self, "")
-        self._clock = RemoteClock(self, bool(hello["realtime"]))
+        self._clock = RemoteClock(self, self.mode == "realtime")
         self._devices = {n: RemoteObject(self, n) for n in
                          ("arm", "tool_changer", "gripper", "screwdriver", "rail", "table",
                           "frames")}
@@ -283,7 +280,7 @@ class RemoteCell:
         conn = self._connection()
         try:
             conn.send((op, args))
-            budget = ANSWER_TIMEOUT + wait / (self.rate if self.__dict__.get("rate") else 1.0)
+            budget = ANSWER_TIMEOUT + wait / self.rate
             if not conn.poll(budget):
                 raise ServerGone(f"the cell server did not answer {op} within {budget:.0f} s")
             status, value = conn.recv()
@@ -301,52 +298,37 @@ class RemoteCell:
         return self._request("call", path, method, args, kwargs)
 
     def _attribute(self, owner: RemoteObject, name: str) -> Any:
+        """``owner.name``: a method, a device or a mapping of devices (asked once, then
+        remembered), or a plain value (asked every time: it may change)."""
+        member = owner._members.get(name)
+        if member is not None:
+            return member
         path = f"{owner._path}/{name}" if owner._path else name
-        kind = owner._kinds.get(name)
-        if kind is None:
-            kind = self._request("get", path)
-            if kind[0] != "value":
-                owner._kinds[name] = kind
-        if kind[0] == "method":
-            return _method(self, owner._path, name)
-        if kind[0] == "object":
-            obj = RemoteObject(self, path)
-            owner._kinds[name] = ("cached", obj)
-            return obj
-        if kind[0] == "cached":
+        kind = self._request("get", path)
+        if kind[0] == "value":
             return kind[1]
-        if kind[0] == "mapping":
-            mapping = {k: RemoteObject(self, f"{path}/{k}") for k in kind[1]}
-            owner._kinds[name] = ("cached", mapping)
-            return mapping
-        return kind[1]
+        if kind[0] == "method":
+            member = _method(self, owner._path, name)
+        elif kind[0] == "mapping":
+            member = {k: RemoteObject(self, f"{path}/{k}") for k in kind[1]}
+        else:
+            member = RemoteObject(self, path)
+        owner._members[name] = member
+        return member
 
 
 def _handshake(address: str, authkey: bytes, timeout: float) -> Connection:
     """Connect and authenticate like :func:`multiprocessing.connection.Client`, but give up
-    after ``timeout`` seconds when the server does not answer (a kernel receive timeout on the
-    socket during the handshake only)."""
+    after ``timeout`` seconds when the server does not answer."""
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
         sock.settimeout(timeout)
         sock.connect(address)
         sock.settimeout(None)
-        limit = struct.pack("ll", int(timeout), int((timeout % 1.0) * 1e6))
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, limit)
-        conn = Connection(sock.detach())
     except BaseException:
         sock.close()
         raise
-    try:
-        answer_challenge(conn, authkey)
-        deliver_challenge(conn, authkey)
-    except BaseException:
-        conn.close()
-        raise
-    # back to blocking reads without a limit (requests have their own timeouts)
-    with socket.socket(fileno=os.dup(conn.fileno())) as view:
-        view.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", 0, 0))
-    return conn
+    return authenticate(sock, authkey, timeout, server=False)
 
 
 def _method(cell: RemoteCell, path: str, name: str) -> Callable[..., Any]:

@@ -26,21 +26,21 @@ import itertools
 import logging
 import os
 import socket
-import struct
 import threading
 import time
 from collections import OrderedDict, deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, is_dataclass
-from multiprocessing.connection import Connection, answer_challenge, deliver_challenge
+from dataclasses import dataclass, field, is_dataclass
+from multiprocessing.connection import Connection
 from typing import Any, Literal
 
 import numpy as np
 
-from ..clock import WallClock
+from ..clock import WallClock, check_seconds
 from ..errors import BadInput, DeviceFault
 from ..ports import Cell, Motion, MotionStatus
 from .reading import read_cell
+from .wire import MotionRef, authenticate
 
 ServerMode = Literal["realtime", "lockstep"]
 SERVER_MODES: tuple[ServerMode, ...] = ("realtime", "lockstep")
@@ -60,17 +60,10 @@ MOTION_BUFFER = 2_000
 _PLAIN = (bool, int, float, str, bytes, type(None), np.ndarray, np.generic)
 
 
-@dataclass(frozen=True)
-class MotionRef:
-    """A motion handle on the wire: its id in the server."""
-
-    id: int
-
-
 @dataclass
 class _Session:
     connections: int = 0
-    motions: set[int] | None = None
+    motions: set[int] = field(default_factory=set)
 
 
 def _is_plain(value: Any) -> bool:
@@ -237,22 +230,14 @@ class CellServer:
             t.start()
 
     def _authenticate(self, sock: socket.socket) -> Connection | None:
-        """The HMAC handshake of :mod:`multiprocessing.connection`, in the client's own thread
-        and with a time limit, so a client that never answers holds up nobody."""
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
-                        struct.pack("ll", int(HANDSHAKE_TIMEOUT), 0))
-        conn = Connection(sock.detach())
+        """The handshake, in the client's own thread and with a time limit, so a client that
+        never answers holds up nobody."""
         try:
-            deliver_challenge(conn, self._authkey)
-            answer_challenge(conn, self._authkey)
+            return authenticate(sock, self._authkey, HANDSHAKE_TIMEOUT, server=True)
         except Exception as exc:  # wrong key, a client gone, or the stop() wake-up
             if not self._stop.is_set():
                 log.warning("refused a connection: %r", exc)
-            conn.close()
             return None
-        with socket.socket(fileno=os.dup(conn.fileno())) as view:
-            view.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", 0, 0))
-        return conn
 
     def _tick_loop(self) -> None:
         last = time.monotonic()
@@ -325,7 +310,7 @@ class CellServer:
     def _open_session(self, wanted: int) -> int:
         with self._lock:
             sid = wanted if wanted in self._sessions else next(self._session_ids)
-            s = self._sessions.setdefault(sid, _Session(0, set()))
+            s = self._sessions.setdefault(sid, _Session())
             s.connections += 1
             return sid
 
@@ -340,7 +325,7 @@ class CellServer:
             del self._sessions[sid]
             if not self._sessions:
                 self._idle_since = time.monotonic()
-            for mid in s.motions or ():
+            for mid in s.motions:
                 m = self._motions.get(mid)
                 if m is not None and m.status is MotionStatus.RUNNING:
                     log.warning("client session %d ended; cancelling its motion %d", sid, mid)
@@ -389,8 +374,7 @@ class CellServer:
                 self._collect()
                 return {"name": self.cell.name, "mode": self.mode, "rate": self.rate,
                         "event_seq": self._event_seq, "wrist_seq": self._wrist_seq,
-                        "hexapods": sorted(self.cell.hexapods),
-                        "realtime": self.mode == "realtime"}
+                        "hexapods": sorted(self.cell.hexapods)}
             if op == "stats":
                 return self.stats()
         raise BadInput(f"the cell server does not know the request {op!r}")
@@ -412,9 +396,7 @@ class CellServer:
             while len(self._motions) > MOTION_BUFFER:
                 self._motions.popitem(last=False)
             if session is not None and session in self._sessions:
-                motions = self._sessions[session].motions
-                if motions is not None:
-                    motions.add(mid)
+                self._sessions[session].motions.add(mid)
             return MotionRef(mid)
         return value
 
@@ -426,8 +408,7 @@ class CellServer:
 
     def _sleep(self, seconds: float) -> None:
         """Let ``seconds`` of cell time pass for the asking client."""
-        if not np.isfinite(seconds) or seconds < 0.0:
-            raise BadInput(f"Expected a finite duration >= 0 s to sleep, got {seconds!r}")
+        seconds = check_seconds(seconds)
         with self._cond:
             if self.mode == "lockstep":
                 if isinstance(self.cell.clock, WallClock):

@@ -122,7 +122,10 @@ class RayPool:
                 self._owns = True
             else:  # join a cluster; close() only disconnects this driver
                 check_reachable(address)
-                ray.init(address=address, log_to_driver=False)
+                try:
+                    ray.init(address=address, log_to_driver=False)
+                except (ConnectionError, RuntimeError, TimeoutError) as exc:
+                    raise BadInput(f"cannot use the Ray cluster {address!r}: {exc}") from None
                 self._owns = True
         if _remote is None:
             _remote = ray.remote(num_cpus=1, max_retries=0, retry_exceptions=False)(_run)

@@ -131,6 +131,11 @@ def emit(data: dict[str, Any], as_json: bool, human: Callable[[], None]) -> None
         human()
 
 
+def or_dash(value: Any, spec: str) -> str:
+    """``value`` formatted with ``spec``, or ``-`` when it is None (a missing figure)."""
+    return "-" if value is None else format(value, spec)
+
+
 def note(message: str) -> None:
     """A diagnostic line on stderr."""
     click.echo(message, err=True)

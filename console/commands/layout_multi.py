@@ -22,9 +22,7 @@ from typing import Any
 
 import click
 
-from engine.errors import BadInput
-
-from ._common import data_command, emit, note
+from ._common import data_command, emit, note, or_dash
 
 #: Exit code when no start (multistart) or not every problem (batch) gave a valid layout.
 NO_VALID_LAYOUT = 1
@@ -39,22 +37,10 @@ _SUBMIT_HELP = ("Queue as a background job for `cell worker` and print its id (t
                 "fetch it with `cell jobs result ID`.")
 
 
-def _fmt(v: Any, spec: str = ".6g") -> str:
-    return "-" if v is None else format(v, spec)
-
-
-def _pool(cluster: str | None, workers: int | None) -> Any:
-    from engine.parallel import make_pool
-
-    try:
-        return make_pool(cluster, workers)
-    except (ConnectionError, RuntimeError, TimeoutError) as exc:
-        raise BadInput(f"cannot use the cluster {cluster!r}: {exc}") from None
-
-
 def _run_line(prefix: str, v: dict[str, Any]) -> str:
-    return (f"{prefix}: {v.get('status')}, objective {_fmt(v.get('objective'))}, violation "
-            f"{_fmt(v.get('max_violation'), '.1e')}, {_fmt(v.get('seconds'), '.2f')} s")
+    return (f"{prefix}: {v.get('status')}, objective {or_dash(v.get('objective'), '.6g')}, "
+            f"violation {or_dash(v.get('max_violation'), '.1e')}, "
+            f"{or_dash(v.get('seconds'), '.2f')} s")
 
 
 # -- cell layout multistart -------------------------------------------------------------------
@@ -69,9 +55,10 @@ def _print_multistart(doc: dict[str, Any]) -> None:
         table.add_column(col)
     for r in doc["runs"]:
         table.add_row(str(r["start"] + 1), "*" if r["start"] == doc["best_start"] else "",
-                      str(r["status"]).replace("Solve_", "")[:40], _fmt(r.get("iterations"), "d"),
-                      _fmt(r.get("objective")), _fmt(r.get("max_violation"), ".1e"),
-                      _fmt(r.get("seconds"), ".2f"),
+                      str(r["status"]).replace("Solve_", "")[:40],
+                      or_dash(r.get("iterations"), "d"),
+                      or_dash(r.get("objective"), ".6g"), or_dash(r.get("max_violation"), ".1e"),
+                      or_dash(r.get("seconds"), ".2f"),
                       "yes" if r["valid"] else "[red]no[/red]")
     con.print(table)
     if doc["best_start"] is None:
@@ -133,7 +120,9 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
         else:
             note(f"start {r.index + 1}/{k}: failed: {r.error}")
 
-    pool = _pool(cluster, workers)
+    from engine.parallel import make_pool
+
+    pool = make_pool(cluster, workers)
     t0 = time.perf_counter()
     try:
         doc = run_multistart({"problem": params["problem"], "source": params["source"]},
@@ -186,9 +175,9 @@ def _print_batch(doc: dict[str, Any]) -> None:
             table.add_row(str(i + 1), name, f"[red]{r['error'][:50]}[/red]", "-", "-", "-", "-",
                           "[red]no[/red]")
             continue
-        table.add_row(str(i + 1), name, str(r["status"]), _fmt(r.get("objective")),
-                      _fmt(r.get("max_violation"), ".1e"), _fmt(r.get("iterations"), "d"),
-                      _fmt(r.get("solve_seconds"), ".2f"),
+        table.add_row(str(i + 1), name, str(r["status"]), or_dash(r.get("objective"), ".6g"),
+                      or_dash(r.get("max_violation"), ".1e"), or_dash(r.get("iterations"), "d"),
+                      or_dash(r.get("solve_seconds"), ".2f"),
                       "yes" if _valid(r) else "[red]no[/red]")
     con.print(table)
     for name, f in zip(doc["names"], doc["files"], strict=True):
@@ -247,7 +236,9 @@ def batch(problems: tuple[str, ...], starts: int | None, seed: int | None,
         else:
             note(f"{prefix}: failed: {r.error}")
 
-    pool = _pool(cluster, workers)
+    from engine.parallel import make_pool
+
+    pool = make_pool(cluster, workers)
     t0 = time.perf_counter()
     try:
         doc = solve_batch(params["problems"], pool=pool, on_result=progress)

@@ -11,13 +11,9 @@ from typing import Any
 
 import click
 
-from ._common import data_command, emit
+from ._common import data_command, emit, or_dash
 
 NO_PLACEMENT = 1
-
-
-def _fmt(v: Any, spec: str = ".3f") -> str:
-    return "-" if v is None else format(v, spec)
 
 
 def _print(doc: dict[str, Any]) -> None:
@@ -36,8 +32,9 @@ def _print(doc: dict[str, Any]) -> None:
     for r in doc["rows"]:
         table.add_row(str(r["index"]), f"{r['offset'][0]:+.3f}", f"{r['offset'][1]:+.3f}",
                       "yes" if r["ok"] else "[red]no[/red]",
-                      _fmt(r["cycle_time"] if r["ok"] else None, ".2f"),
-                      _fmt(r["torque_sum"] if r["ok"] else None, ".0f"), escape(r["reason"][:60]))
+                      or_dash(r["cycle_time"] if r["ok"] else None, ".2f"),
+                      or_dash(r["torque_sum"] if r["ok"] else None, ".0f"),
+                      escape(r["reason"][:60]))
     con.print(table)
     for key, label in (("cycle_time", "cycle time [s]"), ("torque_sum", "total sum of torques")):
         grid = heat_map_text(doc, key)

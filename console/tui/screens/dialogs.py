@@ -62,22 +62,29 @@ class SaveCaptureDialog(ModalScreen[tuple[str, str] | None]):
 
 
 class ConfirmDialog(ModalScreen[bool]):
-    """A yes/no question: ``y`` confirms, ``n`` or Escape declines."""
+    """A yes/no question: ``y`` confirms, ``n`` or Escape declines.
+
+    ``hint`` replaces the key line; ``markup=False`` shows the body as plain text (for bodies
+    with names or numbers that must not be read as Rich markup).
+    """
 
     DEFAULT_CSS = _DIALOG_CSS.format(name="ConfirmDialog")
     BINDINGS = [Binding("y", "answer(True)", "Yes"), Binding("n", "answer(False)", "No"),
                 Binding("escape", "answer(False)", "No", show=False)]
 
-    def __init__(self, title: str, body: str) -> None:
+    def __init__(self, title: str, body: str, *, hint: str = "y yes · n no",
+                 markup: bool = True) -> None:
         super().__init__()
         self._title = title
         self._body = body
+        self._hint = hint
+        self._markup = markup
 
     def compose(self) -> ComposeResult:
         with Vertical():
-            yield Label(self._title, classes="title")
-            yield Label(self._body)
-            yield Label("y yes · n no", classes="hint")
+            yield Label(self._title, classes="title", markup=self._markup)
+            yield Label(self._body, markup=self._markup)
+            yield Label(self._hint, classes="hint")
 
     def action_answer(self, yes: bool) -> None:
         self.dismiss(yes)
@@ -121,35 +128,25 @@ def frame_overwrite_text(name: str, stored_pose: ArrayLike, new_pose: ArrayLike,
             f"Overwrite it with the new pose? Version {version} stays in the history.")
 
 
-class OverwriteFrameDialog(ModalScreen[bool]):
+class OverwriteFrameDialog(ConfirmDialog):
     """Ask before replacing a component's calibrated frame: ``y`` overwrites, ``n`` or Escape
     keeps the stored one. Shows the stored and the new pose (see :func:`frame_overwrite_text`).
 
     Dismisses with True (overwrite) or False (keep).
     """
 
-    DEFAULT_CSS = _DIALOG_CSS.format(name="OverwriteFrameDialog")
     BINDINGS = [Binding("y", "answer(True)", "Overwrite"), Binding("n", "answer(False)", "Keep"),
                 Binding("escape", "answer(False)", "Keep", show=False)]
 
     def __init__(self, name: str, stored_pose: ArrayLike, new_pose: ArrayLike, version: int,
                  written_by: str, written_at: str) -> None:
-        super().__init__()
+        super().__init__(f"Overwrite the frame of {name}?",
+                         frame_overwrite_text(name, stored_pose, new_pose, version, written_by,
+                                              written_at),
+                         hint="y overwrite · n keep the stored frame", markup=False)
         self.component = name
         self.stored_pose = np.array(stored_pose, dtype=np.float64)
         self.new_pose = np.array(new_pose, dtype=np.float64)
-        self._body = frame_overwrite_text(name, self.stored_pose, self.new_pose, version,
-                                          written_by, written_at)
-
-    def compose(self) -> ComposeResult:
-        with Vertical():
-            yield Label(f"Overwrite the frame of {self.component}?", classes="title",
-                        markup=False)
-            yield Label(self._body, markup=False)
-            yield Label("y overwrite · n keep the stored frame", classes="hint")
-
-    def action_answer(self, overwrite: bool) -> None:
-        self.dismiss(overwrite)
 
 
 class PromptDialog(ModalScreen[str | None]):

@@ -20,16 +20,21 @@ Conventions
 
 Interlocks every implementation enforces
 ----------------------------------------
+Written once, as pure checks over the port states, in :mod:`engine.interlocks`; every
+implementation calls them before an action (and records a refusal as a device event):
+
 1. Brakes (hexapods, rail) and plungers (table) release only while the tool changer is locked
-   onto that part's coupling.
+   onto that part's coupling, the arm holds still and no protective stop is active.
 2. A passive part is unlatched (tool changer unlocked) only while its brakes or plungers are
    engaged.
 3. A tool is unlocked only while it is docked in its rack slot.
-4. The tool changer changes state (lock/unlock) only with air on.
+4. The tool changer changes state (lock/unlock) only with air on and the arm still.
 5. Guiding is accepted only in gravity compensation.
-6. No motion may drag a braked part: while latched onto a braked or plunged part the arm
-   refuses to move (it may only unlatch).
+6. No motion may drag a braked part: while latched onto a braked, plunged or fixed part the
+   arm refuses to move or be guided (it may only unlatch).
 7. Torque, velocity or hexapod leg/joint limits reached during a motion -> protective stop.
+8. Plungers engage only at an index angle.
+9. Tools act only while mounted on the tool changer.
 """
 
 from __future__ import annotations

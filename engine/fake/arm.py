@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from skills import DMP, CartesianDMP
 
 from ..errors import DeviceError, ProtectiveStop
+from ..interlocks import ARM, check_gravity_compensation_switch, check_guide, check_motion
 from ..ports import ArmState, Motion, MotionStatus
 from .kinematics import (
     JOINT_NAMES,
@@ -27,7 +28,7 @@ from .kinematics import (
 )
 from .motion import FakeMotion
 from .poses import pose_error, qmul, quaternion_from_rotvec
-from .world import ARM, ArmJob, FakeWorld
+from .world import ArmJob, FakeWorld
 
 FloatArray = NDArray[np.float64]
 START_TOLERANCE_Q = 1e-3       # rad
@@ -56,30 +57,16 @@ class FakeArm:
 
     def state(self) -> ArmState:
         """Current joint state and flange pose (torques are not modelled: zeros)."""
-        w = self._w
-        w.sync()
-        return ArmState(q=w.q.copy(), qd=w.qd.copy(), tau=np.zeros(7), tool_pose=w.flange(),
-                        gravity_compensation=w.gravity_compensation,
-                        moving=w.arm_job is not None, protective_stop=w.protective_stop)
+        self._w.sync()
+        return self._w.arm_state()
 
     # --- motion ------------------------------------------------------------------------------
 
     def _check_can_move(self, what: str) -> None:
         w = self._w
         w.sync()
-        if w.protective_stop:
-            w.refuse(ARM, f"Cannot {what}: protective stop active ({w.protective_stop}); remove "
-                          f"the cause and call reset_protective_stop()")
-        if w.arm_job is not None:
-            w.refuse(ARM, f"Cannot {what}: a motion is running; wait for it or stop() it")
-        if w.gravity_compensation:
-            w.refuse(ARM, f"Cannot {what} in gravity compensation: switch hand-guiding off "
-                          f"(wrist switch 1) first")
-        fixed = w.latched_part_fixed()
-        if fixed:
-            w.refuse(ARM, f"Cannot {what}: the tool changer is latched onto {fixed}, which is "
-                          f"braked or fixed, and the motion would drag it; release its brakes "
-                          f"or unlatch first")
+        with w.refusals():
+            check_motion(what, w.arm_state(), w.attachment())
 
     def _times(self, t: ArrayLike) -> FloatArray:
         times = _float_array(t, "t")
@@ -182,8 +169,8 @@ class FakeArm:
         """Enter or leave hand-guiding mode; refused while a motion runs."""
         w = self._w
         w.sync()
-        if w.arm_job is not None:
-            w.refuse(ARM, "Cannot switch gravity compensation while the arm moves; stop first")
+        with w.refusals():
+            check_gravity_compensation_switch(w.arm_state())
         if w.gravity_compensation != bool(on):
             w.gravity_compensation = bool(on)
             w.emit(ARM, "gravity_compensation", f"Gravity compensation {'on' if on else 'off'}")
@@ -191,20 +178,15 @@ class FakeArm:
     def _check_can_guide(self) -> None:
         w = self._w
         w.sync()
-        if not w.gravity_compensation:
-            w.refuse(ARM, "Guiding refused: the arm is not in gravity compensation; switch "
-                          "hand-guiding on (wrist switch 1) first")
-        if w.protective_stop:
-            w.refuse(ARM, f"Guiding refused: protective stop active ({w.protective_stop})")
-        fixed = w.latched_part_fixed()
-        if fixed:
-            w.refuse(ARM, f"Guiding refused: latched onto {fixed}, which is braked or fixed")
+        with w.refusals():
+            check_guide(w.arm_state(), w.attachment())
 
     def _guide_to(self, q_new: FloatArray) -> None:
         w = self._w
         bad = limit_violation(q_new)
         if bad:
-            w.refuse(ARM, f"Guiding refused at the joint limit: {bad}")
+            raise DeviceError(f"arm: the nudge would pass the joint limits: {bad}; nothing "
+                              f"moved", device=ARM)
         reason = w.apply_q(q_new)
         if reason:
             w.protective_stop = reason

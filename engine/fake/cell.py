@@ -2,10 +2,11 @@
 
 A **test double** for the engine, not a simulator: no dynamics and no collision geometry. The
 arm follows :mod:`engine.fake.kinematics` (a linear joints-to-pose map); passive parts move
-exactly with the flange while latched and free. It enforces every interlock listed in
-:mod:`engine.ports`, makes the cell safe after a fault or protective stop, records device
-events, and fails on demand (:meth:`FakeCell.inject_fault`). Time is lazy (see
-:mod:`engine.fake.world`): with a :class:`~engine.clock.ManualClock` every run is deterministic.
+exactly with the flange while latched and free. It enforces every interlock of
+:mod:`engine.interlocks` by calling its checks, makes the cell safe after a fault or protective
+stop, records device events (a refusal too), and fails on demand
+(:meth:`FakeCell.inject_fault`). Time is lazy (see :mod:`engine.fake.world`): with a
+:class:`~engine.clock.ManualClock` every run is deterministic.
 """
 
 from __future__ import annotations

@@ -1,25 +1,29 @@
 """Passive hardware of the fake cell: hexapods, the linear rail and the rotary table.
 
-Each releases its brakes (plungers) only while the tool changer is latched onto its coupling
-(interlock 1); a ``brake_fails`` fault leaves the brakes released and raises a DeviceFault.
+Brakes (plungers) release and engage as :mod:`engine.interlocks` allows (rules 1 and 8); a
+``brake_fails`` fault leaves the brakes released and raises a DeviceFault.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
+from ..interlocks import (
+    RAIL,
+    TABLE,
+    PassivePart,
+    check_engage_plungers,
+    check_release,
+    hexapod_part,
+    rail_part,
+    table_part,
+)
 from ..ports import HexapodState, RailState, TableState
-from .world import RAIL, TABLE, FakeWorld
+from .world import FakeWorld
 
 
-def _check_latched(w: FakeWorld, device: str, coupling: str, what: str) -> None:
+def _check_release(w: FakeWorld, part: PassivePart) -> None:
     w.sync()
-    if not (w.locked and w.attached == coupling):
-        held = f"latched onto {w.attached}" if w.attached else "holding nothing"
-        w.refuse(device, f"{device}: {what} stay engaged: the tool changer must be latched onto "
-                         f"{coupling} first (it is {held})")
-    if w.arm_job is not None:
-        w.refuse(device, f"{device}: cannot release {what} while the arm moves")
+    with w.refusals():
+        check_release(part, w.changer_state(), w.arm_state())
 
 
 def _engage(w: FakeWorld, device: str, what: str) -> None:
@@ -47,8 +51,8 @@ class FakeHexapod:
     def release_brakes(self) -> None:
         """Release the leg brakes; only while latched onto this hexapod's top plate."""
         w = self._w
-        _check_latched(w, self.name, self.name, "leg brakes")
         h = w.hexapods[self.name]
+        _check_release(w, hexapod_part(self.name, h.brakes))
         if h.brakes:
             h.brakes = False
             w.emit(self.name, "brakes_released", f"{self.name} leg brakes released")
@@ -80,7 +84,7 @@ class FakeRail:
     def release_brakes(self) -> None:
         """Release; only while latched onto the rail anchor."""
         w = self._w
-        _check_latched(w, RAIL, "rail_anchor", "carriage brakes")
+        _check_release(w, rail_part(w.rail_brakes))
         if w.rail_brakes:
             w.rail_brakes = False
             w.emit(RAIL, "brakes_released", "Rail brakes released",
@@ -112,7 +116,7 @@ class FakeTable:
     def retract_plungers(self) -> None:
         """Retract; only while latched onto the table handle."""
         w = self._w
-        _check_latched(w, TABLE, "table_handle", "index plungers")
+        _check_release(w, table_part(w.plungers))
         if w.plungers:
             w.plungers = False
             w.emit(TABLE, "plungers_retracted", "Table plungers retracted")
@@ -123,11 +127,8 @@ class FakeTable:
         w.sync()
         if w.plungers:
             return
-        if w.table_index() is None:
-            angles = ", ".join(f"{np.degrees(a):.1f}" for a in w.config.index_angles)
-            w.refuse(TABLE, f"Plungers can engage only at an index angle ({angles} deg); the "
-                            f"table is at {np.degrees(w.table_angle):.2f} deg: turn it to an "
-                            f"index first")
+        with w.refusals():
+            check_engage_plungers(self.state(), w.config.index_angles)
         _engage(w, TABLE, "the index plungers")
         w.plungers = True
         w.emit(TABLE, "plungers_engaged", f"Table plungers engaged at index {w.table_index()}")

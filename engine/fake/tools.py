@@ -8,6 +8,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import DeviceError
+from ..interlocks import (
+    CHANGER,
+    Offset,
+    check_fingertip_exchange,
+    check_latch_change,
+    check_tool_usable,
+    check_unlock,
+)
 from ..ports import (
     GripperState,
     Motion,
@@ -20,7 +28,7 @@ from ..ports import (
 from .kinematics import null_space_offset, q_from_flange_in_base
 from .motion import FakeMotion
 from .poses import compose, invert, pose_error
-from .world import CHANGER, COUPLABLE, FakeWorld, TimedJob
+from .world import COUPLABLE, FakeWorld, TimedJob
 
 GRIPPER_SPEED = 0.1          # m/s finger opening speed
 FINGERTIP_TIME = 2.0         # s to swap fingertips
@@ -37,9 +45,8 @@ class FakeToolChanger:
 
     def state(self) -> ToolChangerState:
         """Latch, air and what is attached."""
-        w = self._w
-        w.sync()
-        return ToolChangerState(locked=w.locked, air=w.air, attached=w.attached)
+        self._w.sync()
+        return self._w.changer_state()
 
     def set_air(self, on: bool) -> None:
         """Switch the compressed air."""
@@ -49,19 +56,12 @@ class FakeToolChanger:
             w.air = bool(on)
             w.emit(CHANGER, "air", f"Compressed air {'on' if on else 'off'}")
 
-    def _check(self, action: str) -> None:
-        w = self._w
-        w.sync()
-        if not w.air:
-            w.refuse(CHANGER, f"Cannot {action} the tool changer without compressed air; switch "
-                              f"the air on (wrist button B) first")
-        if w.arm_job is not None:
-            w.refuse(CHANGER, f"Cannot {action} the tool changer while the arm moves")
-
     def lock(self) -> None:
         """Close the latch, coupling the nearest aligned part (see the module docstring)."""
         w = self._w
-        self._check("lock")
+        w.sync()
+        with w.refusals():
+            check_latch_change("lock", w.changer_state(), w.arm_state())
         if w.locked:
             return
         flange = w.flange()
@@ -88,26 +88,20 @@ class FakeToolChanger:
     def unlock(self) -> None:
         """Open the latch; refused for an undocked tool and a released passive part."""
         w = self._w
-        self._check("unlock")
+        w.sync()
+        held = w.attachment()
+        dock = None
+        if held.kind == "tool":
+            slot = w.tool_slot[held.name]
+            dock = Offset(slot, *pose_error(w.flange(), w.slot_pose[slot]),
+                          w.config.latch_tolerance)
+        with w.refusals():
+            check_unlock(w.changer_state(), w.arm_state(), held, dock)
         if not w.locked:
             return
         name = w.attached
-        kind = w.kind_of(name) if name else ""
-        if kind == "tool":
-            slot = w.tool_slot[name]
-            if not w.aligned(w.flange(), w.slot_pose[slot]):
-                d, a = pose_error(w.flange(), w.slot_pose[slot])
-                w.refuse(CHANGER, f"Refusing to unlock {name}: it is not docked in {slot} "
-                                  f"({d * 1e3:.1f} mm, {np.degrees(a):.1f} deg away); place it "
-                                  f"in its slot first")
-            w.tool_pose[name] = w.slot_pose[slot].copy()
-        released = ((kind == "rail_anchor" and not w.rail_brakes)
-                    or (kind == "table_handle" and not w.plungers)
-                    or (kind == "hexapod" and not w.hexapods[name].brakes))
-        if released:
-            what = "plungers" if kind == "table_handle" else "brakes"
-            w.refuse(CHANGER, f"Refusing to unlatch {name}: its {what} are released and it "
-                              f"would move freely; engage the {what} first")
+        if held.kind == "tool":
+            w.tool_pose[name] = w.slot_pose[w.tool_slot[name]].copy()
         w.locked = False
         w.attached = ""
         w.emit(CHANGER, "unlatched" if name else "unlocked",
@@ -119,20 +113,20 @@ class _MountedTool:
         self._w = world
         self._kind = kind
 
-    def _mounted(self) -> str:
+    def _name(self) -> str:
+        """The tool of this kind on the flange, else the first configured one (its device
+        name)."""
         w = self._w
-        if w.locked and w.attached and w.tool_kind.get(w.attached) == self._kind:
+        if w.locked and w.tool_kind.get(w.attached) == self._kind:
             return w.attached
-        return ""
+        return next((n for n, k in w.tool_kind.items() if k == self._kind), self._kind)
 
     def _check_mounted(self, action: str) -> None:
         w = self._w
         w.sync()
-        if not self._mounted():
-            w.refuse(self._kind, f"Cannot {action}: no {self._kind} is mounted on the tool "
-                                 f"changer (attached: {w.attached or 'nothing'}); pick it first")
-        if self._kind in w.tool_jobs:
-            w.refuse(self._kind, f"Cannot {action}: the {self._kind} is busy")
+        with w.refusals():
+            check_tool_usable(self._name(), action, w.changer_state(),
+                              busy=self._kind in w.tool_jobs)
 
     def _job(self, duration: float, on_end: Callable[[FakeMotion], None],
              **data: Any) -> FakeMotion:
@@ -171,7 +165,7 @@ class FakeGripper(_MountedTool):
 
     def open(self, width: float | None = None) -> Motion:
         """Open to ``width`` [m] (fully when None); releases a held part at once."""
-        self._check_mounted("open the gripper")
+        self._check_mounted("open")
         w = self._w
         target = w.config.gripper_max_width if width is None else float(width)
         if not 0.0 <= target <= w.config.gripper_max_width:
@@ -191,7 +185,7 @@ class FakeGripper(_MountedTool):
 
     def close(self, force: float = 20.0) -> Motion:
         """Close with ``force`` [N]; FAILED with a DeviceFault when the part slips."""
-        self._check_mounted("close the gripper")
+        self._check_mounted("close")
         w = self._w
         flange = w.flange()
         part = ""
@@ -227,13 +221,11 @@ class FakeGripper(_MountedTool):
         if fingertips not in w.config.fingertip_sets:
             raise DeviceError(f"Unknown fingertip set {fingertips!r}; expected one of "
                               f"{list(w.config.fingertip_sets)}", device="gripper")
-        station = np.array(w.config.fingertip_station)
-        if not w.aligned(w.flange(), station):
-            d, _ = pose_error(w.flange(), station)
-            w.refuse("gripper", f"Cannot exchange fingertips: the gripper is {d * 1e3:.0f} mm "
-                                f"from the fingertip station; move there first")
-        if w.holding:
-            w.refuse("gripper", f"Cannot exchange fingertips while holding {w.holding}")
+        station = Offset("fingertip_station",
+                         *pose_error(w.flange(), np.array(w.config.fingertip_station)),
+                         w.config.latch_tolerance)
+        with w.refusals():
+            check_fingertip_exchange(self._name(), self.state(), station)
 
         def done(motion: FakeMotion) -> None:
             w.fingertips = fingertips
@@ -266,7 +258,7 @@ class FakeScrewdriver(_MountedTool):
 
     def run(self, program: ScrewProgram) -> Motion:
         """Run ``program``; FAILED with a DeviceFault when the target is not reached."""
-        self._check_mounted("run the screwdriver")
+        self._check_mounted("run a program")
         w = self._w
         if program.mode not in ("torque", "angle") or min(program.target, program.limit,
                                                            program.speed) <= 0.0:

@@ -11,27 +11,39 @@ deterministic) and with :class:`~engine.clock.WallClock` alike.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import DeviceError, DeviceFault, InterlockError, ProtectiveStop
 from ..events import DeviceEvent, Level
-from ..ports import Clock, Component, ComponentKind, MotionStatus
+from ..interlocks import (
+    ARM,
+    RAIL,
+    RAIL_ANCHOR,
+    TABLE,
+    TABLE_HANDLE,
+    Attachment,
+    hexapod_part,
+    index_at,
+    rail_part,
+    table_part,
+)
+from ..ports import ArmState, Clock, Component, ComponentKind, MotionStatus, ToolChangerState
 from .config import FakeCellConfig, FakeHexapodConfig
 from .kinematics import Q_HOME, flange_in_base_from_q
 from .motion import FakeMotion
-from .poses import axis_rotation, compose, invert, pose_error, qmul, rotate, wrap_angle
+from .poses import axis_rotation, compose, invert, pose_error, qmul, rotate
 
 FloatArray = NDArray[np.float64]
 #: Component kinds the tool changer can couple to (rack slots and the fingertip station are
 #: places, not parts).
 COUPLABLE: frozenset[str] = frozenset({"tool", "rail_anchor", "table_handle", "hexapod",
                                        "fixture", "trolley"})
-RAIL, TABLE, ARM, CHANGER = "rail", "table", "arm", "tool_changer"
 
 
 def _arr(values: Any) -> FloatArray:
@@ -167,15 +179,12 @@ class FakeWorld:
         return np.concatenate([pos, qmul(rot, h[3:])])
 
     def table_index(self) -> int | None:
-        for k, a in enumerate(self.config.index_angles):
-            if abs(wrap_angle(self.table_angle - a)) <= self.config.index_tolerance:
-                return k
-        return None
+        return index_at(self.table_angle, self.config.index_angles, self.config.index_tolerance)
 
     def components(self) -> list[Component]:
         cfg = self.config
-        out = [Component("rail_anchor", "rail_anchor", self.rail_anchor.copy()),
-               Component("table_handle", "table_handle", self.handle_pose(self.table_angle))]
+        out = [Component(RAIL_ANCHOR, "rail_anchor", self.rail_anchor.copy()),
+               Component(TABLE_HANDLE, "table_handle", self.handle_pose(self.table_angle))]
         out += [Component(h.name, "hexapod", h.coupling()) for h in self.hexapods.values()]
         out += [Component(n, "tool", p.copy()) for n, p in self.tool_pose.items()]
         out += [Component(s, "rack_slot", p.copy()) for s, p in self.slot_pose.items()]
@@ -195,16 +204,33 @@ class FakeWorld:
         d, a = pose_error(pose, target)
         return d <= self.config.latch_tolerance[0] and a <= self.config.latch_tolerance[1]
 
-    def latched_part_fixed(self) -> str:
-        """Name of the latched part when it cannot move (braked, plunged or fixed), else ""."""
-        if not self.locked or not self.attached:
-            return ""
-        kind = self.kind_of(self.attached)
-        fixed = ((kind == "rail_anchor" and self.rail_brakes)
-                 or (kind == "table_handle" and self.plungers)
-                 or (kind == "hexapod" and self.hexapods[self.attached].brakes)
-                 or kind in ("fixture", "trolley"))
-        return self.attached if fixed else ""
+    # --- what the interlocks read (engine.interlocks) ---------------------------------------
+
+    def arm_state(self) -> ArmState:
+        """The arm's port state (torques are not modelled: zeros)."""
+        return ArmState(q=self.q.copy(), qd=self.qd.copy(), tau=np.zeros(7),
+                        tool_pose=self.flange(), gravity_compensation=self.gravity_compensation,
+                        moving=self.arm_job is not None, protective_stop=self.protective_stop)
+
+    def changer_state(self) -> ToolChangerState:
+        """The tool changer's port state."""
+        return ToolChangerState(locked=self.locked, air=self.air, attached=self.attached)
+
+    def attachment(self) -> Attachment:
+        """What the latch holds, with the brakes of a passive part."""
+        name = self.attached if self.locked else ""
+        if not name:
+            return Attachment()
+        kind = self.kind_of(name)
+        if kind == "tool":
+            return Attachment.tool(name)
+        if kind == "rail_anchor":
+            return Attachment.passive(rail_part(self.rail_brakes))
+        if kind == "table_handle":
+            return Attachment.passive(table_part(self.plungers))
+        if kind == "hexapod":
+            return Attachment.passive(hexapod_part(name, self.hexapods[name].brakes))
+        return Attachment.fixed(name)
 
     # --- events, refusals, faults ------------------------------------------------------------
 
@@ -212,9 +238,14 @@ class FakeWorld:
              **data: Any) -> None:
         self.events.append(DeviceEvent(self.clock.now(), device, kind, message, level, data))
 
-    def refuse(self, device: str, message: str) -> NoReturn:
-        self.emit(device, "interlock", message, "warning")
-        raise InterlockError(message, device=device)
+    @contextmanager
+    def refusals(self) -> Iterator[None]:
+        """Record an interlock refusal raised inside the block as a device event, re-raise."""
+        try:
+            yield
+        except InterlockError as err:
+            self.emit(err.device, "interlock", str(err), "warning")
+            raise
 
     def take_fault(self, kind: str, device: str) -> bool:
         for f in self.faults:
@@ -287,10 +318,10 @@ class FakeWorld:
         impossible ("" when fine; nothing changes then)."""
         cfg = self.config
         tol_d, tol_a = cfg.drag_tolerance
-        kind = self.kind_of(self.attached) if self.locked and self.attached else ""
-        fixed = self.latched_part_fixed()
-        if fixed:
-            return f"the motion would drag {fixed}, which is braked or fixed"
+        held = self.attachment()
+        kind = self.kind_of(held.name) if held.name else ""
+        if held.holds_still:
+            return f"the motion would drag {held.name}, which is braked or fixed"
         if kind == "rail_anchor":
             fib = flange_in_base_from_q(q_new)
             base_new = self.rail_anchor[:3] - fib[:3]

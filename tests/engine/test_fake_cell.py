@@ -161,6 +161,22 @@ def test_a_second_motion_gravity_compensation_and_limits_are_refused(cell: FakeC
         cell.arm.follow_joint_trajectory([1.0, 0.5], [q0, q0])
 
 
+def test_guiding_past_a_joint_limit_is_refused_before_moving(cell: FakeCell) -> None:
+    """A limit, not an interlock: a DeviceError as in the simulated cell, nothing moved."""
+    cell.arm.set_gravity_compensation(True)
+    for _ in range(100):
+        q = cell.arm.state().q
+        try:
+            cell.arm.guide_joint([0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 0.0])
+        except DeviceError as err:
+            assert not isinstance(err, InterlockError)
+            assert "joint limits" in str(err)
+            break
+    else:
+        raise AssertionError("guiding never reached the joint limit")
+    assert np.allclose(cell.arm.state().q, q)
+
+
 def test_play_joint_and_cartesian_dmps(cell: FakeCell) -> None:
     q0 = cell.arm.state().q
     t = np.linspace(0.0, 1.0, 101)
@@ -266,7 +282,7 @@ def test_lock_snaps_the_flange_onto_the_coupling(cell: FakeCell) -> None:
 # --- tools ----------------------------------------------------------------------------------
 
 def test_gripper_grasps_carries_and_releases_a_part(cell: FakeCell) -> None:
-    with pytest.raises(InterlockError, match="pick it first"):
+    with pytest.raises(InterlockError, match="pick it from its rack slot first"):
         cell.gripper.close()
     pick_tool(cell, "gripper")
     part = np.array(cell.status()["parts"]["X07"])

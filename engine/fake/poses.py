@@ -68,20 +68,7 @@ def pose_error(a: FloatArray, b: FloatArray) -> tuple[float, float]:
     return dist, 2.0 * float(np.arccos(dot))
 
 
-def interpolate_pose(a: FloatArray, b: FloatArray, s: float) -> FloatArray:
-    """Straight-line position and shortest-path SLERP orientation at fraction ``s``."""
-    qa, qb = a[3:], b[3:]
-    if np.dot(qa, qb) < 0.0:
-        qb = -qb
-    w = rotvec_from_quaternion(qmul(qb, qconj(qa)))
-    return np.concatenate([a[:3] + s * (b[:3] - a[:3]), qmul(quaternion_from_rotvec(s * w), qa)])
-
-
 def axis_rotation(axis: FloatArray, angle: float) -> FloatArray:
     """Quaternion of a rotation by ``angle`` [rad] about the unit ``axis`` (3,)."""
     return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
 
-
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return float((a + np.pi) % (2.0 * np.pi) - np.pi)

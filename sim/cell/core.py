@@ -32,6 +32,8 @@ avoidance (:mod:`sim.cell.pathik`) once, when the motion starts.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -40,6 +42,19 @@ from numpy.typing import NDArray
 
 from engine.errors import DeviceError, InterlockError, ProtectiveStop
 from engine.events import DeviceEvent, Level
+from engine.interlocks import (
+    ARM,
+    CHANGER,
+    RAIL_ANCHOR,
+    TABLE_HANDLE,
+    Attachment,
+    hexapod_part,
+    index_at,
+    nearest_index,
+    rail_part,
+    table_part,
+)
+from engine.ports import ArmState, TableState, ToolChangerState
 from sim.bullet_fields import JointState
 from sim.conventions import pose7_from_transform
 from sim.robot.errors import IKError
@@ -65,8 +80,8 @@ VELOCITY_GAIN = 1.0
 #: Spacing of the IK knots of a Cartesian trajectory [s].
 IK_KNOT_SPACING = 0.04
 
-RAIL, TABLE, ARM, CHANGER = "rail", "table", "arm", "tool_changer"
-RAIL_ANCHOR, TABLE_HANDLE = "rail_anchor", "table_handle"
+__all__ = ["ARM", "CHANGER", "IK_KNOT_SPACING", "MOTOR_HEADROOM", "POSITION_GAIN", "RAIL_ANCHOR",
+           "TABLE_HANDLE", "VELOCITY_GAIN", "CellCore"]
 
 
 class CellCore:
@@ -142,10 +157,14 @@ class CellCore:
         """Record a device event."""
         self.events.append(DeviceEvent(self.time, device, kind, message, level, dict(data)))
 
-    def refuse(self, device: str, message: str) -> InterlockError:
-        """An :class:`InterlockError` (recorded as an event) for the caller to raise."""
-        self.emit(device, "interlock", message, "warning")
-        return InterlockError(message, device=device)
+    @contextmanager
+    def refusals(self) -> Iterator[None]:
+        """Record an interlock refusal raised inside the block as a device event, re-raise."""
+        try:
+            yield
+        except InterlockError as err:
+            self.emit(err.device, "interlock", str(err), "warning")
+            raise
 
     @property
     def moving(self) -> bool:
@@ -166,31 +185,60 @@ class CellCore:
             return "trolley"
         return ""
 
-    def part_fixed(self, name: str) -> bool:
-        """True when passive part ``name`` cannot move (braked, plunged, or fixed)."""
+    def attachment_of(self, name: str) -> Attachment:
+        """Component ``name`` as the interlocks see it latched (:mod:`engine.interlocks`)."""
+        if not name:
+            return Attachment()
         kind = self.kind_of(name)
+        if kind == "tool":
+            return Attachment.tool(name)
         if kind == "rail_anchor":
-            return self.rail_brakes
+            return Attachment.passive(rail_part(self.rail_brakes))
         if kind == "table_handle":
-            return self.table_plungers
+            return Attachment.passive(table_part(self.table_plungers))
         if kind == "hexapod":
-            return self.hexapods[name].brakes
-        return kind == "trolley"
+            return Attachment.passive(hexapod_part(name, self.hexapods[name].brakes))
+        return Attachment.fixed(name)
+
+    def attachment(self) -> Attachment:
+        """What the tool changer holds now."""
+        return self.attachment_of(self.attached if self.locked else "")
+
+    def part_fixed(self, name: str) -> bool:
+        """True when part ``name`` cannot move (braked, plunged, or fixed); the drag check
+        after every dynamic step reads it."""
+        return self.attachment_of(name).holds_still
 
     @property
     def dynamic(self) -> bool:
         """True when a latched passive part is free (full dynamics, module docstring)."""
-        if not (self.locked and self.attached):
-            return False
-        kind = self.kind_of(self.attached)
-        return kind in ("rail_anchor", "table_handle", "hexapod") and \
-            not self.part_fixed(self.attached)
+        return self.locked and bool(self.attached) and self.attachment().free_passive
 
     @property
     def stepping_dynamic(self) -> bool:
         """True when time advances by physics steps: :attr:`dynamic`, or always with
         ``physics.kinematic_free_space: false`` (for comparison and validation)."""
         return self.dynamic or not self.cfg.physics.kinematic_free_space
+
+    # ========================================== what the interlocks read
+    def arm_state(self) -> ArmState:
+        """The arm's port state (velocities and torques as :meth:`arm_tau` explains)."""
+        q, qd = self.robot.joint_states()
+        if not self.stepping_dynamic:
+            qd = self.qd_kin.copy()
+        return ArmState(q=q, qd=qd, tau=self.arm_tau(), tool_pose=self.robot.tool_pose(),
+                        gravity_compensation=self.gravity_comp, moving=self.moving,
+                        protective_stop=self.pstop)
+
+    def changer_state(self) -> ToolChangerState:
+        """The tool changer's port state."""
+        return ToolChangerState(locked=self.locked, air=self.air, attached=self.attached)
+
+    def table_state(self) -> TableState:
+        """The table's port state (the index within ``table.index_tolerance``)."""
+        angle = self.table_angle()
+        return TableState(angle, index_at(angle, self.indices, self.index_tol),
+                          self.table_plungers)
 
     # ============================================================== geometry
     def carriage_position(self) -> float:
@@ -386,9 +434,7 @@ class CellCore:
 
     def nearest_index(self, angle: float) -> tuple[int, float]:
         """Index nearest to ``angle`` and its angular distance (rad)."""
-        d = [abs(float(np.angle(np.exp(1j * (angle - a))))) for a in self.indices]
-        k = int(np.argmin(d))
-        return k, d[k]
+        return nearest_index(angle, self.indices)
 
     # ============================================================ stopping
     def protective_stop(self, reason: str, device: str = ARM, **data: Any) -> None:

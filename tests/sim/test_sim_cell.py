@@ -157,6 +157,21 @@ def test_lock_fault_and_brake_fault(cell) -> None:  # type: ignore[no-untyped-de
     cell.tool_changer.unlock()
 
 
+def test_guiding_a_free_passive_part_is_not_simulated(cell) -> None:  # type: ignore[no-untyped-def]
+    """Not an interlock (the fake allows it): hand guiding is kinematic and cannot carry a
+    released part, so it is refused as a plain DeviceError, nothing moved."""
+    _latch(cell, "rail_anchor")
+    cell.rail.release_brakes()
+    cell.arm.set_gravity_compensation(True)
+    q0 = cell.arm.state().q
+    with pytest.raises(DeviceError, match="not simulated") as info:
+        cell.arm.guide_cartesian([0.01, 0, 0, 0, 0, 0])
+    assert not isinstance(info.value, InterlockError)
+    assert np.allclose(cell.arm.state().q, q0)
+    cell.arm.set_gravity_compensation(False)
+    cell.rail.engage_brakes()
+
+
 def test_same_seed_same_result() -> None:
     def run() -> tuple[float, list[float]]:
         with make_sim_cell(seed=3) as c:

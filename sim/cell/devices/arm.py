@@ -13,14 +13,15 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from engine.errors import DeviceError, ProtectiveStop
+from engine.errors import DeviceError
+from engine.interlocks import ARM, check_gravity_compensation_switch, check_guide, check_motion
 from engine.ports import ArmState, Motion
 from sim.conventions import pose7_from_transform, transform_from_pose7
 from sim.robot.errors import IKError
 from skills import DMP, CartesianDMP
 from skills.rotations import matrix_from_compact_axis_angle, matrix_from_quaternion
 
-from ..core import ARM, IK_KNOT_SPACING, CellCore
+from ..core import IK_KNOT_SPACING, CellCore
 from ..motion import ArmMotion, JointTrajectory
 from ..poses import alignment_error
 
@@ -42,30 +43,25 @@ class SimArm:
     # ----------------------------------------------------------------- state
     def state(self) -> ArmState:
         """Joint state, flange pose, modes."""
-        c = self._c
-        q, qd = c.robot.joint_states()
-        if not c.stepping_dynamic:
-            qd = c.qd_kin.copy()
-        return ArmState(q=q, qd=qd, tau=c.arm_tau(), tool_pose=c.robot.tool_pose(),
-                        gravity_compensation=c.gravity_comp, moving=c.moving,
-                        protective_stop=c.pstop)
+        return self._c.arm_state()
 
     # ---------------------------------------------------------------- checks
-    def _may_move(self) -> None:
+    def _may_move(self, action: str) -> None:
         c = self._c
-        if c.pstop:
-            raise ProtectiveStop(f"arm: protective stop active ({c.pstop}); call "
-                                 f"reset_protective_stop() first", device=ARM)
-        if c.gravity_comp:
-            raise c.refuse(ARM, "arm: in gravity compensation (hand guiding); switch it off "
-                                "before commanding a motion")
-        if c.moving:
-            raise c.refuse(ARM, "arm: a motion is running; wait for it or stop() first")
-        if c.locked and c.attached and c.part_fixed(c.attached):
-            what = "is fixed" if c.kind_of(c.attached) == "trolley" else \
-                "has its brakes or plungers engaged"
-            raise c.refuse(ARM, f"arm: latched onto {c.attached}, which {what}; a motion "
-                                f"would drag it: release its brakes or unlatch first")
+        with c.refusals():
+            check_motion(action, c.arm_state(), c.attachment())
+
+    def _may_guide(self) -> None:
+        c = self._c
+        held = c.attachment()
+        with c.refusals():
+            check_guide(c.arm_state(), held)
+        if held.part is not None and not held.part.engaged:
+            # Not a safety rule: hand guiding moves the arm kinematically, which cannot carry
+            # a free passive part through its constraint.
+            raise DeviceError(f"arm: guiding while latched onto {held.name} with its "
+                              f"{held.part.holding} released is not simulated; move it with a "
+                              f"trajectory, or engage them and unlatch first", device=ARM)
 
     def _check_joint_path(self, t: FloatArray, q: FloatArray) -> None:
         c = self._c
@@ -113,12 +109,12 @@ class SimArm:
     # ---------------------------------------------------------------- motion
     def follow_joint_trajectory(self, t: ArrayLike, q: ArrayLike) -> Motion:
         """Track joint positions ``q`` (K, 7) at times ``t`` (K,) [s] from now."""
+        self._may_move("follow a joint trajectory")
         qa = np.asarray(q, dtype=np.float64)
         if qa.ndim != 2 or qa.shape[1] != 7 or not np.all(np.isfinite(qa)):
             raise DeviceError(f"arm: expected q of shape (K, 7), finite, got shape {qa.shape}",
                               device=ARM)
         ta = self._times(t, len(qa))
-        self._may_move()
         q_now, _ = self._c.robot.joint_states()
         err = float(np.max(np.abs(qa[0] - q_now)))
         if err > START_TOLERANCE:
@@ -131,12 +127,12 @@ class SimArm:
     def follow_cartesian_trajectory(self, t: ArrayLike, poses: ArrayLike) -> Motion:
         """Track tool-frame poses (K, 7) at times ``t`` (K,); see the module docstring."""
         c = self._c
+        self._may_move("follow a Cartesian trajectory")
         pa = np.asarray(poses, dtype=np.float64)
         if pa.ndim != 2 or pa.shape[1] != 7 or not np.all(np.isfinite(pa)):
             raise DeviceError(f"arm: expected poses of shape (K, 7), finite, got shape "
                               f"{pa.shape}", device=ARM)
         ta = self._times(t, len(pa))
-        self._may_move()
         d, a = alignment_error(transform_from_pose7(pa[0]), c.tool2world())
         if d > CARTESIAN_START_TOLERANCE[0] or a > CARTESIAN_START_TOLERANCE[1]:
             raise DeviceError(f"arm: the first pose is {1000 * d:.1f} mm / {a:.3f} rad from "
@@ -196,8 +192,8 @@ class SimArm:
     def set_gravity_compensation(self, on: bool) -> None:
         """Enter or leave hand guiding; refused while moving."""
         c = self._c
-        if c.moving:
-            raise c.refuse(ARM, "arm: cannot change gravity compensation while a motion runs")
+        with c.refusals():
+            check_gravity_compensation_switch(c.arm_state())
         if bool(on) != c.gravity_comp:
             c.gravity_comp = bool(on)
             word = "on" if on else "off"
@@ -206,15 +202,10 @@ class SimArm:
     def guide_joint(self, dq: ArrayLike) -> None:
         """Nudge the joints by ``dq`` (7,) rad; only in gravity compensation."""
         c = self._c
+        self._may_guide()
         d = np.asarray(dq, dtype=np.float64)
         if d.shape != (7,) or not np.all(np.isfinite(d)):
             raise DeviceError(f"arm: expected dq of shape (7,), got {d.shape}", device=ARM)
-        if not c.gravity_comp:
-            raise c.refuse(ARM, "arm: guiding is accepted only in gravity compensation "
-                                "(wrist switch 1)")
-        if c.locked and c.attached and c.kind_of(c.attached) != "tool":
-            raise c.refuse(ARM, f"arm: latched onto {c.attached}; unlatch before guiding "
-                                f"(guiding a coupled passive part is not simulated)")
         q, _ = c.robot.joint_states()
         q_new = q + d
         if np.any(q_new < c.lower) or np.any(q_new > c.upper):
@@ -227,12 +218,10 @@ class SimArm:
     def guide_cartesian(self, twist: ArrayLike) -> None:
         """Nudge the tool frame by ``[dx, dy, dz, rx, ry, rz]`` (world, m and rad)."""
         c = self._c
+        self._may_guide()
         w = np.asarray(twist, dtype=np.float64)
         if w.shape != (6,) or not np.all(np.isfinite(w)):
             raise DeviceError(f"arm: expected a twist of shape (6,), got {w.shape}", device=ARM)
-        if not c.gravity_comp:
-            raise c.refuse(ARM, "arm: guiding is accepted only in gravity compensation "
-                                "(wrist switch 1)")
         T = c.tool2world()
         target = T.copy()
         target[:3, 3] += w[:3]

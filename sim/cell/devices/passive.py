@@ -1,7 +1,7 @@
 """Passive hardware moved by the robot: rail, rotary table, hexapods (thesis 2.1.4).
 
-Brakes and plungers release only while the tool changer is latched onto that part and the arm
-is still (interlock 1). Releasing makes the cell step full dynamics (:mod:`sim.cell.core`).
+Brakes and plungers release and engage as :mod:`engine.interlocks` allows (rules 1 and 8).
+Releasing makes the cell step full dynamics (:mod:`sim.cell.core`).
 Engaging while the arm still moves the part is a drag: the brakes engage and the motion ends in
 a protective stop. ``brake_fails`` leaves the part free (the arm keeps holding it) and raises
 :class:`~engine.errors.DeviceFault`.
@@ -12,20 +12,26 @@ from __future__ import annotations
 import numpy as np
 
 from engine.errors import DeviceFault
+from engine.interlocks import (
+    RAIL,
+    RAIL_ANCHOR,
+    TABLE,
+    TABLE_HANDLE,
+    PassivePart,
+    check_engage_plungers,
+    check_release,
+    hexapod_part,
+    rail_part,
+    table_part,
+)
 from engine.ports import HexapodState, RailState, TableState
 
-from ..core import RAIL, RAIL_ANCHOR, TABLE, TABLE_HANDLE, CellCore
+from ..core import CellCore
 
 
-def _check_latched(c: CellCore, device: str, coupling: str, what: str) -> None:
-    if not (c.locked and c.attached == coupling):
-        held = f"latched onto {c.attached}" if c.attached else "holding nothing"
-        raise c.refuse(device, f"{device}: {what} stay engaged: the tool changer must be "
-                               f"latched onto {coupling} first (it is {held})")
-    if c.moving:
-        raise c.refuse(device, f"{device}: cannot release the {what} while the arm moves")
-    if c.pstop:
-        raise c.refuse(device, f"{device}: protective stop active ({c.pstop}); reset it first")
+def _check_release(c: CellCore, part: PassivePart) -> None:
+    with c.refusals():
+        check_release(part, c.changer_state(), c.arm_state())
 
 
 def _engage(c: CellCore, device: str, what: str, coupling: str) -> None:
@@ -60,7 +66,7 @@ class SimRail:
     def release_brakes(self) -> None:
         """Release; only while latched onto the rail anchor."""
         c = self._c
-        _check_latched(c, RAIL, RAIL_ANCHOR, "rail brakes")
+        _check_release(c, rail_part(c.rail_brakes))
         if c.rail_brakes:
             c.rail_brakes = False
             c.configure_motors()
@@ -88,15 +94,12 @@ class SimTable:
 
     def state(self) -> TableState:
         """Angle, index and plungers."""
-        c = self._c
-        angle = c.table_angle()
-        k, d = c.nearest_index(angle)
-        return TableState(angle, k if d <= c.index_tol else None, c.table_plungers)
+        return self._c.table_state()
 
     def retract_plungers(self) -> None:
         """Retract; only while latched onto the table handle."""
         c = self._c
-        _check_latched(c, TABLE, TABLE_HANDLE, "table plungers")
+        _check_release(c, table_part(c.table_plungers))
         if c.table_plungers:
             c.table_plungers = False
             c.configure_motors()
@@ -108,14 +111,11 @@ class SimTable:
         c = self._c
         if c.table_plungers:
             return
-        angle = c.table_angle()
+        table = c.table_state()
+        with c.refusals():
+            check_engage_plungers(table, c.indices)
+        angle = table.angle
         k, d = c.nearest_index(angle)
-        if d > c.index_tol:
-            raise c.refuse(TABLE, f"table: at {np.degrees(angle):.2f} deg, {np.degrees(d):.2f} "
-                                  f"deg from the nearest index {k} "
-                                  f"({np.degrees(c.indices[k]):.1f} deg; tolerance "
-                                  f"{np.degrees(c.index_tol):.2f} deg): the plungers cannot "
-                                  f"engage between indices")
         _engage(c, TABLE, "table plungers", TABLE_HANDLE)
         target = angle + float(np.angle(np.exp(1j * (c.indices[k] - angle))))
         c.set_table(target)  # the plunger centres the table in the index hole
@@ -143,8 +143,8 @@ class SimHexapod:
     def release_brakes(self) -> None:
         """Release the leg brakes; only while latched onto this top plate."""
         c = self._c
-        _check_latched(c, self.name, self.name, "leg brakes")
         h = c.hexapods[self.name]
+        _check_release(c, hexapod_part(self.name, h.brakes))
         if h.brakes:
             if h.brake_constraint is not None:
                 c.world.remove_constraint(h.brake_constraint)

@@ -13,11 +13,12 @@ a tool is mounted unless ``physics.kinematic_free_space`` is false).
 from __future__ import annotations
 
 from engine.errors import DeviceFault
+from engine.interlocks import CHANGER, Offset, check_latch_change, check_unlock
 from engine.ports import ToolChangerState
 from sim.conventions import pose7_from_transform
 from sim.robot.errors import IKError
 
-from ..core import CHANGER, CellCore
+from ..core import CellCore
 from ..poses import alignment_error
 
 
@@ -29,8 +30,7 @@ class SimToolChanger:
 
     def state(self) -> ToolChangerState:
         """Latch, air and what is attached."""
-        c = self._c
-        return ToolChangerState(locked=c.locked, air=c.air, attached=c.attached)
+        return self._c.changer_state()
 
     def set_air(self, on: bool) -> None:
         """Switch the compressed air."""
@@ -39,18 +39,11 @@ class SimToolChanger:
             c.air = bool(on)
             c.emit(CHANGER, "air", f"tool changer: air {'on' if on else 'off'}", on=bool(on))
 
-    def _common(self, action: str) -> None:
-        c = self._c
-        if not c.air:
-            raise c.refuse(CHANGER, f"tool changer: cannot {action} without air; switch the air "
-                                    f"on (wrist button B) first")
-        if c.moving:
-            raise c.refuse(CHANGER, f"tool changer: cannot {action} while the arm moves")
-
     def lock(self) -> None:
         """Close the latch; couples the aligned part (module docstring)."""
         c = self._c
-        self._common("lock")
+        with c.refusals():
+            check_latch_change("lock", c.changer_state(), c.arm_state())
         if c.locked:
             return
         if c.faults.take("lock_fails", CHANGER):
@@ -101,21 +94,18 @@ class SimToolChanger:
     def unlock(self) -> None:
         """Open the latch (refused for an undocked tool or a free passive part)."""
         c = self._c
-        self._common("unlock")
+        held = c.attachment()
+        dock = None
+        if held.kind == "tool":
+            dock = Offset(f"slot_{held.name}",
+                          *alignment_error(c.tool_coupling(held.name), c.slot2world[held.name]),
+                          c.latch_tol)
+        with c.refusals():
+            check_unlock(c.changer_state(), c.arm_state(), held, dock)
         if not c.locked:
             return
         name = c.attached
         kind = c.kind_of(name)
-        if kind == "tool":
-            d, a = alignment_error(c.tool_coupling(name), c.slot2world[name])
-            pos_tol, ang_tol = c.latch_tol
-            if d > pos_tol or a > ang_tol:
-                raise c.refuse(CHANGER, f"tool changer: {name} is not docked in its rack slot "
-                                        f"({1000 * d:.1f} mm, {a:.3f} rad away); put it in "
-                                        f"slot_{name} before unlocking")
-        elif name and not c.part_fixed(name):
-            raise c.refuse(CHANGER, f"tool changer: {name} is free (brakes or plungers "
-                                    f"released); engage them before unlatching")
         if c.latch_constraint is not None:
             c.world.remove_constraint(c.latch_constraint)
             c.latch_constraint = None

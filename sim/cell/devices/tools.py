@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.errors import DeviceError, DeviceFault
+from engine.interlocks import Offset, check_fingertip_exchange, check_tool_usable
 from engine.ports import GripperState, Motion, ScrewdriverState, ScrewProgram, ScrewResult
 from sim.conventions import transform_from_pose7
 
@@ -33,13 +34,11 @@ SEAT_ANGLE = 4.0 * np.pi
 FloatArray = NDArray[np.float64]
 
 
-def _mounted(core: CellCore, kind: str) -> str:
-    name = next(n for n, k in core.tool_kind.items() if k == kind)
-    if core.tool_on_flange != name:
-        raise core.refuse(name, f"{name}: not mounted on the tool changer (mounted: "
-                                f"{core.tool_on_flange or 'nothing'}); pick it from its rack "
-                                f"slot first")
-    return name
+def _check_usable(core: CellCore, name: str, action: str) -> None:
+    """The tool acts only while mounted and idle (:func:`engine.interlocks.check_tool_usable`)."""
+    busy = any(m.device == name and m.running for m in core.timed)
+    with core.refusals():
+        check_tool_usable(name, action, core.changer_state(), busy)
 
 
 class SimGripper:
@@ -61,7 +60,7 @@ class SimGripper:
     def open(self, width: float | None = None) -> Motion:
         """Open to ``width`` [m] (fully when None); releases a held part where it is."""
         c = self._c
-        _mounted(c, "gripper")
+        _check_usable(c, self.name, "open")
         w = MAX_WIDTH if width is None else float(width)
         if not 0.0 <= w <= MAX_WIDTH:
             raise DeviceError(f"{self.name}: expected a width in [0, {MAX_WIDTH}] m, got {w}",
@@ -80,7 +79,7 @@ class SimGripper:
     def close(self, force: float = 20.0) -> Motion:
         """Close with ``force`` [N]; grasps the aligned part (module docstring)."""
         c = self._c
-        _mounted(c, "gripper")
+        _check_usable(c, self.name, "close")
         if not 0.0 < float(force) <= 140.0:
             raise DeviceError(f"{self.name}: expected a force in (0, 140] N, got {force}",
                               device=self.name)
@@ -119,20 +118,16 @@ class SimGripper:
     def exchange_fingertips(self, fingertips: str) -> Motion:
         """Swap the fingertip set at the fingertip station."""
         c = self._c
-        _mounted(c, "gripper")
+        _check_usable(c, self.name, "exchange fingertips")
         sets = list(c.cfg.section("fingertip_station")["sets"])
         if fingertips not in sets:
             raise DeviceError(f"{self.name}: expected fingertips in {sets}, got {fingertips!r}",
                               device=self.name)
         station = transform_from_euler(c.cfg.section("fingertip_station")["pose"])
-        d, a = alignment_error(c.tool2world(), station)
-        if d > STATION_TOLERANCE[0] or a > STATION_TOLERANCE[1]:
-            raise c.refuse(self.name, f"{self.name}: not at the fingertip station ({1000 * d:.1f}"
-                                      f" mm, {a:.3f} rad away; tolerance "
-                                      f"{1000 * STATION_TOLERANCE[0]:.0f} mm)")
-        if c.gripper_holding:
-            raise c.refuse(self.name, f"{self.name}: holding {c.gripper_holding}; put it "
-                                      f"down before exchanging fingertips")
+        offset = Offset("fingertip_station", *alignment_error(c.tool2world(), station),
+                        STATION_TOLERANCE)
+        with c.refusals():
+            check_fingertip_exchange(self.name, self.state(), offset)
 
         def finish() -> DeviceError | None:
             self.fingertips = fingertips
@@ -171,13 +166,11 @@ class SimScrewdriver:
     def run(self, program: ScrewProgram) -> Motion:
         """Run ``program``; FAILS with a DeviceFault when the target is not reached."""
         c = self._c
-        _mounted(c, "screwdriver")
+        _check_usable(c, self.name, "run a program")
         if program.mode not in ("torque", "angle") or program.target <= 0 or \
                 program.limit <= 0 or program.speed <= 0:
             raise DeviceError(f"{self.name}: expected mode torque|angle and positive target, "
                               f"limit and speed, got {program}", device=self.name)
-        if self.running:
-            raise c.refuse(self.name, f"{self.name}: a program is running")
         short = c.faults.take("screw_short", self.name)
         if program.mode == "torque":
             cap = 0.6 * program.target if short else np.inf

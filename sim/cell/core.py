@@ -349,8 +349,7 @@ class CellCore:
         try:
             return track_path(self.model, targets, q_seed)
         except PathIKError as exc:
-            k = int(str(exc).split()[1])
-            where = pose7_from_transform(poses2world[k])[:3].round(3).tolist()
+            where = pose7_from_transform(poses2world[exc.knot])[:3].round(3).tolist()
             raise DeviceError(f"arm: the Cartesian path leaves the arm's reach at {where} m "
                               f"({exc}); go round through another waypoint", device=ARM) from None
 

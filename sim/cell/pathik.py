@@ -28,7 +28,20 @@ NULL_GAIN = 0.3
 
 
 class PathIKError(ValueError):
-    """A knot of the path could not be reached (index and residuals in the message)."""
+    """A knot of the path could not be reached (residuals in the message).
+
+    Attributes
+    ----------
+    knot : int
+        Index of the first knot not reached (into the targets of :func:`track_path`).
+    """
+
+    def __init__(self, message: str, knot: int) -> None:
+        super().__init__(message)
+        self.knot = int(knot)
+
+    def __reduce__(self) -> tuple[type[PathIKError], tuple[str, int]]:
+        return type(self), (str(self), self.knot)
 
 
 def track_path(model: RobotModel, targets2base: FloatArray, q_seed: FloatArray, *,
@@ -68,6 +81,6 @@ def track_path(model: RobotModel, targets2base: FloatArray, q_seed: FloatArray, 
             q = np.clip(q + dq, lo, hi)
         if not ok:
             raise PathIKError(f"knot {k} of {len(targets2base)} not reached: residuals "
-                              f"{ep:.3g} m, {er:.3g} rad after {max_iterations} iterations")
+                              f"{ep:.3g} m, {er:.3g} rad after {max_iterations} iterations", k)
         out[k] = q
     return out

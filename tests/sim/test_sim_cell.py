@@ -4,6 +4,7 @@ persistence and pictures (behaviour shared with the fake lives in tests/cell_con
 from __future__ import annotations
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -170,6 +171,28 @@ def test_guiding_a_free_passive_part_is_not_simulated(cell) -> None:  # type: ig
     assert np.allclose(cell.arm.state().q, q0)
     cell.arm.set_gravity_compensation(False)
     cell.rail.engage_brakes()
+
+
+def test_path_ik_error_carries_its_knot_instead_of_a_parsed_message(cell) -> None:  # type: ignore[no-untyped-def]
+    """Regression: ik_path read the knot index out of the message (int(str(exc).split()[1]))."""
+    import pickle
+
+    from sim.cell.pathik import PathIKError, track_path
+
+    core = cell.core
+    q0, _ = core.robot.joint_states()
+    T0 = core.tool2world()
+    far = T0.copy()
+    far[0, 3] += 3.0
+    targets = np.array([T0, T0, far])
+    with pytest.raises(PathIKError) as info:
+        track_path(core.model, np.linalg.inv(core.base2world())[None] @ targets, q0)
+    assert info.value.knot == 2 and "knot 2 of 3" in str(info.value)
+    copy = pickle.loads(pickle.dumps(info.value))
+    assert copy.knot == 2 and str(copy) == str(info.value)
+    where = np.round(far[:3, 3], 3).tolist()
+    with pytest.raises(DeviceError, match=re.escape(f"leaves the arm's reach at {where} m")):
+        core.ik_path(targets, q0, core.base2world())
 
 
 def test_same_seed_same_result() -> None:

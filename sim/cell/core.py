@@ -185,34 +185,48 @@ class CellCore:
             return "trolley"
         return ""
 
+    def brakes_engaged(self, name: str) -> bool | None:
+        """Whether the brakes (plungers) of passive part ``name`` are engaged; None when
+        ``name`` is not a passive part (rail anchor, table handle, hexapod)."""
+        if name == RAIL_ANCHOR:
+            return self.rail_brakes
+        if name == TABLE_HANDLE:
+            return self.table_plungers
+        h = self.hexapods.get(name)
+        return None if h is None else h.brakes
+
     def attachment_of(self, name: str) -> Attachment:
         """Component ``name`` as the interlocks see it latched (:mod:`engine.interlocks`)."""
         if not name:
             return Attachment()
-        kind = self.kind_of(name)
-        if kind == "tool":
-            return Attachment.tool(name)
-        if kind == "rail_anchor":
+        if name == RAIL_ANCHOR:
             return Attachment.passive(rail_part(self.rail_brakes))
-        if kind == "table_handle":
+        if name == TABLE_HANDLE:
             return Attachment.passive(table_part(self.table_plungers))
-        if kind == "hexapod":
+        if name in self.hexapods:
             return Attachment.passive(hexapod_part(name, self.hexapods[name].brakes))
+        if self.kind_of(name) == "tool":
+            return Attachment.tool(name)
         return Attachment.fixed(name)
 
     def attachment(self) -> Attachment:
-        """What the tool changer holds now."""
+        """What the tool changer holds now (per action; see :meth:`part_fixed`)."""
         return self.attachment_of(self.attached if self.locked else "")
 
     def part_fixed(self, name: str) -> bool:
-        """True when part ``name`` cannot move (braked, plunged, or fixed); the drag check
-        after every dynamic step reads it."""
-        return self.attachment_of(name).holds_still
+        """True when part ``name`` cannot move: braked, plunged, or a trolley.
+
+        The same answer as ``attachment_of(name).holds_still``, without building the record:
+        the drag check after every dynamic step reads it.
+        """
+        engaged = self.brakes_engaged(name)
+        return engaged if engaged is not None else self.kind_of(name) == "trolley"
 
     @property
     def dynamic(self) -> bool:
-        """True when a latched passive part is free (full dynamics, module docstring)."""
-        return self.locked and bool(self.attached) and self.attachment().free_passive
+        """True when a latched passive part is free (full dynamics, module docstring); read
+        every physics step, so without building an :class:`Attachment`."""
+        return self.locked and self.brakes_engaged(self.attached) is False
 
     @property
     def stepping_dynamic(self) -> bool:

@@ -158,6 +158,24 @@ def test_lock_fault_and_brake_fault(cell) -> None:  # type: ignore[no-untyped-de
     cell.tool_changer.unlock()
 
 
+def test_the_per_step_part_fixed_agrees_with_the_interlocks(cell) -> None:  # type: ignore[no-untyped-def]
+    """part_fixed and dynamic (read every physics step, no records built) give the answers of
+    the Attachment the interlocks read, for every component, braked and released."""
+    core = cell.core
+    names = [c.name for c in cell.components() if c.kind not in ("rack_slot",
+                                                                  "fingertip_station")]
+    for released in (False, True):
+        core.rail_brakes = core.table_plungers = not released
+        for h in core.hexapods.values():
+            h.brakes = not released
+        for name in names:
+            held = core.attachment_of(name)
+            assert core.part_fixed(name) == held.holds_still, name
+            core.locked, core.attached = True, name
+            assert core.dynamic == held.free_passive, name
+        core.locked, core.attached = False, ""
+
+
 def test_guiding_a_free_passive_part_is_not_simulated(cell) -> None:  # type: ignore[no-untyped-def]
     """Not an interlock (the fake allows it): hand guiding is kinematic and cannot carry a
     released part, so it is refused as a plain DeviceError, nothing moved."""

@@ -18,8 +18,13 @@ their signatures; mypy checks the signatures.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .ports import FaultKind
 
@@ -65,3 +70,146 @@ class Closeable(Protocol):
     def close(self) -> None:
         """Release them; the cell is unusable afterwards."""
         ...
+
+
+# -- compose (issue 12): what the reconfiguration commands (`cell sim`, `cell init`) and the
+# -- console's cell driver need of a cell beyond the ports (engine/operations/reconfigure.py).
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class MotionTelemetry:
+    """What a cell measured while it stepped its full dynamics (thesis Fig. 2.5d, 3.4b/d).
+
+    Attributes
+    ----------
+    t : ndarray, shape (K,)
+        Cell time of each dynamic step [s].
+    tau : ndarray, shape (K, n_joints)
+        Joint torques applied at each step [N m].
+    tau_limit : ndarray, shape (n_joints,)
+        Datasheet torque limit of each joint [N m].
+    rail : ndarray, shape (K,)
+        Carriage position on the rail [m].
+    table : ndarray, shape (K,)
+        Rotary-table angle [rad].
+    legs : mapping of str to ndarray, shape (L, 6)
+        Leg lengths [m] of each hexapod whose top plate moved, sampled at ``leg_t[name]``.
+    leg_t : mapping of str to ndarray, shape (L,)
+        Cell times of those samples [s].
+    leg_limits : mapping of str to (float, float)
+        Shortest and longest leg length [m] of every hexapod.
+    min_margin : mapping of str to float
+        Smallest limit margin [m or rad] measured every step while a hexapod's plate moved.
+    """
+
+    t: FloatArray
+    tau: FloatArray
+    tau_limit: FloatArray
+    rail: FloatArray
+    table: FloatArray
+    legs: Mapping[str, FloatArray] = field(default_factory=dict)
+    leg_t: Mapping[str, FloatArray] = field(default_factory=dict)
+    leg_limits: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    min_margin: Mapping[str, float] = field(default_factory=dict)
+
+
+@runtime_checkable
+class MotionRecorder(Protocol):
+    """A cell that records its dynamic steps (:class:`MotionTelemetry`)."""
+
+    def start_recording(self) -> None:
+        """Start a fresh recording (forgetting one in progress)."""
+        ...
+
+    def stop_recording(self) -> MotionTelemetry | None:
+        """Stop recording; what was recorded (None when no recording was running)."""
+        ...
+
+
+@runtime_checkable
+class ReadyPose(Protocol):
+    """A cell whose arm has a ready configuration that straight Cartesian programs start well
+    from (far from the joint limits, the wrist free to turn either way)."""
+
+    def go_ready(self) -> float:
+        """Move the arm there through the arm port; returns the motion's duration [s]
+        (0 when it is there already)."""
+        ...
+
+
+@runtime_checkable
+class ReachChecker(Protocol):
+    """A cell that knows its arm's kinematics well enough to say what it can reach."""
+
+    def reachable(self, poses: ArrayLike) -> NDArray[np.bool_]:
+        """Whether the arm can put its tool frame at each pose (K, 7) (world frame) from where
+        its base is now; shape (K,)."""
+        ...
+
+
+@dataclass(frozen=True)
+class HexapodRoutes:
+    """A planned reconfiguration of every hexapod's top plate (thesis 3.23).
+
+    Attributes
+    ----------
+    start, goal : str
+        The workpiece the plates hold now and the one they are planned for.
+    plan : mapping
+        Hexapod name -> ``(t, poses)``: times (K,) [s] and top-plate poses (K, 7) in the world
+        frame, first pose the current one (:data:`engine.programs.HexapodPlan`); empty when
+        ``start == goal``.
+    routes : mapping of str to str
+        Name of the route each hexapod takes (empty when ``start == goal``).
+    margins : mapping of str to float
+        Smallest limit margin [m or rad] along each hexapod's planned path.
+    base_offset : float
+        Largest distance [m] of the planning layout's hexapod bases from the installed ones.
+    base_tolerance : float
+        Largest ``base_offset`` [m] accepted as the installed layout.
+    """
+
+    start: str
+    goal: str
+    plan: Mapping[str, tuple[FloatArray, FloatArray]]
+    routes: Mapping[str, str]
+    margins: Mapping[str, float]
+    base_offset: float
+    base_tolerance: float
+
+
+@runtime_checkable
+class HexapodPlanner(Protocol):
+    """A cell that knows its installed fixture layout: which workpiece the hexapods hold and
+    how to reconfigure them for another one (via the neutral pose, 3.23)."""
+
+    @property
+    def workpiece(self) -> str:
+        """The workpiece the hexapods' top plates are set for."""
+        ...
+
+    def set_workpiece(self, name: str) -> None:
+        """Record that the plates now hold ``name`` (raises BadInput for an unknown name)."""
+        ...
+
+    def plan_hexapods(self, goal: str, solution: Path | None = None) -> HexapodRoutes:
+        """Routes from the current workpiece to ``goal`` in the installed layout, or in the
+        layout solution file ``solution`` when its bases are the installed ones; raises
+        BadInput when that is not so, when ``goal`` is unknown or no route is valid."""
+        ...
+
+    def plan_document(self, start: str, goal: str) -> dict[str, Any]:
+        """The layout module's plan ``start`` -> ``goal`` as plain JSON (``cell layout plan
+        --json``, poses also in the world frame: ``poses_world``), even when refused; raises
+        BadInput when the layout has no such workpiece."""
+        ...
+
+
+@runtime_checkable
+class FreeRunningClock(Protocol):
+    """A clock that says whether its time passes by itself (a served cell in real-time mode):
+    who shows such a cell must not advance its clock."""
+
+    realtime: bool

@@ -14,7 +14,8 @@ PACKAGES = ("skills", "engine", "sim", "console")
 #: Third-party top-level modules `skills` may use; everything else must be stdlib.
 SKILLS_THIRD_PARTY = {"numpy", "scipy", "sklearn"}
 #: Modules of `engine` that `sim` may import (it implements the engine's ports).
-ENGINE_FOR_SIM = {"engine", "engine.ports", "engine.events", "engine.errors"}
+ENGINE_FOR_SIM = {"engine", "engine.ports", "engine.events", "engine.errors",
+                  "engine.capabilities"}
 #: Third-party modules the engine must never see.
 ENGINE_FORBIDDEN = {"textual", "rich", "pybullet", "pinocchio", "pybullet_data"}
 SIM_ONLY = {"pybullet", "pybullet_data", "pinocchio"}
@@ -95,7 +96,8 @@ def test_dependency_rules(module: str, path: Path) -> None:
         bad = {n for n in engine_mods
                if n not in ENGINE_FOR_SIM and n.rsplit(".", 1)[0] not in allowed_parents}
         if bad:
-            problems.append(f"sim may import only engine.ports/events/errors, got {sorted(bad)}")
+            problems.append(f"sim may import only engine.ports/events/errors/capabilities, got "
+                            f"{sorted(bad)}")
     if pkg == "console" and "sim" in tops and not module.startswith("console.composition"):
         problems.append("console imports sim outside its composition root (console/composition*)")
     assert not problems, f"{path.relative_to(ROOT)}: " + "; ".join(problems)

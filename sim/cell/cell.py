@@ -19,12 +19,15 @@ from types import TracebackType
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
+from engine.capabilities import HexapodRoutes, MotionTelemetry
 from engine.errors import BadInput, DeviceError
 from engine.events import DeviceEvent
 from engine.ports import Component, ComponentKind, FaultKind, MotionStatus, wait
 from sim.conventions import pose7_from_transform, transform_from_pose7
 
+from . import planning, reach
 from .clock import SimClock
 from .config import CellConfig, load_config, parse_config
 from .core import CHANGER, RAIL_ANCHOR, TABLE_HANDLE, CellCore
@@ -35,6 +38,7 @@ from .devices.tool_changer import SimToolChanger
 from .devices.tools import SimGripper, SimScrewdriver
 from .devices.wrist import SimWrist
 from .poses import transform_from_euler, translation
+from .recording import motion_telemetry
 from .snapshot import Camera, write_png
 from .state import Telemetry
 
@@ -219,6 +223,43 @@ class SimCell:
             return c.telemetry
         tel, c.telemetry = c.telemetry, None
         return tel
+
+    def start_recording(self) -> None:
+        """Start a fresh recording (:class:`engine.capabilities.MotionRecorder`)."""
+        self.record(True)
+
+    def stop_recording(self) -> MotionTelemetry | None:
+        """Stop recording; the samples with the torque and leg-length limits."""
+        tel = self.record(False)
+        return None if tel is None else motion_telemetry(tel, self.core)
+
+    def reachable(self, poses: ArrayLike) -> NDArray[np.bool_]:
+        """Whether the arm reaches each tool-frame pose (K, 7), world frame, from where its
+        base is (:func:`sim.cell.reach.reachable`)."""
+        return reach.reachable(self.core, poses)
+
+    @property
+    def workpiece(self) -> str:
+        """The workpiece of the installed layout the hexapods' top plates are set for."""
+        return self.core.workpiece
+
+    def set_workpiece(self, name: str) -> None:
+        """Record that the plates hold ``name`` now and put its housing on them."""
+        names = self.core.scene.solution.workpiece_names
+        if name not in names:
+            raise BadInput(f"workpiece: expected one of {names}, got {name!r}")
+        self.core.workpiece = name
+        self.core.place_housings()
+
+    def plan_hexapods(self, goal: str, solution: Path | None = None) -> HexapodRoutes:
+        """Routes of every top plate from the current workpiece to ``goal`` (3.23), see
+        :func:`sim.cell.planning.plan_hexapods`."""
+        return planning.plan_hexapods(self.core.scene, self.core.workpiece, goal, solution)
+
+    def plan_document(self, start: str, goal: str) -> dict[str, Any]:
+        """The installed layout's plan ``start`` -> ``goal`` as plain JSON, see
+        :func:`sim.cell.planning.plan_document`."""
+        return planning.plan_document(self.core.scene, start, goal)
 
     def snapshot(self, path: str | Path, width: int = 320, height: int = 240,
                  camera: Camera | None = None) -> dict[str, float]:

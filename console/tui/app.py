@@ -8,7 +8,7 @@ from __future__ import annotations
 import gc
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from textual import work
 from textual.app import App, SystemCommand
@@ -38,6 +38,15 @@ ResultCallback = Callable[[Any, BaseException | None], None]
 #: Screen titles by mode name, in the order of the function keys.
 SCREENS = {"teach": "Teach", "skills": "Skills", "sequences": "Sequences", "jobs": "Jobs",
            "cell": "Cell"}
+
+
+@runtime_checkable
+class CellEventsView(Protocol):
+    """A screen that shows the cell's wrist and device events as they come."""
+
+    def on_cell_events(self, wrist: list[WristEvent], events: list[DeviceEvent]) -> None:
+        """Show the events of one tick (called on the UI thread)."""
+        ...
 
 
 class CellConsole(App[None]):
@@ -137,7 +146,7 @@ class CellConsole(App[None]):
     def on_cell_tick(self, message: CellTick) -> None:
         self.snapshot = message.snapshot
         for screen in self._mode_screens():
-            if hasattr(screen, "on_cell_events") and (message.wrist or message.events):
+            if isinstance(screen, CellEventsView) and (message.wrist or message.events):
                 screen.on_cell_events(message.wrist, message.events)
 
     def _mode_screens(self) -> list[Screen[Any]]:
@@ -147,7 +156,7 @@ class CellConsole(App[None]):
                 stack = self.get_screen_stack(mode)
             except KeyError:       # a screen not opened yet
                 continue
-            out.extend(s for s in stack if not getattr(s, "is_modal", False))
+            out.extend(s for s in stack if not s.is_modal)
         return out
 
     async def on_unmount(self) -> None:
@@ -265,7 +274,7 @@ class CellConsole(App[None]):
         yield SystemCommand("Take control", "Control the cell from this console",
                             self.action_take_control)
         seen: set[str] = set()
-        for binding in getattr(screen, "BINDINGS", []):
+        for binding in screen.BINDINGS:
             if not isinstance(binding, Binding) or not binding.description:
                 continue
             if binding.action in seen:

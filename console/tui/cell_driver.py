@@ -30,6 +30,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.capabilities import FreeRunningClock
 from engine.clock import WallClock
 from engine.errors import DeviceError
 from engine.events import DeviceEvent, WristEvent
@@ -201,8 +202,9 @@ class CellDriver:
         # themselves; a local simulated clock is advanced here, in real time.
         #: Why the link to a served cell broke ("" while it works).
         self.lost = ""
-        self.simulated_clock = not (isinstance(cell.clock, WallClock)
-                                    or getattr(cell.clock, "realtime", False))
+        clock = cell.clock
+        self.simulated_clock = not (isinstance(clock, WallClock)
+                                    or (isinstance(clock, FreeRunningClock) and clock.realtime))
 
     # -- life cycle -------------------------------------------------------------------------
     def start(self) -> None:

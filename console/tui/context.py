@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from engine.capabilities import Renderer
+from engine.errors import BadInput
 from engine.ports import Cell
 from engine.provenance import current_user
 from engine.store import SkillStore
@@ -14,6 +16,21 @@ from engine.workspace import Workspace
 
 #: Renders a picture of the cell into a PNG file (runs on the cell driver's thread).
 SnapshotRenderer = Callable[[Cell, Path], None]
+#: Size of the Cell screen's picture [px].
+PICTURE_SIZE = (160, 120)
+
+
+def render_cell(cell: Cell, out: Path) -> None:
+    """The Cell screen's picture of a cell that can draw itself
+    (:class:`engine.capabilities.Renderer`) as the PNG ``out``.
+
+    A served cell is asked through the wire whether its cell draws itself (today's client
+    answers ``isinstance`` by asking the server for the member).
+    """
+    if not isinstance(cell, Renderer):
+        raise BadInput(f"expected a cell that can draw itself, got {type(cell).__name__}")
+    width, height = PICTURE_SIZE
+    cell.snapshot(out, width=width, height=height)
 
 
 @dataclass

@@ -64,7 +64,7 @@ def _env(home: Path, kind: str) -> dict[str, str]:
 
 def _stop_server(home: Path) -> None:
     """Stop the cell server the console started for a temporary workspace."""
-    from console.composition_server import stop_server
+    from console.cell_server import stop_server
 
     with contextlib.suppress(Exception):
         stop_server(home)
@@ -130,8 +130,8 @@ def pty_figures(kind: str, presses: int) -> dict[str, Any]:
 
 def _start_load(home: Path) -> tuple[list[subprocess.Popen[bytes]], str]:
     """A layout job in a ``cell worker`` and a sequence in ``cell run`` (both detached)."""
+    from console.composition.tui import job_extras
     from console.composition_jobs import submit_layout
-    from console.composition_tui import job_extras
     from engine.jobs import JobQueue
     from engine.store import SkillStore
 
@@ -156,7 +156,7 @@ def _start_load(home: Path) -> tuple[list[subprocess.Popen[bytes]], str]:
 
 def frame_figures(seconds: float) -> dict[str, Any]:
     """Event-loop stalls and refresh times of the console on the sim cell under load."""
-    from console.composition_tui import build_app
+    from console.composition.tui import build_app
     from engine.jobs import JobQueue
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -51,9 +51,12 @@ def cell(ctx: click.Context) -> None:
     Exit codes: 0 ok, 1 error, 2 bad input or usage, 3 not found, 4 conflict, 5 busy.
     """
     if ctx.invoked_subcommand is None:
-        from .composition_tui import run_console
+        if not (sys.stdin.isatty() and sys.stdout.isatty()):
+            raise SystemExit("cell: the console needs a terminal (over SSH: ssh -t HOST cell); "
+                             "without one use the subcommands, see `cell --help`")
+        from .composition.tui import build_app
 
-        run_console()
+        build_app().run()
 
 
 cell.add_command(demo)

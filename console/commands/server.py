@@ -12,7 +12,7 @@ from typing import Any
 
 import click
 
-from console import composition_server as comp
+from console import cell_server
 
 from ._common import emit, handle_errors, home_option, json_option, workspace
 
@@ -52,13 +52,15 @@ def start(mode: str, rate: float, idle_exit: float, foreground: bool, home: str 
     root = workspace(home).root
     idle = idle_exit or None
     if foreground:
-        comp.serve(str(root), mode=mode, rate=rate, idle_exit=idle)  # type: ignore[arg-type]
+        from console.composition.server import serve
+
+        serve(str(root), mode=mode, rate=rate, idle_exit=idle)  # type: ignore[arg-type]
         return
     t0 = time.monotonic()
-    remote = comp.start_server(root, mode=mode, rate=rate,  # type: ignore[arg-type]
-                               idle_exit=idle)
+    remote = cell_server.start_server(root, mode=mode, rate=rate,  # type: ignore[arg-type]
+                                      idle_exit=idle)
     remote.close()
-    st = comp.server_status(root)
+    st = cell_server.server_status(root)
     st["start_s"] = time.monotonic() - t0
     emit(st, as_json, lambda: click.echo(_status_line(st)))
 
@@ -70,7 +72,7 @@ def start(mode: str, rate: float, idle_exit: float, foreground: bool, home: str 
 def stop(home: str | None, as_json: bool) -> None:
     """Stop the cell server (it safe-stops the cell: brakes engaged, arm holding; and saves
     the cell's state). Runs using it fail with a lost-connection error."""
-    res = comp.stop_server(workspace(home).root)
+    res = cell_server.stop_server(workspace(home).root)
     emit(res, as_json, lambda: click.echo(f"cell server pid {res['pid']} stopped"
                                           if res["stopped"] else res["reason"]))
 
@@ -81,7 +83,7 @@ def stop(home: str | None, as_json: bool) -> None:
 @handle_errors
 def status(home: str | None, as_json: bool) -> None:
     """Whether the server runs, its mode, uptime, clients and real-time factor."""
-    st = comp.server_status(workspace(home).root)
+    st = cell_server.server_status(workspace(home).root)
     emit(st, as_json, lambda: click.echo(_status_line(st)))
 
 

@@ -1,12 +1,13 @@
 """``cell init`` and ``cell sim``: the simulated cell (PyBullet) of a workspace.
 
 ``cell init`` writes the default ``cell.yaml`` into the workspace; ``cell sim rail|table|hexapods``
-run the reconfiguration programs on the simulated cell, ``cell sim snapshot`` renders it and
-``cell sim status`` prints every device. Every command prints the checks it made with their
-margins (``--json``: one document with ``checks``, the program report and the status). The
-state persists in the workspace between commands (``sim_state.json``). While a cell server runs,
-``status`` and ``snapshot`` read its live cell; the programs need the cell in their own process
-and are refused until the server stops.
+run the reconfiguration operations (:mod:`engine.operations.reconfigure`) on the simulated
+cell, ``cell sim snapshot`` renders it and ``cell sim status`` prints every device. Every
+command prints the checks it made with their margins (``--json``: one document with
+``checks``, the program report and the status). The state persists in the workspace between
+commands (``sim_state.json``). While a cell server runs, ``status`` and ``snapshot`` read its
+live cell; the programs need the cell in their own process and are refused until the server
+stops.
 
 Exit codes: 0 ok, 1 a device refused or failed (the cell is left safe), 2 bad input.
 """
@@ -19,10 +20,11 @@ from typing import Any
 
 import click
 
-from console import composition_sim as comp
+from console.composition import sim as comp
+from engine.operations import reconfigure
 from engine.remote import connect
 
-from ._common import emit, handle_errors, home_option, json_option
+from ._common import emit, handle_errors, home_option, json_option, workspace
 
 
 def _checks_lines(checks: list[dict[str, Any]]) -> list[str]:
@@ -70,7 +72,7 @@ def _run(home: str | None, as_json: bool, action: Callable[[Any], dict[str, Any]
     """Run ``action`` on the workspace's simulated cell. A ``read_only`` action uses the cell
     server's live cell when one runs; the others need the cell in this process (and are
     refused, naming the server, while it holds the cell)."""
-    ws = comp.workspace(home)
+    ws = workspace(home)
     if read_only:
         served = connect(ws.root)
         if served is not None:
@@ -82,7 +84,7 @@ def _run(home: str | None, as_json: bool, action: Callable[[Any], dict[str, Any]
         try:
             data = action(cell)
         finally:
-            comp.save_state(cell, ws)
+            comp.save_cell(cell, ws)
     emit(data, as_json, lambda: click.echo("\n".join(human(data))))
 
 
@@ -124,7 +126,7 @@ def sim() -> None:
 def snapshot(home: str | None, as_json: bool, out: str, width: int, height: int) -> None:
     """Render the cell with the TinyRenderer camera into a PNG."""
     target = Path(out).absolute()       # a cell server writes it from its own folder
-    _run(home, as_json, lambda cell: comp.sim_snapshot(cell, target, width, height),
+    _run(home, as_json, lambda cell: reconfigure.render(cell, target, width, height),
          lambda d: [f"wrote {d['out']} ({d['width']}x{d['height']}, {d['render_ms']:.0f} ms "
                     f"render + {d['write_ms']:.0f} ms write)", *_checks_lines(d["checks"])],
          read_only=True)
@@ -139,8 +141,9 @@ def snapshot(home: str | None, as_json: bool, out: str, width: int, height: int)
 @handle_errors
 def rail(home: str | None, as_json: bool, position: float, plot: str | None) -> None:
     """Push the robot base along the passive rail to --to X (thesis 3.2, steps 1-7)."""
-    _run(home, as_json, lambda cell: comp.sim_rail(cell, position,
-                                                   None if plot is None else Path(plot)),
+    _run(home, as_json,
+         lambda cell: reconfigure.move_rail(cell, position, plot=None if plot is None
+                                            else Path(plot), plotter=comp.TORQUE_PLOT),
          _report_lines)
 
 
@@ -151,7 +154,7 @@ def rail(home: str | None, as_json: bool, position: float, plot: str | None) -> 
 @handle_errors
 def table(home: str | None, as_json: bool, index: int) -> None:
     """Turn the passive rotary table to --index K through its handle."""
-    _run(home, as_json, lambda cell: comp.sim_table(cell, index), _report_lines)
+    _run(home, as_json, lambda cell: reconfigure.turn_table(cell, index), _report_lines)
 
 
 @sim.command("hexapods")
@@ -167,8 +170,9 @@ def hexapods(home: str | None, as_json: bool, solution: str | None, workpiece: s
              plot: str | None) -> None:
     """Reconfigure every hexapod's top plate for --to WORKPIECE along the via-T0 paths (3.23)."""
     _run(home, as_json,
-         lambda cell: comp.sim_hexapods(cell, None if solution is None else Path(solution),
-                                        workpiece, None if plot is None else Path(plot)),
+         lambda cell: reconfigure.reconfigure_hexapods(
+             cell, workpiece, solution=None if solution is None else Path(solution),
+             plot=None if plot is None else Path(plot), plotter=comp.LEG_PLOT),
          lambda d: [f"hexapods: {d['from']} -> {d['to']}", *_report_lines(d)])
 
 
@@ -178,5 +182,5 @@ def hexapods(home: str | None, as_json: bool, solution: str | None, workpiece: s
 @handle_errors
 def status(home: str | None, as_json: bool) -> None:
     """Every device of the simulated cell and the margins of its current state."""
-    _run(home, as_json, comp.sim_status,
+    _run(home, as_json, reconfigure.cell_status,
          lambda d: [*_status_lines(d["status"]), *_checks_lines(d["checks"])], read_only=True)

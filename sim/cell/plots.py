@@ -4,18 +4,15 @@
   as in thesis Fig. 2.5d, with the carriage position below.
 * :func:`plot_leg_lengths`: each released hexapod's six leg lengths along its carry with the
   leg-length limits (dashed), as in Fig. 3.4b/d.
+
+Both draw a recorded :class:`engine.capabilities.MotionTelemetry` (its limits included).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-from numpy.typing import NDArray
-
-from .state import Telemetry
-
-FloatArray = NDArray[np.float64]
+from engine.capabilities import MotionTelemetry
 
 
 def _pyplot():  # type: ignore[no-untyped-def]
@@ -27,12 +24,13 @@ def _pyplot():  # type: ignore[no-untyped-def]
     return plt
 
 
-def plot_torques(tel: Telemetry, effort: FloatArray, path: str | Path,
+def plot_torques(tel: MotionTelemetry, path: str | Path,
                  title: str = "Joint torques during the rail push") -> Path:
-    """PNG of the recorded torques (7 panels) and the carriage position."""
+    """PNG of the recorded torques (7 panels), their limits and the carriage position."""
     plt = _pyplot()
-    t = np.asarray(tel.t)
-    tau = np.asarray(tel.tau).reshape(-1, 7)
+    t = tel.t
+    tau = tel.tau.reshape(-1, 7)
+    effort = tel.tau_limit
     fig, axes = plt.subplots(4, 2, figsize=(9, 8), sharex=True)
     for j in range(7):
         ax = axes.flat[j]
@@ -42,7 +40,7 @@ def plot_torques(tel: Telemetry, effort: FloatArray, path: str | Path,
         ax.set_ylabel(f"tau{j + 1} [N m]")
         ax.set_ylim(-1.15 * effort[j], 1.15 * effort[j])
     ax = axes.flat[7]
-    ax.plot(t, np.asarray(tel.rail), color="tab:green")
+    ax.plot(t, tel.rail, color="tab:green")
     ax.set_ylabel("carriage [m]")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
@@ -54,19 +52,18 @@ def plot_torques(tel: Telemetry, effort: FloatArray, path: str | Path,
     return out
 
 
-def plot_leg_lengths(tel: Telemetry, limits: dict[str, tuple[float, float]],
-                     path: str | Path) -> Path:
+def plot_leg_lengths(tel: MotionTelemetry, path: str | Path) -> Path:
     """PNG with one panel per hexapod: six leg lengths against time and the limits."""
     plt = _pyplot()
     names = sorted(tel.legs)
     fig, axes = plt.subplots(max(len(names), 1), 1, figsize=(7, 2.4 * max(len(names), 1)),
                              squeeze=False)
     for ax, name in zip(axes[:, 0], names, strict=False):
-        t = np.asarray(tel.leg_t[name])
-        legs = np.asarray(tel.legs[name])
+        t = tel.leg_t[name]
+        legs = tel.legs[name]
         for k in range(legs.shape[1]):
             ax.plot(t, legs[:, k], lw=1.0, label=f"leg {k + 1}")
-        lo, hi = limits[name]
+        lo, hi = tel.leg_limits[name]
         ax.axhline(lo, color="k", ls="--", lw=0.8)
         ax.axhline(hi, color="k", ls="--", lw=0.8)
         ax.set_ylabel(f"{name} legs [m]")

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from _tui_helpers import ready, run, until
 
-from console.composition_server import start_server, stop_server
-from console.composition_tui import build_app
+from console.cell_server import start_server, stop_server
+from console.composition.tui import build_app
 from engine.remote import RemoteCell, connect, read_info
 
 CELL = Path(sys.executable).with_name("cell")

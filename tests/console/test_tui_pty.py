@@ -67,7 +67,7 @@ def test_cell_opens_the_console_on_the_simulated_cell_of_a_new_workspace(tmp_pat
     server running for the next console or run."""
     import time
 
-    from console.composition_server import stop_server
+    from console.cell_server import stop_server
     from engine.remote import connect
 
     home = tmp_path / "ws"

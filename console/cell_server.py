@@ -1,11 +1,13 @@
-"""Composition root of the cell server (``cell server``): the workspace's simulated cell served
-to the console, behaviour runs and scripts (:mod:`engine.remote`).
+"""The workspace's cell server as a process: run it, start it detached, ask it, stop it.
 
-The server process owns the simulation (and the workspace's ``cell.owner.lock``); it is started
-by the console when none runs (detached: a new session, so closing the console or losing the
-SSH connection does not stop it, nor the runs that use it), or by ``cell server start``. It
-saves the cell's state (``sim_state.json``) every few seconds while clients act on it and when
-it stops (SIGTERM or SIGINT: ``cell server stop``); at stop it safe-stops the cell.
+The server process owns the cell (and the workspace's ``cell.owner.lock``); it is started by
+the console when none runs (detached: a new session, so closing the console or losing the SSH
+connection does not stop it, nor the runs that use it), or by ``cell server start``. It saves
+the cell's state every few seconds while clients act on it and when it stops (SIGTERM or
+SIGINT: ``cell server stop``); at stop it safe-stops the cell.
+
+Which cell it serves is the composition root's choice (:mod:`console.composition.server`);
+this module knows only the ports and :mod:`engine.remote`.
 """
 
 from __future__ import annotations
@@ -15,11 +17,14 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from engine.capabilities import Closeable, Persistable
 from engine.errors import CellBusy, DeviceFault
+from engine.ports import Cell
 from engine.remote import (
     CellServer,
     RemoteCell,
@@ -32,7 +37,6 @@ from engine.remote import (
     write_info,
 )
 from engine.remote.info import new_authkey
-from engine.workspace import open_workspace
 
 RUN_CLI = "from console.cli import main; main()"
 #: Log of the detached server, inside the workspace.
@@ -44,25 +48,27 @@ START_TIMEOUT = 120.0
 CONSOLE_IDLE_EXIT = 900.0
 
 
-def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
-          idle_exit: float | None = None, ready: Any = None) -> None:
-    """Serve the workspace's simulated cell until SIGTERM/SIGINT, or until no client was
-    connected for ``idle_exit`` seconds (blocks).
+def run_server(cell: Cell, root: Path, *, label: str, mode: ServerMode = "realtime",
+               rate: float = 1.0, idle_exit: float | None = None,
+               persist: Callable[[Persistable], object] | None = None,
+               ready: Callable[[ServerInfo], object] | None = None) -> None:
+    """Serve ``cell`` for the workspace ``root`` until SIGTERM/SIGINT, or until no client was
+    connected for ``idle_exit`` seconds (blocks); then close the cell.
 
-    ``ready(info)`` (optional) is called once the server listens.
+    ``persist(cell)`` saves a :class:`~engine.capabilities.Persistable` cell's state (every
+    few seconds while clients act on it, and at stop); ``ready(info)`` is called once the
+    server listens.
     """
-    from .composition_sim import CELL_FILE, init_workspace, open_cell, save_state
-
-    ws = open_workspace(home)
-    if not (ws.root / CELL_FILE).exists():
-        init_workspace(str(ws.root))      # first use: what `cell init` does
-    cell = open_cell(ws, owner="the cell server")
-    address = socket_address(ws.root)
+    address = socket_address(root)
     Path(address).unlink(missing_ok=True)   # we own the cell: an old socket is stale
     key = new_authkey()
+
+    def save(c: Cell) -> None:
+        if persist is not None and isinstance(c, Persistable):
+            persist(c)
+
     server = CellServer(cell, address, bytes.fromhex(key), mode=mode, rate=rate,
-                        persist=lambda c: save_state(c, ws),  # type: ignore[arg-type]
-                        idle_exit=idle_exit)
+                        persist=save, idle_exit=idle_exit)
 
     def stop(signum: int, frame: FrameType | None) -> None:
         server.stop()
@@ -70,8 +76,8 @@ def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
     previous = {s: signal.signal(s, stop) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         server.start()
-        info = ServerInfo(os.getpid(), address, key, mode, rate, "simulated cell", time.time())
-        write_info(ws.root, info)
+        info = ServerInfo(os.getpid(), address, key, mode, rate, label, time.time())
+        write_info(root, info)
         print(f"cell server pid {info.pid} serving {cell.name} on {address} ({mode}, rate "
               f"{rate:g})", flush=True)
         if ready is not None:
@@ -79,9 +85,10 @@ def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
         server.serve_forever()
     finally:
         server.stop()
-        remove_info(ws.root, os.getpid())
+        remove_info(root, os.getpid())
         Path(address).unlink(missing_ok=True)
-        cell.close()
+        if isinstance(cell, Closeable):
+            cell.close()
         for s, h in previous.items():
             signal.signal(s, h)
         print(f"cell server pid {os.getpid()} stopped; state saved", flush=True)
@@ -160,4 +167,3 @@ def stop_server(root: Path, timeout: float = 20.0) -> dict[str, Any]:
             return {"stopped": True, "pid": info.pid}
         time.sleep(0.1)
     raise DeviceFault(f"the cell server (pid {info.pid}) did not stop within {timeout:.0f} s")
-

@@ -1,0 +1,102 @@
+"""The console (``cell`` with no arguments): its cell, the cell's picture and the app.
+
+The cell is the workspace's simulated cell served by the workspace's cell server
+(:func:`console.cell_server.start_server`; started detached when none runs; on first use it
+writes the default ``cell.yaml``, the example behaviours and their skills), unless
+``$CELL_CONSOLE_CELL=fake`` asks for the engine's scripted fake cell (instant start, no
+physics; used by the pseudo-terminal test). When the simulation cannot be imported the console
+uses the fake cell and says so in its title.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import sys
+from collections.abc import Callable
+from functools import partial
+from importlib.resources import files
+from pathlib import Path
+from typing import Any, cast
+
+import yaml
+
+from engine.fake import default_fake_cell
+from engine.ports import Cell
+from engine.workspace import Workspace, open_workspace
+
+from ..cell_server import start_server
+from ..tui.context import SnapshotRenderer, render_cell
+from ..tui.layout_plot import plot_layout_in_process
+
+#: Environment variable choosing the console's cell: ``sim`` (default) or ``fake``.
+CELL_VAR = "CELL_CONSOLE_CELL"
+#: The layout problem the Jobs screen offers first (the shipped headlight housings).
+DEFAULT_PROBLEM = files("sim.cell") / "data" / "headlights_problem.yaml"
+#: Command that draws a layout solution in a separate process (:mod:`.layout_plot`).
+PLOT_LAYOUT_COMMAND = [sys.executable, "-m", "console.composition.layout_plot"]
+
+
+def served_cell_factory(root: Path) -> Callable[[], Cell]:
+    """Connects to the workspace's cell server, starting a detached one on first use: the
+    simulation runs in the server's process, never in the console's."""
+    return lambda: cast(Cell, start_server(root))
+
+
+def console_cell(ws: Workspace, kind: str | None = None
+                 ) -> tuple[Callable[[], Cell], SnapshotRenderer | None, str]:
+    """``(cell_factory, renderer, label)`` for the workspace; ``kind`` ``sim`` or ``fake``
+    (default ``$CELL_CONSOLE_CELL`` or ``sim``)."""
+    kind = kind or os.environ.get(CELL_VAR, "sim")
+    if kind == "fake":
+        return default_fake_cell, None, "fake cell"
+    if importlib.util.find_spec("pybullet") is None:   # the server would need it
+        return default_fake_cell, None, "fake cell (simulation not available)"
+    return served_cell_factory(ws.root), render_cell, "simulated cell"
+
+
+def accept_layout(ws: Workspace, job_id: str, result: dict[str, Any]) -> str:
+    """Make a layout job's solution the cell's: write it to ``<ws>/layouts/JOB.json`` and point
+    ``hexapods.solution`` of ``<ws>/cell.yaml`` at it (the cell uses it when it is next
+    built). Returns what was done, for the operator.
+
+    Kept as it was until :mod:`engine.operations.layouts` (the layout part of issue 12)
+    replaces it: a use case, not wiring.
+    """
+    from sim.cell.config import config_yaml
+
+    layouts = ws.root / "layouts"
+    layouts.mkdir(parents=True, exist_ok=True)
+    path = layouts / f"{job_id}.json"
+    path.write_text(json.dumps(result, indent=1), encoding="utf-8")
+    config = ws.root / "cell.yaml"
+    if not config.is_file():
+        config.write_text(config_yaml(), encoding="utf-8")
+    data = yaml.safe_load(config.read_text(encoding="utf-8")) or {}
+    data.setdefault("hexapods", {})["solution"] = str(path.relative_to(ws.root))
+    tmp = config.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    os.replace(tmp, config)
+    return f"layout of job {job_id} accepted: {path.name} in cell.yaml (restart to rebuild)"
+
+
+def job_extras(kind: str) -> dict[str, Any]:
+    """Services of the Jobs and Sequences screens (layout jobs need :mod:`sim`)."""
+    from ..composition_jobs import submit_layout
+
+    return {"submit_layout": submit_layout,
+            "plot_layout": partial(plot_layout_in_process, command=PLOT_LAYOUT_COMMAND),
+            "accept_layout": accept_layout, "default_problem": str(DEFAULT_PROBLEM),
+            "run_cell": "fake" if kind.startswith("fake") else "sim"}
+
+
+def build_app(home: str | None = None, kind: str | None = None, **kwargs: Any) -> Any:
+    """The console app on the workspace ``home`` (see :func:`console.tui.app.make_app`)."""
+    from ..tui.app import make_app
+
+    ws = open_workspace(home)
+    factory, renderer, label = console_cell(ws, kind)
+    extras = {**job_extras(label), **kwargs.pop("extras", {})}
+    kwargs.setdefault("freeze_gc", True)
+    return make_app(ws, factory, renderer=renderer, cell_label=label, extras=extras, **kwargs)

@@ -13,7 +13,8 @@ See :func:`arc_derivatives` for the stencils.
 
 A demonstration that stops in the middle is not a regular curve (3.3.1) and must be split;
 :func:`find_pauses` and :func:`split_at_pauses` implement the definition of a pause used by
-:meth:`skills.aldmp.ALDMP.fit`.
+:meth:`skills.aldmp.ALDMP.fit`. A demonstration guided in presses (the arm at rest between
+them) can instead have its standstills cut out in time: :func:`remove_standstills`.
 """
 
 from __future__ import annotations
@@ -295,3 +296,85 @@ def split_at_pauses(t: ArrayLike, y: ArrayLike, *,
         todo.extend(reversed(pieces))
     out.sort(key=lambda seg: float(seg[0][0]))
     return out
+
+
+def remove_standstills(t: ArrayLike, y: ArrayLike, speed_fraction: float = PAUSE_SPEED_FRACTION
+                       ) -> tuple[FloatArray, FloatArray, float]:
+    """Cut the standstills out of a demonstration, keeping its course and its speeds.
+
+    Guiding in presses (from the keyboard, or by hand with stops) leaves the arm at rest
+    between the presses; such a demonstration is not a regular curve (3.3.1) and
+    :meth:`skills.aldmp.ALDMP.fit` refuses it. Here every sample interval ``[t_{k-1}, t_k]``
+    whose mean speed ``||y_k - y_{k-1}|| / (t_k - t_{k-1})`` is at most ``speed_fraction``
+    times the peak speed is a standstill: its end sample ``k`` is dropped and its duration is
+    taken out of every later time stamp. Samples that end a moving interval are all kept with
+    their positions, and each keeps the duration of its own interval, so the motion keeps its
+    speeds and loses only the waits (and the rest at either end). The first sample is always
+    kept, and so is the last one unless it repeats the last kept position (a hold), so the
+    start and the goal stay exact; after a final slow creep the goal follows the last kept
+    sample by the duration of the last step.
+
+    The threshold is the one of :func:`find_pauses` (the same ``speed_fraction`` of the peak
+    speed, default :data:`PAUSE_SPEED_FRACTION`). What still differs from a pause of
+    :func:`find_pauses`: speeds are the first-order mean speeds of the intervals (a standstill
+    lies between two samples), not the second-order sample speeds ``||ydot_k||`` of
+    :func:`speeds_and_arc_length` (3.28), and the peak is the peak of those interval speeds
+    (the two peaks differ by the overshoot of the one-sided end stencils; the interval peak
+    does not change when holds are removed, which makes the result a fixed point); the rest at
+    the start and the end counts too (``end_fraction`` does not apply); there is no
+    ``min_duration``; and a reversal of direction (a cusp) is not a standstill and stays.
+
+    On a demonstration whose standstills are holds (the same position repeated) every interval
+    left keeps its displacement and duration, hence its speed and the peak, so a second call
+    removes nothing.
+
+    Parameters
+    ----------
+    t : array-like, shape (K,)
+        Strictly increasing time stamps [s], K >= 2.
+    y : array-like, shape (K, d) or (K,)
+        Positions (joints [rad or m], or any coordinates).
+    speed_fraction : float
+        Standstill threshold as a fraction of the peak speed, in (0, 1); default 0.02.
+
+    Returns
+    -------
+    t : ndarray, shape (K',)
+        Strictly increasing time stamps of the kept samples [s], starting at 0.
+    y : ndarray, shape (K', d) or (K',)
+        The kept samples (same number of dimensions as the input ``y``), in order.
+    removed : float
+        Seconds of standstill taken out, ``(t[-1] - t[0]) - t_out[-1]``.
+    """
+    t_arr, y_arr = check_trajectory(t, y, min_samples=2)
+    f, _, _ = _check_pause_options(speed_fraction, 0.0, PAUSE_END_FRACTION)
+    keep, new_t = standstill_mask(t_arr, y_arr, f)
+    y_out = y_arr[keep]
+    removed = float(t_arr[-1] - t_arr[0] - new_t[-1])
+    return new_t, (y_out[:, 0] if np.ndim(y) == 1 else y_out), max(removed, 0.0)
+
+
+def standstill_mask(t: FloatArray, y: FloatArray, speed_fraction: float
+                    ) -> tuple[NDArray[np.bool_], FloatArray]:
+    """Samples kept by :func:`remove_standstills` and their new times; trusted input.
+
+    Returns
+    -------
+    keep : ndarray of bool, shape (K,)
+        True for the first sample, for every sample that ends a moving interval and for the
+        last sample unless it repeats the last kept position.
+    new_t : ndarray, shape (keep.sum(),)
+        Time stamps of the kept samples, starting at 0.
+    """
+    dt = np.diff(t)
+    speed = np.linalg.norm(np.diff(y, axis=0), axis=1) / dt
+    peak = float(speed.max())
+    if not peak > 0.0:
+        return np.ones(t.size, dtype=bool), t - t[0]
+    moving = speed > speed_fraction * peak
+    last = int(np.flatnonzero(np.concatenate([[True], moving]))[-1])
+    if last < t.size - 1 and np.any(y[-1] != y[last]):
+        moving[-1] = True              # a final creep: keep the goal, over the last step
+    keep = np.concatenate([[True], moving])
+    new_t = np.concatenate([[0.0], np.cumsum(np.where(moving, dt, 0.0))])[keep]
+    return keep, new_t

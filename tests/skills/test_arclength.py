@@ -7,9 +7,11 @@ from hypothesis import strategies as st
 
 from skills.aldmp import ALDMP
 from skills.arclength import (
+    PAUSE_SPEED_FRACTION,
     arc_derivatives,
     arc_length_from_trajectory,
     find_pauses,
+    remove_standstills,
     speeds_and_arc_length,
     split_at_pauses,
 )
@@ -238,3 +240,121 @@ def test_pause_option_and_input_errors() -> None:
         find_pauses(t, y[:-1])
     with pytest.raises(TooFewSamplesError):
         find_pauses(t[:1], y[:1])
+
+
+# -- standstills ----------------------------------------------------------------------------
+def guided_in_presses(seed: int, n_segments: int, n_dims: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A demonstration guided in presses: constant-velocity moves between holds (the arm at
+    rest, the same position repeated), sampled at jittered steps. Also returns which samples
+    end a move."""
+    rng = np.random.default_rng(seed)
+    y = [rng.normal(size=n_dims)]
+    dt = [0.0]
+    moves = [False]
+    for k in range(n_segments):
+        n = int(rng.integers(2, 30))
+        step = 0.01 * rng.uniform(1.0, 3.0)
+        if k % 2 == 0 or rng.uniform() < 0.3:            # a move
+            v = rng.normal(size=n_dims)
+            v *= rng.uniform(0.2, 1.0) / np.linalg.norm(v)
+            for _ in range(n):
+                h = step * rng.uniform(0.5, 1.5)
+                y.append(y[-1] + v * h)
+                dt.append(h)
+                moves.append(True)
+        else:                                             # a hold
+            for _ in range(n):
+                y.append(y[-1].copy())
+                dt.append(step * rng.uniform(0.5, 1.5))
+                moves.append(False)
+    return np.cumsum(dt), np.array(y), np.array(moves)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**31 - 1), n_segments=st.integers(1, 12),
+       n_dims=st.integers(1, 7))
+def test_standstills_removed_keep_every_move_and_its_speed(seed: int, n_segments: int,
+                                                           n_dims: int) -> None:
+    t, y, moves = guided_in_presses(seed, n_segments, n_dims)
+    t2, y2, removed = remove_standstills(t, y)
+    assert t2[0] == 0.0 and np.all(np.diff(t2) > 0.0)
+    assert removed == pytest.approx(t[-1] - t[0] - t2[-1], abs=1e-12)
+    assert removed == pytest.approx(float(np.sum(np.diff(t)[~moves[1:]])), abs=1e-9)
+    # every moving sample is kept, in order, and keeps the duration of its own step
+    np.testing.assert_array_equal(y2, np.vstack([y[:1], y[moves]]))
+    np.testing.assert_allclose(np.diff(t2), np.diff(t)[moves[1:]], rtol=0, atol=1e-12)
+    # the course is unchanged: the same polyline length
+    assert np.sum(np.linalg.norm(np.diff(y2, axis=0), axis=1)) == pytest.approx(
+        np.sum(np.linalg.norm(np.diff(y, axis=0), axis=1)), rel=1e-12)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**31 - 1), n_segments=st.integers(1, 12),
+       n_dims=st.integers(1, 7))
+def test_removing_standstills_is_idempotent(seed: int, n_segments: int, n_dims: int) -> None:
+    t, y, _ = guided_in_presses(seed, n_segments, n_dims)
+    t2, y2, _ = remove_standstills(t, y)
+    t3, y3, removed = remove_standstills(t2, y2)
+    assert removed == 0.0
+    np.testing.assert_array_equal(t3, t2)
+    np.testing.assert_array_equal(y3, y2)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 400), frac=st.floats(0.001, 0.5))
+def test_no_fast_sample_is_ever_dropped(seed: int, n: int, frac: float) -> None:
+    """On any input (noise, creeping, reversals): a sample is dropped only when the step into
+    it is at most ``frac`` of the peak step speed (an independent loop)."""
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.001, 0.05, n))
+    y = np.cumsum(rng.normal(size=(n, 2)) * rng.choice([0.0, 1e-4, 1.0], size=(n, 1)), axis=0)
+    t2, y2, _ = remove_standstills(t, y, speed_fraction=frac)
+    speeds = [float(np.linalg.norm(y[k] - y[k - 1]) / (t[k] - t[k - 1])) for k in range(1, n)]
+    peak = max(speeds)
+    kept = [0] + [k for k in range(1, n) if speeds[k - 1] > frac * peak]
+    if peak == 0.0:
+        kept = list(range(n))
+    elif kept[-1] != n - 1 and np.any(y[-1] != y[kept[-1]]):
+        kept.append(n - 1)                              # the goal after a final creep
+    np.testing.assert_array_equal(y2, y[kept])
+    np.testing.assert_array_equal(y2[[0, -1]], y[[0, -1]])
+    assert t2[0] == 0.0 and np.all(np.diff(t2) > 0.0)
+
+
+def test_keyboard_presses_become_a_regular_curve_for_the_aldmp() -> None:
+    """Regression (the TUI fitted keyboard-guided recordings only after cutting the waits):
+    three minimum-jerk presses with rests between them."""
+    t = np.arange(0.0, 3.0, 0.01)
+    s = np.zeros_like(t)
+    for start in (0.2, 1.2, 2.2):                      # each press moves 0.2 in 0.5 s
+        u = np.clip((t - start) / 0.5, 0.0, 1.0)
+        s += 0.2 * minimum_jerk(u)
+    y = np.stack([s, 0.5 * s, np.sin(s)], axis=1)
+    assert find_pauses(t, y)
+    with pytest.raises(PauseError):
+        ALDMP.fit(t, y)
+    t2, y2, removed = remove_standstills(t, y)
+    assert not find_pauses(t2, y2)
+    assert 1.5 < removed < 1.8             # 1.5 s at rest and the slowest ends of each press
+    np.testing.assert_array_equal(y2[[0, -1]], y[[0, -1]])    # start and goal exact
+    model = ALDMP.fit(t2, y2)
+    _, path = model.path(50)
+    assert np.linalg.norm(path[-1] - y[-1]) < 1e-3
+
+
+def test_standstill_edge_cases_and_errors() -> None:
+    t = np.linspace(0.0, 1.0, 11)
+    still = np.ones((11, 2))
+    t2, y2, removed = remove_standstills(t, still)      # nothing moves: nothing to cut
+    np.testing.assert_array_equal(t2, t)
+    assert removed == 0.0 and y2.shape == (11, 2)
+    t2, y1, _ = remove_standstills(t, np.r_[np.zeros(5), np.linspace(0, 1, 6)])
+    assert y1.ndim == 1 and y1.size == t2.size == 6     # 1-D in, 1-D out
+    assert PAUSE_SPEED_FRACTION == 0.02
+    with pytest.raises(SkillsError):
+        remove_standstills(t, still, speed_fraction=1.0)
+    with pytest.raises(TimeError):
+        remove_standstills(t[::-1], still)
+    with pytest.raises(ShapeError):
+        remove_standstills(t, still[:-1])

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import BadInput, InterlockError, NotFound
 from ..ports import Cell
@@ -17,6 +20,10 @@ from .moves import (
 )
 from .report import ProgramReport, ProgramRun
 
+FloatArray = NDArray[np.float64]
+
+#: Stores a component frame: ``(name, pose (7,) in the world frame)``.
+FrameWriter = Callable[[str, FloatArray], None]
 APPROACH = 0.08
 DOCK_TOLERANCE = 5e-3      # m between a placed tool and its slot
 #: Component kinds the tool changer can latch onto (rack slots and stations are places).
@@ -90,13 +97,28 @@ def place_tool(cell: Cell, tool: str, *, approach_distance: float = APPROACH,
 
 
 def calibrate_component(cell: Cell, name: str, *, unlatch: bool = True,
-                        report: ProgramReport | None = None) -> ProgramReport:
+                        report: ProgramReport | None = None,
+                        store_frame: FrameWriter | None = None) -> ProgramReport:
     """Calibration by guidance (thesis 3.2): with the flange guided onto ``name``'s coupling,
     lock the tool changer (which pulls the flange into the exact pose), read the flange pose and
-    store it as ``name``'s frame in ``cell.frames``; then unlock when ``unlatch``.
+    store it as ``name``'s frame; then unlock when ``unlatch``.
 
     The arm may be in gravity compensation (the operator guided it there). Checks: how far the
     latch pulled the flange and how much the stored frame changed.
+
+    Parameters
+    ----------
+    cell : Cell
+    name : str
+        Component (one of the :data:`LATCHABLE` kinds).
+    unlatch : bool
+        Unlock the tool changer at the end.
+    report : ProgramReport, optional
+        Filled in as the program runs.
+    store_frame : callable, optional
+        ``store_frame(name, pose)`` stores the frame, pose (7,) in the world frame; default
+        ``cell.frames.set``. :func:`engine.operations.frames.calibrate_by_guidance` passes one
+        that writes the versioned store first and then the cell.
     """
     run = ProgramRun(cell, "calibrate_component", report)
     kinds = {c.name: c.kind for c in cell.components()}
@@ -118,7 +140,7 @@ def calibrate_component(cell: Cell, name: str, *, unlatch: bool = True,
         run.check("latch pull", pose_distance(before, pose)[0], 0.01, "m", required=False)
     with run.step("store frame"):
         old = cell.frames.get(name) if name in cell.frames.names() else None
-        cell.frames.set(name, pose)
+        (cell.frames.set if store_frame is None else store_frame)(name, pose)
         if old is not None:
             change = pose_distance(old, pose)[0]
             run.check("frame change", change, np.inf, "m", required=False)

@@ -4,6 +4,9 @@ A demonstration recorded on a robot is a CSV file with a header and one sample p
 
 * joints: ``t,q1,q2,...,qn`` — time [s] and joint positions [rad or m];
 * poses: ``t,x,y,z,qw,qx,qy,qz`` — time [s], position [m] and unit quaternion (scalar first).
+
+:func:`read_demonstration` parses one into the engine's
+:class:`~engine.demonstration.Demonstration`; fitting it is :mod:`engine.operations.teach`.
 """
 
 from __future__ import annotations
@@ -11,66 +14,16 @@ from __future__ import annotations
 import csv
 import io
 import math
-import re
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, TextIO
+from typing import TextIO
 
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.demonstration import Demonstration, space_of_columns
 from engine.errors import BadInput
 
 FloatArray = NDArray[np.float64]
-POSE_COLUMNS = ("x", "y", "z", "qw", "qx", "qy", "qz")
-_JOINT_RE = re.compile(r"^q(\d+)$")
-
-
-@dataclass(frozen=True)
-class Demonstration:
-    """A recorded motion.
-
-    Attributes
-    ----------
-    columns : tuple of str
-        Header without ``t``.
-    t : ndarray, shape (K,)
-        Time stamps [s].
-    y : ndarray, shape (K, d)
-        Samples (joints, or poses ``[x, y, z, qw, qx, qy, qz]``).
-    space : {"joint", "cartesian"}
-    """
-
-    columns: tuple[str, ...]
-    t: FloatArray
-    y: FloatArray
-    space: Literal["joint", "cartesian"]
-
-    def to_dict(self) -> dict[str, object]:
-        """Plain JSON form stored with a skill."""
-        return {"columns": list(self.columns), "t": self.t.tolist(), "y": self.y.tolist(),
-                "space": self.space}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, object]) -> Demonstration:
-        """Inverse of :meth:`to_dict`."""
-        columns = tuple(str(c) for c in d["columns"])  # type: ignore[attr-defined]
-        space: Literal["joint", "cartesian"] = \
-            "cartesian" if columns == POSE_COLUMNS else "joint"
-        return cls(columns, np.asarray(d["t"], dtype=np.float64),
-                   np.asarray(d["y"], dtype=np.float64).reshape(-1, len(columns)), space)
-
-
-def space_from_header(columns: list[str], source: str) -> Literal["joint", "cartesian"]:
-    """``joint`` for ``q1..qn`` and ``cartesian`` for ``x,y,z,qw,qx,qy,qz``."""
-    if tuple(columns) == POSE_COLUMNS:
-        return "cartesian"
-    numbers = [_JOINT_RE.match(c) for c in columns]
-    if columns and all(numbers) and [int(m.group(1)) for m in numbers if m] == \
-            list(range(1, len(columns) + 1)):
-        return "joint"
-    raise BadInput(f"{source}: header must be t,q1,...,qn (joints) or t,x,y,z,qw,qx,qy,qz "
-                   f"(poses), got {','.join(['t', *columns])}")
 
 
 def read_demonstration(path: str | Path) -> Demonstration:
@@ -90,7 +43,7 @@ def read_demonstration(path: str | Path) -> Demonstration:
         raise BadInput(f"{source}: the first column must be t (time in seconds), header is "
                        f"{','.join(header)}")
     columns = header[1:]
-    space = space_from_header(columns, source)
+    space = space_of_columns(columns, source)
     values = np.empty((len(rows) - 1, len(header)))
     for i, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
@@ -107,7 +60,8 @@ def read_demonstration(path: str | Path) -> Demonstration:
             values[i - 2, j] = v
     if values.shape[0] < 2:
         raise BadInput(f"{source} has {values.shape[0]} samples; a demonstration needs at least 2")
-    return Demonstration(tuple(columns), values[:, 0].copy(), values[:, 1:].copy(), space)
+    return Demonstration(values[:, 0].copy(), values[:, 1:].copy(), space, tuple(columns),
+                         source)
 
 
 def read_matrix(path: str | Path) -> FloatArray:
@@ -142,8 +96,3 @@ def write_trajectory(out: TextIO, t: FloatArray, y: FloatArray, columns: list[st
     writer.writerow(["t", *columns])
     for tk, row in zip(t.tolist(), y.tolist(), strict=True):
         writer.writerow([repr(tk), *(repr(v) for v in row)])
-
-
-def joint_columns(n: int) -> list[str]:
-    """``q1..qn``."""
-    return [f"q{i}" for i in range(1, n + 1)]

@@ -7,9 +7,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.demonstration import Demonstration
 from skills.arclength import speeds_and_arc_length
-
-from .csvio import Demonstration
 
 FloatArray = NDArray[np.float64]
 

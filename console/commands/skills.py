@@ -16,10 +16,11 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from engine.errors import BadInput, Conflict
+from engine.errors import BadInput
+from engine.operations.skill_lifecycle import SkillLifecycle
 from engine.provenance import Provenance
 from engine.store import KINDS, Skill, SkillInfo, export_document, skills_from_export
-from engine.where_used import WhereUsed, find_references
+from engine.where_used import WhereUsed
 
 from ._common import CommandError, data_command, emit, note, open_store, workspace
 
@@ -132,7 +133,7 @@ def history_command(home: str | None, as_json: bool, name: str) -> None:
 @data_command
 def restore_command(home: str | None, as_json: bool, name: str, version: int) -> None:
     """Make an old VERSION of NAME current again (as a new version)."""
-    skill = open_store(home).restore(name, version)
+    skill = _lifecycle(home, None).restore(name, version)
     emit({"skill": _summary(skill)}, as_json, lambda: note(
         f"restored {name} version {version} as version {skill.version}"))
 
@@ -143,9 +144,11 @@ def _summary(skill: Skill) -> dict[str, Any]:
             "restored_from": skill.restored_from}
 
 
-def _where_used(home: str | None, name: str, behaviours: str | None) -> WhereUsed:
+def _lifecycle(home: str | None, behaviours: str | None) -> SkillLifecycle:
+    """Delete, rename, restore, ... with the where-used rule over the behaviours folder
+    (``--behaviours``, default ``<workspace>/behaviours``)."""
     folder = Path(behaviours) if behaviours else workspace(home).behaviours_dir
-    return find_references(folder, name)
+    return SkillLifecycle(open_store(home), folder)
 
 
 def _print_where_used(result: WhereUsed) -> None:
@@ -155,13 +158,9 @@ def _print_where_used(result: WhereUsed) -> None:
         note(f"warning: cannot read {path}: {reason}")
 
 
-def _refuse_if_used(used: WhereUsed, force: bool, action: str) -> None:
-    if used.used and not force:
-        where = ", ".join(str(r) for r in used.references[:5])
-        more = f" and {len(used.references) - 5} more" if len(used.references) > 5 else ""
-        raise Conflict(f"skill {used.name!r} is used by {len(used.references)} behaviour "
-                       f"reference(s): {where}{more}; pass --force to {action} anyway",
-                       name=used.name)
+def _warn_unreadable(result: WhereUsed) -> None:
+    for path, reason in result.unreadable:
+        note(f"warning: cannot read {path} (it may refer to {result.name}): {reason}")
 
 
 @skills.command("where-used")
@@ -172,7 +171,7 @@ def _refuse_if_used(used: WhereUsed, force: bool, action: str) -> None:
 def where_used_command(home: str | None, as_json: bool, name: str,
                        behaviours: str | None) -> None:
     """List the behaviour files that refer to NAME (file:line:column: key)."""
-    result = _where_used(home, name, behaviours)
+    result = _lifecycle(home, behaviours).where_used(name)
     emit({"name": name, "references": [
         {"path": str(r.path), "line": r.line, "column": r.column, "key": r.key}
         for r in result.references],
@@ -189,10 +188,9 @@ def where_used_command(home: str | None, as_json: bool, name: str,
 def rm_command(home: str | None, as_json: bool, name: str, force: bool,
                behaviours: str | None) -> None:
     """Move a skill to the trash (refused while behaviours use it, unless --force)."""
-    store = open_store(home)
-    store.info(name)  # NotFound before scanning behaviours
-    _refuse_if_used(_where_used(home, name, behaviours), force, "move it to the trash")
-    info = store.delete(name)
+    done = _lifecycle(home, behaviours).delete(name, force=force)
+    info = done.info
+    _warn_unreadable(done.where_used)
     emit({"deleted": info.to_dict()}, as_json, lambda: note(
         f"moved {name} (version {info.version}) to the trash; `cell skills undelete {name}` "
         "brings it back"))
@@ -208,10 +206,9 @@ def rm_command(home: str | None, as_json: bool, name: str, force: bool,
 def mv_command(home: str | None, as_json: bool, old: str, new: str, force: bool,
                behaviours: str | None) -> None:
     """Rename a skill (refused while behaviours use the old name, unless --force)."""
-    store = open_store(home)
-    store.info(old)
-    _refuse_if_used(_where_used(home, old, behaviours), force, "rename it")
-    skill = store.rename(old, new)
+    done = _lifecycle(home, behaviours).rename(old, new, force=force)
+    skill = done.skill
+    _warn_unreadable(done.where_used)
     emit({"skill": _summary(skill), "renamed_from": old}, as_json,
          lambda: note(f"renamed {old} to {new} (version {skill.version})"))
 
@@ -228,7 +225,7 @@ def trash_command(home: str | None, as_json: bool, empty: bool, yes: bool) -> No
             if not sys.stdin.isatty():
                 raise BadInput("emptying the trash cannot be undone; pass --yes")
             click.confirm("Delete everything in the trash for good?", abort=True, err=True)
-        n = store.empty_trash()
+        n = _lifecycle(home, None).empty_trash()
         emit({"removed": n}, as_json, lambda: note(f"removed {n} entries from the trash"))
         return
     infos = store.trash()
@@ -243,7 +240,7 @@ def trash_command(home: str | None, as_json: bool, empty: bool, yes: bool) -> No
 @data_command
 def undelete_command(home: str | None, as_json: bool, name: str) -> None:
     """Bring a skill back from the trash."""
-    skill = open_store(home).undelete(name)
+    skill = _lifecycle(home, None).undelete(name)
     emit({"skill": _summary(skill)}, as_json,
          lambda: note(f"brought back {name} (version {skill.version})"))
 

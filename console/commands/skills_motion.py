@@ -1,36 +1,36 @@
-"""``cell skills fit | learn | generalize | rollout | plot``: teach motions and use them."""
+"""``cell skills fit | learn | generalize | rollout | plot``: teach motions and use them.
+
+Teaching goes through :mod:`engine.operations.teach` (the same pipeline as the console's Teach
+screen): prepare (fit and check everything), then store; a name that exists needs
+``--overwrite`` and is refused with who wrote it and when.
+"""
 
 from __future__ import annotations
 
 import io
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import click
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.demonstration import POSE_COLUMNS, Demonstration, joint_columns
 from engine.errors import BadInput
+from engine.operations import teach
 from engine.provenance import Provenance
 from engine.store import Skill, SkillStore
-from skills.aldmp import ALDMP
-from skills.cartesian_dmp import CartesianDMP
-from skills.dmp import DMP
-from skills.family import SkillFamily
 
-from ..csvio import (
-    POSE_COLUMNS,
-    Demonstration,
-    joint_columns,
-    read_demonstration,
-    read_matrix,
-    write_trajectory,
-)
+from ..csvio import read_demonstration, read_matrix, write_trajectory
 from ._common import data_command, emit, note, open_store
 from .skills import skills
 
 FloatArray = NDArray[np.float64]
+_STANDSTILLS = click.option(
+    "--standstills", type=click.Choice(["keep", "remove"]), default="keep", show_default=True,
+    help="remove: cut the standstills (the arm at rest) out in time before fitting; keep: fit "
+         "as recorded (an aldmp refuses a demonstration that stops inside).")
 
 
 def _cell_state(tool: str | None, cell: tuple[str, ...]) -> dict[str, Any]:
@@ -48,13 +48,18 @@ def _cell_state(tool: str | None, cell: tuple[str, ...]) -> dict[str, Any]:
     return state
 
 
-def _store_skill(store: SkillStore, skill: Skill, overwrite: bool,
-                 demonstration: dict[str, Any] | None = None) -> Skill:
-    return store.put(skill, None, overwrite=overwrite, demonstration=demonstration)
+def _store(store: SkillStore, prepared: teach.Prepared, overwrite: bool) -> Skill:
+    """Store a prepared skill; an existing name without ``--overwrite`` is the store's
+    Conflict (who wrote the current version and when)."""
+    existing = prepared.existing
+    return teach.commit(store, prepared, existing.version
+                        if overwrite and existing is not None else None)
 
 
-def _stored_message(skill: Skill) -> str:
-    return f"stored {skill.name} version {skill.version} ({skill.kind})"
+def _stored_message(skill: Skill, prepared: teach.Prepared) -> str:
+    cut = (f", {prepared.standstill_seconds:.2f} s of standstill cut out"
+           if prepared.standstill_seconds else "")
+    return f"stored {skill.name} version {skill.version} ({skill.kind}){cut}"
 
 
 def _summary(skill: Skill) -> dict[str, Any]:
@@ -62,38 +67,18 @@ def _summary(skill: Skill) -> dict[str, Any]:
             "written_by": skill.written_by, "written_at": skill.written_at}
 
 
-def _ptp_payload(demo: Demonstration, v_max: float | None, a_max: float | None
-                 ) -> dict[str, Any]:
-    payload: dict[str, Any] = {"kind": "ptp", "space": demo.space, "goal": demo.y[-1].tolist(),
-                               "start": demo.y[0].tolist()}
-    if demo.space == "cartesian":
-        for key in ("goal", "start"):
-            q = np.asarray(payload[key][3:])
-            payload[key] = payload[key][:3] + (q / np.linalg.norm(q)).tolist()
-    if (v_max is None) != (a_max is None):
-        raise BadInput("a trapezoidal move needs both --v-max and --a-max")
-    if v_max is not None:
-        if demo.space == "cartesian":
-            raise BadInput("--v-max/--a-max apply to joint moves; Cartesian moves use "
-                           "minimum-jerk timing with the demonstrated duration")
-        payload.update(profile="trapezoidal", v_max=v_max, a_max=a_max)
-    else:
-        duration = float(demo.t[-1] - demo.t[0])
-        payload.update(profile="minimum_jerk", duration=duration)
-    return payload
-
-
 @skills.command("fit")
 @click.argument("demo", type=click.Path(dir_okay=False))
 @click.option("--name", required=True, help="Skill name (a key: unique).")
-@click.option("--kind", type=click.Choice(["aldmp", "dmp", "cartesian_dmp", "ptp"]),
-              default="aldmp", show_default=True)
+@click.option("--kind", type=click.Choice(teach.DEMONSTRATION_KINDS),
+              default=teach.DEMONSTRATION_KINDS[0], show_default=True)
 @click.option("--n-weights", type=int, default=20, show_default=True,
               help="Kernels per dimension.")
 @click.option("--n-speed-weights", type=int, default=20, show_default=True,
               help="Speed-profile kernels (aldmp).")
 @click.option("--v-max", type=float, default=None, help="ptp: joint velocity limit.")
 @click.option("--a-max", type=float, default=None, help="ptp: joint acceleration limit.")
+@_STANDSTILLS
 @click.option("--overwrite", is_flag=True, help="Replace the current version of NAME.")
 @click.option("--robot", default="", help="Robot model the demonstration was taken on.")
 @click.option("--tool", default=None, help="Tool mounted when taught.")
@@ -102,26 +87,20 @@ def _ptp_payload(demo: Demonstration, v_max: float | None, a_max: float | None
 @data_command
 def fit_command(home: str | None, as_json: bool, demo: str, name: str, kind: str,
                 n_weights: int, n_speed_weights: int, v_max: float | None,
-                a_max: float | None, overwrite: bool, robot: str, tool: str | None,
-                cell: tuple[str, ...], description: str) -> None:
+                a_max: float | None, standstills: str, overwrite: bool, robot: str,
+                tool: str | None, cell: tuple[str, ...], description: str) -> None:
     """Fit a skill to a demonstration CSV (t,q1..qn or t,x,y,z,qw,qx,qy,qz) and store it."""
     d = read_demonstration(demo)
-    if kind == "cartesian_dmp" and d.space != "cartesian":
-        raise BadInput(f"{demo} holds joints; cartesian_dmp needs t,x,y,z,qw,qx,qy,qz")
-    if kind in ("aldmp", "dmp") and d.space != "joint":
-        raise BadInput(f"{demo} holds poses; use --kind cartesian_dmp (or ptp) for poses")
-    if kind == "aldmp":
-        payload = ALDMP.fit(d.t, d.y, n_weights, n_speed_weights).to_dict()
-    elif kind == "dmp":
-        payload = DMP.fit(d.t, d.y, n_weights).to_dict()
-    elif kind == "cartesian_dmp":
-        payload = CartesianDMP.fit(d.t, d.y, n_weights).to_dict()
-    else:
-        payload = _ptp_payload(d, v_max, a_max)
+    options = teach.FitOptions(n_weights=n_weights, n_speed_weights=n_speed_weights,
+                               v_max=v_max, a_max=a_max,
+                               standstills=cast(teach.Standstills, standstills))
     prov = Provenance.now("teach", robot=robot, cell_state=_cell_state(tool, cell))
-    skill = _store_skill(open_store(home), Skill(name, kind, payload, prov, description),
-                         overwrite, d.to_dict())
-    emit({"skill": _summary(skill)}, as_json, lambda: note(_stored_message(skill)))
+    store = open_store(home)
+    prepared = teach.prepare_demonstration(store, name, kind, d, provenance=prov,
+                                           options=options, description=description)
+    skill = _store(store, prepared, overwrite)
+    emit({"skill": _summary(skill), "standstill_seconds": prepared.standstill_seconds},
+         as_json, lambda: note(_stored_message(skill, prepared)))
 
 
 @skills.command("learn")
@@ -129,31 +108,30 @@ def fit_command(home: str | None, as_json: bool, demo: str, name: str, kind: str
 @click.argument("demos", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--queries", required=True, type=click.Path(dir_okay=False),
               help="CSV with one query point per demonstration (same order).")
-@click.option("--kind", type=click.Choice(["aldmp", "dmp"]), default="aldmp",
+@click.option("--kind", type=click.Choice(teach.FAMILY_KINDS), default=teach.FAMILY_KINDS[0],
               show_default=True, help="Primitive fitted to each demonstration.")
 @click.option("--n-weights", type=int, default=20, show_default=True)
 @click.option("--n-speed-weights", type=int, default=20, show_default=True)
+@_STANDSTILLS
 @click.option("--overwrite", is_flag=True, help="Replace the current version of FAMILY.")
 @click.option("--robot", default="", help="Robot model.")
 @data_command
 def learn_command(home: str | None, as_json: bool, family: str, demos: tuple[str, ...],
                   queries: str, kind: str, n_weights: int, n_speed_weights: int,
-                  overwrite: bool, robot: str) -> None:
+                  standstills: str, overwrite: bool, robot: str) -> None:
     """Learn a skill family from demonstrations with query points (3.3.5)."""
     recorded = [read_demonstration(p) for p in demos]
-    if any(r.space != "joint" for r in recorded):
-        raise BadInput("skill families are learned from joint demonstrations (t,q1..qn)")
     Q = read_matrix(queries)
-    if Q.shape[0] != len(recorded):
-        raise BadInput(f"{queries} has {Q.shape[0]} query rows for {len(recorded)} "
-                       "demonstrations; give one row per demonstration")
-    fam = SkillFamily.fit([(r.t, r.y) for r in recorded], Q, kind=kind,  # type: ignore[arg-type]
-                          n_weights=n_weights, n_speed_weights=n_speed_weights)
-    prov = Provenance.now("teach", robot=robot)
-    skill = _store_skill(open_store(home), Skill.from_object(family, fam, provenance=prov),
-                         overwrite)
+    options = teach.FitOptions(n_weights=n_weights, n_speed_weights=n_speed_weights,
+                               standstills=cast(teach.Standstills, standstills),
+                               family_kind=cast(teach.PrimitiveKind, kind))
+    store = open_store(home)
+    prepared = teach.prepare_family(store, family, recorded, Q,
+                                    provenance=Provenance.now("teach", robot=robot),
+                                    options=options)
+    skill = _store(store, prepared, overwrite)
     emit({"skill": _summary(skill)}, as_json, lambda: note(
-        _stored_message(skill) + f" from {len(recorded)} demonstrations"))
+        _stored_message(skill, prepared) + f" from {len(recorded)} demonstrations"))
 
 
 @skills.command("generalize", context_settings={"ignore_unknown_options": True})
@@ -169,23 +147,16 @@ def generalize_command(home: str | None, as_json: bool, family: str, query_flag:
                        overwrite: bool) -> None:
     """Generalise FAMILY to a new query: `generalize FAMILY --query v1 v2 ... [--as NAME]`."""
     store = open_store(home)
-    fam_skill = store.get(family)
-    if fam_skill.kind != "family":
-        raise BadInput(f"{family} is a {fam_skill.kind}, not a family")
-    fam = fam_skill.to_object()
-    prim = fam.generalize(np.asarray(values, dtype=np.float64))
-    payload = prim.to_dict()
     if as_name is None:
+        _, payload = teach.generalize_family(store, family, values)
         emit({"query": list(values), "skill": payload}, as_json, lambda: note(
             f"generalised {family} at {list(values)} -> {payload['kind']}; pass --as NAME to "
             "store it"))
         return
-    origin = {"family": family, "version": fam_skill.version, "query": list(values)}
-    prov = Provenance.now("learned", robot=fam_skill.provenance.robot
-                          if fam_skill.provenance else "", origin=origin)
-    skill = _store_skill(store, Skill(as_name, payload["kind"], payload, prov), overwrite)
+    prepared = teach.prepare_generalized(store, as_name, family, values)
+    skill = _store(store, prepared, overwrite)
     emit({"skill": _summary(skill), "query": list(values)}, as_json,
-         lambda: note(_stored_message(skill)))
+         lambda: note(_stored_message(skill, prepared)))
 
 
 def reproduce(skill: Skill, dt: float) -> tuple[FloatArray, FloatArray, list[str]]:
@@ -195,7 +166,7 @@ def reproduce(skill: Skill, dt: float) -> tuple[FloatArray, FloatArray, list[str
     kind = skill.kind
     if kind in ("dmp", "aldmp"):
         t, y = skill.to_object().rollout(dt)
-        return t, y, joint_columns(y.shape[1])
+        return t, y, list(joint_columns(y.shape[1]))
     if kind == "cartesian_dmp":
         t, y = skill.to_object().rollout(dt)
         return t, y, list(POSE_COLUMNS)
@@ -213,14 +184,14 @@ def _ptp_rollout(p: dict[str, Any], dt: float) -> tuple[FloatArray, FloatArray, 
                        "current position")
     if p.get("profile", "trapezoidal" if "v_max" in p else "minimum_jerk") == "trapezoidal":
         traj = trapezoidal_trajectory(p["start"], p["goal"], p["v_max"], p["a_max"], dt)
-        return traj.t, traj.y, joint_columns(traj.y.shape[1])
+        return traj.t, traj.y, list(joint_columns(traj.y.shape[1]))
     duration = float(p["duration"])
     n = int(np.ceil(duration / dt - 1e-9))
     t = np.minimum(np.arange(n + 1) * dt, duration)
     if p["space"] == "cartesian":
         return t, minimum_jerk_pose(p["start"], p["goal"], duration, t).pose, list(POSE_COLUMNS)
     traj = minimum_jerk(p["start"], p["goal"], duration, t)
-    return traj.t, traj.y, joint_columns(traj.y.shape[1])
+    return traj.t, traj.y, list(joint_columns(traj.y.shape[1]))
 
 
 @skills.command("rollout")
@@ -262,6 +233,6 @@ def plot_command(home: str | None, as_json: bool, name: str, out: str, dt: float
     skill = store.get(name)
     t, y, columns = reproduce(skill, dt)
     demo_dict = store.demonstration(name)
-    demo = Demonstration.from_dict(demo_dict) if demo_dict else None
+    demo = Demonstration.from_dict(demo_dict, name) if demo_dict else None
     plot_skill(Path(out), name, skill.kind, t, y, columns, demo)
     emit({"name": name, "file": out}, as_json, lambda: note(f"wrote {out}"))

@@ -123,13 +123,38 @@ def test_rm_refused_while_a_behaviour_uses_the_skill(tmp_path: Path, demo: Path)
     code, out, _ = _run(home, "where-used", "grasp")
     assert code == 0 and "assemble.yaml:2:" in out
     code, _, err = _run(home, "rm", "grasp")
-    assert code == 4 and "assemble.yaml:2" in err and "--force" in err
+    assert code == 4 and err == ("error: skill 'grasp' is used by 1 behaviour reference: "
+                                 "assemble.yaml:2; pass --force to move it to the trash "
+                                 "anyway\n")          # the line the console's refusal shows
     code, _, err = _run(home, "mv", "grasp", "grasp_v2")
-    assert code == 4 and "rename it anyway" in err
+    assert code == 4 and "assemble.yaml:2; pass --force to rename it anyway" in err
+    assert _run(home, "show", "grasp")[0] == 0                  # refused: still there
     code, out, _ = _run(home, "mv", "grasp", "grasp_v2", "--force", "--json")
     assert code == 0 and json.loads(out)["renamed_from"] == "grasp"
     assert _run(home, "mv", "grasp_v2", "grasp")[0] == 0      # not used under the new name
     assert _run(home, "rm", "grasp", "--force")[0] == 0
+
+
+def test_standstills_remove_fits_a_csv_that_keep_refuses(tmp_path: Path) -> None:
+    home = tmp_path / "ws"
+    t = np.arange(0.0, 2.0, 0.01)           # two moves, at rest from 0.6 s to 1.0 s and after 1.6 s
+    u1, u2 = np.clip(t / 0.6, 0, 1), np.clip((t - 1.0) / 0.6, 0, 1)
+    s = 0.5 * (10 * u1**3 - 15 * u1**4 + 6 * u1**5) + 0.5 * (10 * u2**3 - 15 * u2**4 + 6 * u2**5)
+    paused = _write_csv(tmp_path / "paused.csv", ["q1", "q2"], t, np.c_[s, 0.5 * s])
+    code, _, err = _run(home, "fit", str(paused), "--name", "reach")
+    assert code == 2 and err.count("\n") == 1
+    assert "paused.csv stops at t = 0.58 s to 1.02 s" in err and "--standstills remove" in err
+    code, _, err = _run(home, "fit", str(paused), "--name", "reach", "--standstills", "keep")
+    assert code == 2 and "--standstills remove" in err
+    code, out, err = _run(home, "fit", str(paused), "--name", "reach", "--standstills",
+                          "remove", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["skill"]["kind"] == "aldmp" and 0.7 < doc["standstill_seconds"] < 1.0
+    code, out, _ = _run(home, "show", "reach", "--json")
+    assert json.loads(out)["skill"]["payload"]["duration"] == pytest.approx(
+        2.0 - 0.01 - doc["standstill_seconds"])
+    assert _run(home, "fit", str(paused), "--name", "x", "--standstills", "sometimes")[0] == 2
 
 
 def test_cartesian_and_ptp_fits(tmp_path: Path, demo: Path, pose_demo: Path) -> None:

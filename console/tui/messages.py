@@ -30,16 +30,6 @@ class CellTick(Message, bubble=False):
 
 
 @dataclass
-class WristApplied(Message):
-    """A wrist input was carried out (or refused) on the cell."""
-
-    event: WristEvent
-    ok: bool
-    text: str
-    mark: bool
-
-
-@dataclass
 class ControlChanged(Message):
     """This console gained or lost control of the cell."""
 

@@ -1,6 +1,7 @@
 """Pilot tests of calibrating a component on the Teach screen (thesis 3.2): the first calibration
 stores the frame; over a stored frame a confirmation shows both poses, ``n``/Escape keeps the
-stored frame and ``y`` replaces it (the old version stays in the store's history)."""
+stored frame and ``y`` replaces it (the old version stays in the store's history). A frame
+calibrated by the engine program is seen the same way."""
 
 from __future__ import annotations
 
@@ -12,9 +13,8 @@ from _tui_helpers import fake_app, ready, run, settle, until
 
 from console.tui.app import CellConsole
 from console.tui.screens.dialogs import OverwriteFrameDialog, PromptDialog
+from engine.operations.frames import CalibratedFrames, calibrate_by_guidance, list_frames
 from engine.ports import Cell
-from engine.provenance import write_stamp
-from engine.store import VersionedTable
 
 
 def _move_to_gripper(cell: Cell) -> None:
@@ -45,8 +45,8 @@ async def _calibrate(pilot: Any) -> None:
     await pilot.press("enter")
 
 
-def _frames(app: CellConsole) -> VersionedTable:
-    return VersionedTable(app.ctx.store.db, "frames", write_stamp, noun="frame")
+def _frames(app: CellConsole) -> CalibratedFrames:
+    return CalibratedFrames(app.ctx.store)
 
 
 def _dialog_text(app: CellConsole) -> str:
@@ -65,7 +65,7 @@ def test_first_calibration_stores_and_the_second_asks_before_overwriting(tmp_pat
             assert not isinstance(app.screen, OverwriteFrameDialog)
             first = _frames(app).get("gripper")
             assert first.version == 1
-            assert np.allclose(first.body["pose"], flange, atol=1e-9)
+            assert np.allclose(first.pose, flange, atol=1e-9) and first.method == "teach"
             await until(pilot, lambda: np.allclose(app.cell.frames.get("gripper"), flange),
                         what="the frame on the cell")
             # again: a confirmation first; n keeps the stored frame
@@ -80,7 +80,7 @@ def test_first_calibration_stores_and_the_second_asks_before_overwriting(tmp_pat
             await settle(pilot)
             assert not isinstance(app.screen, OverwriteFrameDialog)
             kept = _frames(app).get("gripper")
-            assert kept.version == 1 and kept.body["pose"] == first.body["pose"]
+            assert kept.version == 1 and np.array_equal(kept.pose, first.pose)
             assert kept.written_at == first.written_at
             # Escape keeps it too
             await _calibrate(pilot)
@@ -95,9 +95,9 @@ def test_first_calibration_stores_and_the_second_asks_before_overwriting(tmp_pat
             await settle(pilot)
             second = _frames(app).get("gripper")
             assert second.version == 2
-            assert np.allclose(second.body["pose"], flange, atol=1e-9)
-            assert [(h.version, h.body["pose"]) for h in _frames(app).history("gripper")] == [
-                (1, first.body["pose"])]
+            assert np.allclose(second.pose, flange, atol=1e-9)
+            assert [(h.version, h.pose.tolist()) for h in _frames(app).history("gripper")] == [
+                (1, first.pose.tolist())]
 
     run(go())
 
@@ -114,10 +114,9 @@ def test_overwrite_dialog_shows_both_poses_and_y_replaces_an_older_frame(tmp_pat
             c, s = np.cos(half), np.sin(half)             # q_old = q_flange * (c, 0, 0, s)
             q_old = np.array([c * w - s * z, c * x + s * y, c * y - s * x, c * z + s * w])
             old = np.r_[flange[:3] + [0.003, 0.0, 0.0], q_old]
-            colleague = VersionedTable(app.ctx.store.db, "frames",
-                                       lambda: ("colleague@cell", "2026-01-02T03:04:05+00:00"),
-                                       noun="frame")
-            colleague.put("gripper", {"pose": old.tolist()})
+            colleague = CalibratedFrames(app.ctx.store,
+                                         lambda: ("colleague@cell", "2026-01-02T03:04:05+00:00"))
+            colleague.put("gripper", old, expected_version=None)
             on_cell = app.cell.frames.get("gripper")
             await _calibrate(pilot)
             await until(pilot, lambda: isinstance(app.screen, OverwriteFrameDialog),
@@ -131,7 +130,7 @@ def test_overwrite_dialog_shows_both_poses_and_y_replaces_an_older_frame(tmp_pat
             await pilot.press("n")                         # keep the colleague's frame
             await settle(pilot)
             kept = _frames(app).get("gripper")
-            assert kept.version == 1 and np.allclose(kept.body["pose"], old, atol=1e-12)
+            assert kept.version == 1 and np.allclose(kept.pose, old, atol=1e-12)
             assert np.array_equal(app.cell.frames.get("gripper"), on_cell)
             await _calibrate(pilot)
             await until(pilot, lambda: isinstance(app.screen, OverwriteFrameDialog))
@@ -139,11 +138,52 @@ def test_overwrite_dialog_shows_both_poses_and_y_replaces_an_older_frame(tmp_pat
             await settle(pilot)
             new = _frames(app).get("gripper")
             assert new.version == 2 and new.written_by != "colleague@cell"
-            assert np.allclose(new.body["pose"], flange, atol=1e-9)
+            assert np.allclose(new.pose, flange, atol=1e-9)
             (hist,) = _frames(app).history("gripper")
             assert hist.version == 1 and hist.written_by == "colleague@cell"
-            assert np.allclose(hist.body["pose"], old, atol=1e-12)
+            assert np.allclose(hist.pose, old, atol=1e-12)
             await until(pilot, lambda: np.allclose(app.cell.frames.get("gripper"), flange),
                         what="the new frame on the cell")
+
+    run(go())
+
+
+def test_a_frame_calibrated_by_the_engine_program_is_seen_by_the_teach_screen(
+        tmp_path: Path) -> None:
+    app = fake_app(tmp_path)
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await ready(pilot)
+            app.driver.submit(_move_to_gripper)
+            await until(pilot, lambda: not app.snapshot.moving and
+                        abs(app.snapshot.tool_pose[1] - 0.45) < 1e-3, what="at the coupling")
+            frames = CalibratedFrames(app.ctx.store)
+            done = app.driver.submit(lambda cell: calibrate_by_guidance(
+                cell, frames, "gripper", unlatch=False))        # a script's calibration
+            await until(pilot, done.done, what="the program")
+            report, frame = done.result()
+            assert report.ok and frame.version == 1 and frame.method == "program"
+            await until(pilot, lambda: app.snapshot.attached == "gripper", what="latched")
+            # the frames listing shows it calibrated, with its version; the rest nominal
+            listing = app.driver.submit(lambda cell: list_frames(frames, cell.frames))
+            await until(pilot, listing.done)
+            entries = {e.name: e for e in listing.result()}
+            cal = entries["gripper"].calibration
+            assert cal is not None and cal.version == 1 and cal.method == "program"
+            assert entries["gripper"].in_sync
+            assert not any(e.calibrated for n, e in entries.items() if n != "gripper")
+            # the Teach screen asks before replacing it, naming the program's version
+            await _calibrate(pilot)
+            await until(pilot, lambda: isinstance(app.screen, OverwriteFrameDialog),
+                        what="the overwrite confirmation")
+            text = _dialog_text(app)
+            assert "version 1" in text and "by calibrate_component" in text
+            assert frame.written_by in text
+            await pilot.press("y")
+            await settle(pilot)
+            assert _frames(app).get("gripper").version == 2
+            assert _frames(app).get("gripper").method == "teach"
+            assert [h.method for h in _frames(app).history("gripper")] == ["program"]
 
     run(go())

@@ -1,5 +1,5 @@
-"""Pilot tests of the Teach screen: the wrist keys, marks, saving (never silently over a name),
-guiding, recording a demonstration into an AL-DMP."""
+"""Pilot tests of the Teach screen: the wrist keys, marks, saving (never silently over a name,
+and only after every check passed), guiding, recording a demonstration into an AL-DMP."""
 
 from __future__ import annotations
 
@@ -7,13 +7,15 @@ from pathlib import Path
 
 import numpy as np
 from _tui_helpers import fake_app, ready, run, settle, until
+from textual.widgets import Select
 
 from console.tui.screens.dialogs import ConfirmDialog, PromptDialog, SaveCaptureDialog
 from console.tui.widgets.capture_buffer import CaptureBuffer
 from console.tui.widgets.journal_log import JournalLog
+from engine.operations import wrist
+from engine.operations.frames import CalibratedFrames
 from engine.ports import Cell
-from engine.provenance import write_stamp
-from engine.store import VersionedTable
+from engine.store import Skill
 
 
 def test_mark_save_and_overwrite_with_confirmation(tmp_path: Path) -> None:
@@ -80,16 +82,9 @@ def test_wrist_keys_drive_the_cell_and_are_logged(tmp_path: Path) -> None:
             assert any("switch 1" in line and "keyboard" in line and "tester" in line
                        for line in log)
             # and persisted with source and user (batched, once a second)
-            def rows() -> list[dict]:
-                folder = app.ctx.store.db.root / "console"
-                files = [p.stem for p in folder.glob("presses-*.json")]
-                if not files:
-                    return []
-                with app.ctx.store.db.snapshot() as tx:
-                    return list(tx.table(f"console/{files[0]}", "presses", keyed=False).all())
-
-            await until(pilot, lambda: len(rows()) == 3, what="the press journal")
-            journal = rows()
+            await until(pilot, lambda: len(wrist.read_presses(app.ctx.store)) == 3,
+                        what="the press journal")
+            journal = wrist.read_presses(app.ctx.store)
             assert [r["input"] for r in journal] == ["switch1", "button_b", "switch1"]
             assert {r["source"] for r in journal} == {"keyboard"}
             assert {r["user"] for r in journal} == {"tester"}
@@ -153,6 +148,47 @@ def test_guiding_needs_gravity_compensation_and_recording_makes_an_aldmp(
     run(go())
 
 
+def _messages(app: object) -> list[str]:
+    return [n.message for n in app._notifications]  # type: ignore[attr-defined]
+
+
+def test_a_recording_that_cannot_be_fitted_fails_before_the_overwrite_question(
+        tmp_path: Path) -> None:
+    app = fake_app(tmp_path)
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24), notifications=True) as pilot:
+            await ready(pilot)
+            store = app.ctx.store
+            store.put(Skill("reach", "joint_pose", {"q": [0.0] * 7}))   # the name exists
+            await pilot.press("r")                         # record without guiding the arm
+            await pilot.pause(1.0)
+            await pilot.press("r")
+            await until(pilot, lambda: app.screen.query_one(CaptureBuffer).row_count == 1,
+                        what="the recording")
+            await pilot.press("ctrl+s")
+            await until(pilot, lambda: isinstance(app.screen, SaveCaptureDialog))
+            await pilot.press(*"reach", "enter")           # default kind: aldmp
+            await until(pilot, lambda: any("not saved" in m for m in _messages(app)),
+                        what="the refusal")
+            await settle(pilot)
+            assert not isinstance(app.screen, ConfirmDialog)   # never asked to overwrite
+            refusal = next(m for m in _messages(app) if "not saved" in m)
+            assert "does not move" in refusal and "guide the arm" in refusal
+            # a family from the only recording: the kind does not suit the buffer
+            await pilot.press("ctrl+s")
+            await until(pilot, lambda: isinstance(app.screen, SaveCaptureDialog))
+            app.screen.query_one("#kind", Select).value = "family"
+            await pilot.press(*"reach", "enter")
+            await until(pilot, lambda: any("at least 2 recordings" in m
+                                           for m in _messages(app)), what="the refusal")
+            await settle(pilot)
+            assert not isinstance(app.screen, ConfirmDialog)
+            assert store.get("reach").version == 1 and store.get("reach").kind == "joint_pose"
+
+    run(go())
+
+
 def test_cartesian_guiding_and_calibration_needs_a_latched_component(tmp_path: Path) -> None:
     app = fake_app(tmp_path)
 
@@ -199,8 +235,7 @@ def test_calibrate_a_latched_component_stores_its_frame(tmp_path: Path) -> None:
             await until(pilot, lambda: isinstance(app.screen, PromptDialog))
             await pilot.press("enter")                     # default name: the attached part
             await settle(pilot)
-            frames = VersionedTable(app.ctx.store.db, "frames", write_stamp, noun="frame")
-            pose = frames.get("gripper").body["pose"]
+            pose = CalibratedFrames(app.ctx.store).get("gripper").pose
             assert np.allclose(pose, app.snapshot.tool_pose, atol=1e-6)
             assert np.allclose(app.cell.frames.get("gripper"), pose)
 

@@ -1,44 +1,22 @@
-"""The teaching logic without the UI: wrist inputs on the fake cell, pause removal, saving
-captures as each kind (joint pose, Cartesian pose, AL-DMP, DMP, family)."""
+"""The Teach screen's glue without the UI: the cell driver's snapshots and recordings become
+captures that the engine's teaching pipeline saves as every kind (joint pose, Cartesian pose,
+AL-DMP, DMP, Cartesian DMP, PTP, family), with the keyboard's standstills cut out."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from console.tui.cell_driver import Recording, snapshot_from_cell
-from console.tui.teaching import (
-    apply_wrist,
-    capture_from_recording,
-    capture_from_snapshot,
-    remove_pauses,
-    skill_from_capture,
-    wrist_value,
-)
+from console.tui.teaching import capture_from_recording, capture_from_snapshot
 from engine.errors import BadInput
-from engine.events import WristEvent, WristInput
-from engine.fake_cell import default_fake_cell
+from engine.fake import default_fake_cell
+from engine.operations import teach
 from engine.ports import Cell
+from engine.store import SkillStore
 from skills.arclength import find_pauses
-
-
-def _event(cell: Cell, which: WristInput) -> WristEvent:
-    return WristEvent(cell.clock.now(), which, wrist_value(cell, which), "keyboard", "t")
-
-
-def test_switches_follow_the_devices_and_refusals_are_reported() -> None:
-    cell: Cell = default_fake_cell()
-    out = apply_wrist(cell, _event(cell, "switch1"))
-    assert out.ok and cell.arm.state().gravity_compensation and cell.wrist.leds()["switch1"]
-    air = cell.tool_changer.state().air
-    assert apply_wrist(cell, _event(cell, "button_b")).ok
-    assert cell.tool_changer.state().air is not air
-    # without air the tool changer refuses to change state: reported, LED stays off
-    if not cell.tool_changer.state().air:
-        out = apply_wrist(cell, _event(cell, "switch2"))
-        assert not out.ok and "refused" in out.message
-        assert not cell.wrist.leds()["switch2"]
-    assert apply_wrist(cell, _event(cell, "button_a")).mark
 
 
 def _recording(with_pause: bool) -> Recording:
@@ -53,33 +31,41 @@ def _recording(with_pause: bool) -> Recording:
     return rec
 
 
-def test_remove_pauses_makes_a_regular_curve() -> None:
-    rec = _recording(with_pause=True)
-    t, y = np.asarray(rec.t), np.vstack(rec.q)
-    assert find_pauses(t, y)
-    t2, y2, removed = remove_pauses(t, y)
-    assert removed == pytest.approx(0.4 + 0.16, abs=0.05)      # the pause and the final rest
-    assert not find_pauses(t2, y2)
-    assert np.all(np.diff(t2) > 0) and np.allclose(y2[-1], y[-1])
+def test_captures_carry_what_the_driver_saw() -> None:
+    cell: Cell = default_fake_cell()
+    snap = snapshot_from_cell(cell)
+    mark = capture_from_snapshot(snap, source="wrist", user="op")
+    assert mark.type == "mark" and mark.source == "wrist" and mark.user == "op"
+    np.testing.assert_array_equal(mark.q, snap.q)
+    assert mark.cell_state == snap.cell_state() and teach.kinds_for(mark) == teach.MARK_KINDS
+    rec = capture_from_recording(_recording(True), snap, source="keyboard", user="op")
+    assert rec.type == "recording" and rec.t is not None and rec.t[0] == 0.0
+    assert rec.y is not None and rec.poses is not None and rec.y.shape == (50, 7)
+    assert rec.summary() == "rec 2.0 s 50 smp" and rec.id > mark.id
+    with pytest.raises(BadInput, match="too short"):
+        capture_from_recording(Recording(), snap, source="keyboard", user="op")
 
 
-def test_every_kind_saves() -> None:
+def test_every_kind_saves_from_the_buffer_with_standstills_cut(tmp_path: Path) -> None:
+    store = SkillStore(tmp_path / "store")
     cell: Cell = default_fake_cell()
     snap = snapshot_from_cell(cell)
     mark = capture_from_snapshot(snap, source="keyboard", user="t")
-    assert skill_from_capture(mark, "m", "joint_pose").payload["q"] == mark.q.tolist()
-    pose = skill_from_capture(mark, "p", "cartesian_pose").payload["pose"]
-    assert np.isclose(np.linalg.norm(pose[3:]), 1.0)
-    with pytest.raises(BadInput):
-        skill_from_capture(mark, "x", "aldmp")
+    for kind in teach.MARK_KINDS:
+        teach.commit(store, teach.prepare_capture(store, kind, kind, mark), None)
+    assert store.get("joint_pose").payload["q"] == mark.q.tolist()
     rec = capture_from_recording(_recording(True), snap, source="keyboard", user="t")
-    assert skill_from_capture(rec, "a", "aldmp").kind == "aldmp"
-    assert skill_from_capture(rec, "d", "dmp").kind == "dmp"
-    with pytest.raises(BadInput, match="at least 2 recordings"):
-        skill_from_capture(rec, "f", "family", family_members=[rec])
-    other = capture_from_recording(_recording(False), snap, source="keyboard", user="t")
-    third = capture_from_recording(_recording(False), snap, source="keyboard", user="t")
-    fam = skill_from_capture(rec, "f", "family", family_members=[rec, other, third])
-    assert fam.kind == "family"
-    with pytest.raises(BadInput, match="too short"):
-        capture_from_recording(Recording(), snap, source="keyboard", user="t")
+    assert rec.t is not None and rec.y is not None and find_pauses(rec.t, rec.y)
+    others = [capture_from_recording(_recording(False), snap, source="keyboard", user="t")
+              for _ in range(2)]
+    for kind in teach.RECORDING_KINDS:
+        prepared = teach.prepare_capture(store, kind, kind, rec, members=[rec, *others])
+        if kind != "family":                      # the pause and the final rest
+            assert prepared.standstill_seconds == pytest.approx(0.4 + 0.16, abs=0.05)
+        else:                                     # and the final rests of the other two
+            assert prepared.standstill_seconds == pytest.approx(0.56 + 2 * 0.36, abs=0.1)
+        teach.commit(store, prepared, None)
+    assert store.names() == sorted([*teach.MARK_KINDS, *teach.RECORDING_KINDS])
+    demo = store.demonstration("aldmp")
+    assert demo is not None and demo["space"] == "joint" and len(demo["t"]) < 50
+    assert store.demonstration("family") is None

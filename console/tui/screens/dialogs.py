@@ -1,5 +1,5 @@
 """Modal dialogs: save a capture (name and kind), confirm (y/n), confirm overwriting a
-calibrated frame, ask for text."""
+calibrated frame, a delete or rename refused because behaviours use the skill, ask for text."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label, Select
 
+from engine.operations.frames import CalibratedFrame
 from engine.programs.moves import pose_distance
+from engine.where_used import SkillInUse
 
 _DIALOG_CSS = """
 {name} {{ align: center middle; }}
@@ -90,20 +92,15 @@ class ConfirmDialog(ModalScreen[bool]):
         self.dismiss(yes)
 
 
-def frame_overwrite_text(name: str, stored_pose: ArrayLike, new_pose: ArrayLike, version: int,
-                         written_by: str, written_at: str) -> str:
+def frame_overwrite_text(stored: CalibratedFrame, new_pose: ArrayLike) -> str:
     """Body of :class:`OverwriteFrameDialog`: who stored the frame, both positions, the change.
 
     Parameters
     ----------
-    name : str
-        Component name.
-    stored_pose, new_pose : array_like, shape (7,)
-        Stored and new frame [x, y, z, qw, qx, qy, qz] in the world frame (m, unit quaternion).
-    version : int
-        Version of the stored frame.
-    written_by, written_at : str
-        ``user@host`` and UTC ISO 8601 time of the stored version.
+    stored : CalibratedFrame
+        The current calibration (pose in the world frame, version, who and when).
+    new_pose : array_like, shape (7,)
+        The new frame [x, y, z, qw, qx, qy, qz] in the world frame (m, unit quaternion).
 
     Returns
     -------
@@ -111,21 +108,24 @@ def frame_overwrite_text(name: str, stored_pose: ArrayLike, new_pose: ArrayLike,
         Plain text (no markup): positions in mm, the position change in mm and the rotation
         change in degrees (angle of the relative rotation).
     """
-    old = np.asarray(stored_pose, dtype=np.float64)
+    old = np.asarray(stored.pose, dtype=np.float64)
     new = np.asarray(new_pose, dtype=np.float64)
     d_pos, d_rot = pose_distance(old, new)
-    when = written_at[:19].replace("T", " ") + " UTC" if written_at else "an unknown time"
+    at = stored.written_at
+    when = at[:19].replace("T", " ") + " UTC" if at else "an unknown time"
+    how = {"teach": " on the Teach screen", "program": " by calibrate_component"}.get(
+        stored.method, "")
 
     def row(label: str, pose: np.ndarray) -> str:
         x, y, z = pose[:3] * 1e3
         return f"{label:<8}{x:>11.2f}{y:>11.2f}{z:>11.2f}"
 
-    return (f"'{name}' has a calibrated frame: version {version}, stored by "
-            f"{written_by or 'unknown'} at {when}.\n"
+    return (f"'{stored.name}' has a calibrated frame: version {stored.version}, stored by "
+            f"{stored.written_by or 'unknown'} at {when}{how}.\n"
             f"{'':<8}{'x mm':>11}{'y mm':>11}{'z mm':>11}\n"
             f"{row('stored', old)}\n{row('new', new)}\n"
             f"Change: {d_pos * 1e3:.2f} mm in position, {np.degrees(d_rot):.2f}° in rotation.\n"
-            f"Overwrite it with the new pose? Version {version} stays in the history.")
+            f"Overwrite it with the new pose? Version {stored.version} stays in the history.")
 
 
 class OverwriteFrameDialog(ConfirmDialog):
@@ -138,15 +138,33 @@ class OverwriteFrameDialog(ConfirmDialog):
     BINDINGS = [Binding("y", "answer(True)", "Overwrite"), Binding("n", "answer(False)", "Keep"),
                 Binding("escape", "answer(False)", "Keep", show=False)]
 
-    def __init__(self, name: str, stored_pose: ArrayLike, new_pose: ArrayLike, version: int,
-                 written_by: str, written_at: str) -> None:
-        super().__init__(f"Overwrite the frame of {name}?",
-                         frame_overwrite_text(name, stored_pose, new_pose, version, written_by,
-                                              written_at),
+    def __init__(self, stored: CalibratedFrame, new_pose: ArrayLike) -> None:
+        super().__init__(f"Overwrite the frame of {stored.name}?",
+                         frame_overwrite_text(stored, new_pose),
                          hint="y overwrite · n keep the stored frame", markup=False)
-        self.component = name
-        self.stored_pose = np.array(stored_pose, dtype=np.float64)
+        self.stored = stored
         self.new_pose = np.array(new_pose, dtype=np.float64)
+
+
+class InUseDialog(ConfirmDialog):
+    """A delete or rename refused because behaviours refer to the skill (the engine's one
+    where-used rule): the refusal line, then ``y`` does it anyway, ``n`` or Escape keeps it.
+
+    Dismisses with True (do it anyway) or False.
+    """
+
+    BINDINGS = [Binding("y", "answer(True)", "Do it anyway"), Binding("n", "answer(False)", "Keep"),
+                Binding("escape", "answer(False)", "Keep", show=False)]
+    _WHAT = {"delete": ("Delete", "delete anyway", "They will not run until it is back."),
+             "rename": ("Rename", "rename anyway", "They refer to it by name and will not find "
+                        "the new name.")}
+
+    def __init__(self, refusal: SkillInUse) -> None:
+        verb, anyway, effect = self._WHAT[refusal.action]
+        super().__init__(f"{verb} {refusal.where_used.name}? It is in use",
+                         f"{refusal.uses}.\n{effect}", hint=f"y {anyway} · n keep it",
+                         markup=False)
+        self.refusal = refusal
 
 
 class PromptDialog(ModalScreen[str | None]):

@@ -1,10 +1,13 @@
 """The Skills screen: every skill with kind, version, author, time and where it is used;
 details with a plot (the AL-DMP speed profile too); history with restore; delete to the trash,
-undelete; rename with a where-used check. All store work runs on worker threads."""
+undelete; rename. Deleting or renaming a skill that behaviours use is refused by the engine's
+where-used rule (:mod:`engine.operations.skill_lifecycle`); the refusal dialog offers to do it
+anyway. All store work runs on worker threads."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, cast
+from collections.abc import Callable
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from textual import work
@@ -15,14 +18,15 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
 from engine.errors import EngineError
+from engine.operations.skill_lifecycle import SkillLifecycle
 from engine.store import SkillInfo
-from engine.where_used import find_references
+from engine.where_used import SkillInUse
 from skills.arclength import speeds_and_arc_length
 from skills.errors import SkillsError
 
 from ..widgets.skill_plot import SkillPlot
 from ..widgets.skill_table import SkillTable
-from .dialogs import ConfirmDialog, PromptDialog
+from .dialogs import ConfirmDialog, InUseDialog, PromptDialog
 from .history_dialog import HistoryDialog
 
 if TYPE_CHECKING:
@@ -50,6 +54,12 @@ class SkillsScreen(Screen[None]):
     @property
     def console(self) -> CellConsole:
         return cast("CellConsole", self.app)
+
+    @property
+    def lifecycle(self) -> SkillLifecycle:
+        """Delete, rename, restore, undelete with the where-used rule."""
+        ctx = self.console.ctx
+        return SkillLifecycle(ctx.store, ctx.workspace.behaviours_dir)
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -79,8 +89,8 @@ class SkillsScreen(Screen[None]):
         except EngineError as exc:
             self.app.call_from_thread(self.notify, str(exc), severity="error")
             return
-        used = {i.name: [str(r) for r in find_references(ctx.workspace.behaviours_dir,
-                                                          i.name).references] for i in infos}
+        usage = self.lifecycle.usage([i.name for i in infos])
+        used = {name: [str(r) for r in found.references] for name, found in usage.items()}
         self.app.call_from_thread(self._loaded, infos, used)
 
     def _loaded(self, infos: list[SkillInfo], used: dict[str, list[str]]) -> None:
@@ -166,18 +176,34 @@ class SkillsScreen(Screen[None]):
             return None
         return table.infos.get(name)
 
-    def _store_op(self, label: str, fn: Any) -> None:
-        self._run_store_op(label, fn)
+    def _store_op(self, label: str, fn: Callable[[], str],
+                  anyway: Callable[[], None] | None = None) -> None:
+        """Run ``fn`` on a worker and tell the outcome; a where-used refusal opens the refusal
+        dialog, whose ``y`` calls ``anyway``."""
+        self._run_store_op(label, fn, anyway)
 
     @work(thread=True, group="skills-op", exit_on_error=False)
-    def _run_store_op(self, label: str, fn: Any) -> None:
+    def _run_store_op(self, label: str, fn: Callable[[], str],
+                      anyway: Callable[[], None] | None) -> None:
         try:
             result = fn()
+        except SkillInUse as exc:
+            self.app.call_from_thread(self._refused, exc, anyway)
+            return
         except EngineError as exc:
             self.app.call_from_thread(self.notify, f"{label} failed: {exc}", severity="error")
             return
         self.app.call_from_thread(self.notify, f"{label}: {result}")
         self.app.call_from_thread(self.load)
+
+    def _refused(self, refusal: SkillInUse, anyway: Callable[[], None] | None) -> None:
+        def answered(yes: bool | None) -> None:
+            if yes and anyway is not None:
+                anyway()
+            else:
+                self.notify(f"{refusal.where_used.name} is unchanged")
+
+        self.app.push_screen(InUseDialog(refusal), answered)
 
     def action_history(self) -> None:
         info = self._selected()
@@ -192,12 +218,13 @@ class SkillsScreen(Screen[None]):
         if not history:
             self.notify(f"{info.name} has no older versions")
             return
+        life = self.lifecycle
 
         def picked(version: int | None) -> None:
             if version is None or not self.console.require_control():
                 return
             self._store_op("restore", lambda: f"{info.name} v{version} restored as "
-                           f"v{store.restore(info.name, version).version}")
+                           f"v{life.restore(info.name, version).version}")
 
         self.app.push_screen(HistoryDialog(info.name, info, history), picked)
 
@@ -205,25 +232,44 @@ class SkillsScreen(Screen[None]):
         info = self._selected()
         if info is None or not self.console.require_control():
             return
-        refs = self.used.get(info.name, [])
-        warn = (f"\nIt is used by {len(refs)} behaviour(s): {', '.join(refs[:3])}; they will "
-                "not run until it is back." if refs else "")
-        store = self.console.ctx.store
+        self._check_delete(info)
 
+    @work(thread=True, group="skills-op", exit_on_error=False)
+    def _check_delete(self, info: SkillInfo) -> None:
+        """Ask the engine first: a skill in use opens the refusal, a free one the question."""
+        try:
+            self.lifecycle.check_delete(info.name)
+        except SkillInUse as exc:
+            self.app.call_from_thread(self._refused, exc, lambda: self._delete(info, True))
+            return
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, f"delete failed: {exc}", severity="error")
+            return
+        self.app.call_from_thread(self._confirm_delete, info)
+
+    def _confirm_delete(self, info: SkillInfo) -> None:
         def answered(yes: bool | None) -> None:
             if yes:
-                self._store_op("delete", lambda: f"{info.name} moved to the trash (v"
-                               f"{store.delete(info.name, info.version).version}); u undeletes")
+                self._delete(info, False)
 
         self.app.push_screen(ConfirmDialog(f"Delete {info.name}?",
                                            f"Move {info.name} v{info.version} to the trash "
-                                           f"(its history is kept).{warn}"), answered)
+                                           "(its history is kept).", markup=False), answered)
+
+    def _delete(self, info: SkillInfo, force: bool) -> None:
+        life = self.lifecycle
+
+        def delete() -> str:
+            done = life.delete(info.name, force=force, expected_version=info.version)
+            return f"{info.name} moved to the trash (v{done.info.version}); u undeletes"
+
+        self._store_op("delete", delete, lambda: self._delete(info, True))
 
     def action_undelete(self) -> None:
         if not self.console.require_control():
             return
-        store = self.console.ctx.store
-        trash = [t.name for t in store.trash()]
+        life = self.lifecycle
+        trash = [t.name for t in self.console.ctx.store.trash()]
         if not trash:
             self.notify("the trash is empty")
             return
@@ -231,7 +277,7 @@ class SkillsScreen(Screen[None]):
         def named(name: str | None) -> None:
             if name:
                 self._store_op("undelete", lambda: f"{name} is back as v"
-                               f"{store.undelete(name).version}")
+                               f"{life.undelete(name).version}")
 
         self.app.push_screen(PromptDialog("Undelete which skill?", value=trash[-1],
                                           hint="in the trash: " + ", ".join(trash[-6:])), named)
@@ -240,27 +286,18 @@ class SkillsScreen(Screen[None]):
         info = self._selected()
         if info is None or not self.console.require_control():
             return
-        store = self.console.ctx.store
-        refs = self.used.get(info.name, [])
-
-        def do_rename(new: str) -> None:
-            self._store_op("rename", lambda: f"{info.name} -> "
-                           f"{store.rename(info.name, new, info.version).name}")
 
         def named(new: str | None) -> None:
-            if not new or new == info.name:
-                return
-            if not refs:
-                do_rename(new)
-                return
-
-            def answered(yes: bool | None) -> None:
-                if yes:
-                    do_rename(new)
-
-            self.app.push_screen(ConfirmDialog(
-                f"{info.name} is used by {len(refs)} behaviour(s)",
-                "\n".join(refs[:5]) + f"\nThey refer to it by name and will not find "
-                f"{new!r}. Rename anyway?"), answered)
+            if new and new != info.name:
+                self._rename(info, new, False)
 
         self.app.push_screen(PromptDialog(f"Rename {info.name} to:", value=info.name), named)
+
+    def _rename(self, info: SkillInfo, new: str, force: bool) -> None:
+        life = self.lifecycle
+
+        def rename() -> str:
+            done = life.rename(info.name, new, force=force, expected_version=info.version)
+            return f"{info.name} -> {done.skill.name}"
+
+        self._store_op("rename", rename, lambda: self._rename(info, new, True))

@@ -3,8 +3,10 @@ buffer and saving captures as named skills (thesis 2.3.1-2.3.2).
 
 Keys mirror the wrist one to one: ``1`` switch 1 (gravity compensation), ``2`` switch 2 (tool
 changer lock), ``a`` button A (mark), ``b`` button B (air). The real inputs (``cell.wrist``)
-do the same. Every press is logged with its source and user, here and in the store
-(``console/presses-YYYYMMDD``).
+do the same (:mod:`engine.operations.wrist`, which also journals every press in the store).
+Saving (:mod:`engine.operations.teach`) fits and checks the capture first and asks before
+overwriting only when all of that passed; calibrating (:mod:`engine.operations.frames`) asks
+before replacing a calibrated frame. The screen collects keys and shows outcomes.
 """
 
 from __future__ import annotations
@@ -21,25 +23,17 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Header
 
-from engine.errors import Conflict, EngineError, NotFound
+from engine.demonstration import Capture
+from engine.errors import Conflict, EngineError
 from engine.events import DeviceEvent, WristEvent, WristInput
-from engine.ports import Cell
-from engine.provenance import write_stamp
-from engine.store import Skill, VersionedTable
+from engine.operations import teach, wrist
+from engine.operations.frames import CalibratedFrame, CalibratedFrames, apply_frame
+from engine.operations.wrist import WRIST_NAMES, WristOutcome
+from engine.store import Skill
 from skills.errors import SkillsError
 
 from ..cell_driver import CellSnapshot, Recording
-from ..teaching import (
-    Capture,
-    WristOutcome,
-    apply_wrist,
-    capture_from_recording,
-    capture_from_snapshot,
-    demonstration_of,
-    kinds_for,
-    skill_from_capture,
-    wrist_value,
-)
+from ..teaching import capture_from_recording, capture_from_snapshot
 from ..widgets.capture_buffer import CaptureBuffer
 from ..widgets.guide_bar import GuideBar
 from ..widgets.journal_log import JournalLog
@@ -49,9 +43,6 @@ from .dialogs import ConfirmDialog, OverwriteFrameDialog, PromptDialog, SaveCapt
 
 if TYPE_CHECKING:
     from ..app import CellConsole
-
-_NAMES = {"switch1": "switch 1", "switch2": "switch 2", "button_a": "button A",
-          "button_b": "button B"}
 
 
 class TeachScreen(Screen[None]):
@@ -97,6 +88,11 @@ class TeachScreen(Screen[None]):
         yield GuideBar()
         yield Footer()
 
+    @property
+    def frames(self) -> CalibratedFrames:
+        """The workspace's calibrated component frames."""
+        return CalibratedFrames(self.console.ctx.store)
+
     def on_mount(self) -> None:
         self.watch(self.app, "snapshot", self._show_snapshot)
         self.query_one(CaptureBuffer).focus()
@@ -106,7 +102,7 @@ class TeachScreen(Screen[None]):
         if self._pending_presses:          # at exit: write what is left, here and now
             batch, self._pending_presses = self._pending_presses, []
             with contextlib.suppress(EngineError, OSError):
-                self._write_presses(batch)
+                wrist.journal_presses(self.console.ctx.store, batch)
 
     def _show_snapshot(self, snap: CellSnapshot | None) -> None:
         self.query_one(RobotState).snapshot = snap
@@ -123,7 +119,7 @@ class TeachScreen(Screen[None]):
             log.add(f"[{colour}]{ev.device}: {ev.message}[/]")
         for w in wrist:
             if not self.console.in_control:
-                log.add(f"[grey62]{_NAMES[w.input]} on the wrist (watching: not applied)[/]")
+                log.add(f"[grey62]{WRIST_NAMES[w.input]} on the wrist (watching: not applied)[/]")
                 continue
             self._apply(w)
 
@@ -136,20 +132,13 @@ class TeachScreen(Screen[None]):
         snap = self.console.snapshot
         if name == "button_a" and snap is not None:
             # marking needs no device action: answer at once from the latest snapshot
-            event = WristEvent(time=snap.time, input=name, value=True, source="keyboard",
-                               user=user)
-            self._applied(WristOutcome(event, True, "configuration marked", mark=True), None)
+            self._applied(wrist.marked(snap.time, source="keyboard", user=user), None)
             return
-
-        def press(cell: Cell) -> WristOutcome:
-            ev = WristEvent(time=cell.clock.now(), input=name, value=wrist_value(cell, name),
-                            source="keyboard", user=user)
-            return apply_wrist(cell, ev)
-
-        self.console.cell_call(press, self._applied)
+        self.console.cell_call(lambda cell: wrist.press(cell, name, source="keyboard",
+                                                        user=user), self._applied)
 
     def _apply(self, event: WristEvent) -> None:
-        self.console.cell_call(lambda cell: apply_wrist(cell, event), self._applied)
+        self.console.cell_call(lambda cell: wrist.apply_wrist(cell, event), self._applied)
 
     def _applied(self, outcome: WristOutcome | None, error: BaseException | None) -> None:
         log = self.query_one("#presses", JournalLog)
@@ -159,7 +148,7 @@ class TeachScreen(Screen[None]):
         ev = outcome.event
         stamp = dt.datetime.now().strftime("%H:%M:%S")
         colour = "green" if outcome.ok else "red"
-        log.add(f"{stamp} [bold]{_NAMES[ev.input]}[/] ({ev.source}, {ev.user or '-'}) "
+        log.add(f"{stamp} [bold]{WRIST_NAMES[ev.input]}[/] ({ev.source}, {ev.user or '-'}) "
                 f"[{colour}]{outcome.message}[/]")
         self._pending_presses.append(outcome)
         if not outcome.ok:
@@ -175,15 +164,7 @@ class TeachScreen(Screen[None]):
     @work(thread=True, group="press-journal", exit_on_error=False)
     def _journal_presses(self, batch: list[WristOutcome]) -> None:
         """Append presses to the store's press journal (batched: one write per second)."""
-        self._write_presses(batch)
-
-    def _write_presses(self, batch: list[WristOutcome]) -> None:
-        day = dt.datetime.now(dt.UTC).strftime("%Y%m%d")
-        console_id, at = write_stamp()
-        rows = [{**o.event.to_dict(), "ok": o.ok, "message": o.message, "at": at,
-                 "console": console_id} for o in batch]
-        with self.console.ctx.store.db.transaction() as tx:
-            tx.table(f"console/presses-{day}", "presses", keyed=False).insert_multiple(rows)
+        wrist.journal_presses(self.console.ctx.store, batch)
 
     def _mark(self, source: str, user: str) -> None:
         snap = self.console.snapshot
@@ -264,57 +245,68 @@ class TeachScreen(Screen[None]):
             self.notify("nothing to save: mark (a) or record (r) first", severity="warning")
             return
 
+        members = self.query_one(CaptureBuffer).recordings()
+
         def chosen(answer: tuple[str, str] | None) -> None:
             if answer is not None:
-                self._check_and_save(cap, *answer)
+                self._prepare(cap, *answer, members)
 
         self.app.push_screen(SaveCaptureDialog(f"Save capture {cap.id}: {cap.summary()}",
-                                               kinds_for(cap)), chosen)
+                                               teach.kinds_for(cap)), chosen)
 
-    def _check_and_save(self, cap: Capture, name: str, kind: str) -> None:
-        store = self.console.ctx.store
-        members = self.query_one(CaptureBuffer).recordings()
+    @work(thread=True, group="save", exit_on_error=False)
+    def _prepare(self, cap: Capture, name: str, kind: str, members: list[Capture]) -> None:
+        """Fit and check everything off the UI thread; the overwrite question comes after."""
         try:
-            info = store.info(name)
-        except NotFound:
-            self._save(cap, name, kind, None, members)
+            prepared = teach.prepare_capture(self.console.ctx.store, name, kind, cap,
+                                             members=members, robot=self.console.ctx.robot)
+        except (EngineError, SkillsError) as exc:
+            self.app.call_from_thread(self.notify, f"not saved: {exc}", severity="error")
             return
-        except EngineError as exc:
-            self.notify(str(exc), severity="error")
+        self.app.call_from_thread(self._confirm, prepared)
+
+    def _confirm(self, prepared: teach.Prepared) -> None:
+        """Store at once when the name is free; otherwise ask first (never silently)."""
+        info = prepared.existing
+        if info is None:
+            self._commit(prepared, None)
             return
+        name, kind = prepared.skill.name, prepared.skill.kind
 
         def answered(yes: bool | None) -> None:
             if yes:
-                self._save(cap, name, kind, info.version, members)
+                self._commit(prepared, info.version)
             else:
                 self.notify(f"not saved; {name!r} is unchanged")
 
         body = (f"'{name}' exists: version {info.version} ({info.kind}) by {info.written_by} "
                 f"at {info.written_at[:19].replace('T', ' ')} UTC.\nOverwrite it with this "
                 f"{kind}? Version {info.version} stays in the history.")
-        self.app.push_screen(ConfirmDialog("Overwrite skill?", body), answered)
+        self.app.push_screen(ConfirmDialog("Overwrite skill?", body, markup=False), answered)
 
     @work(thread=True, group="save", exit_on_error=False)
-    def _save(self, cap: Capture, name: str, kind: str, expected: int | None,
-              members: list[Capture]) -> None:
-        """Fit and store (off the UI thread); a lost race asks again."""
+    def _commit(self, prepared: teach.Prepared, expected: int | None) -> None:
+        """Store (off the UI thread); a lost race asks again with the new current version."""
+        store = self.console.ctx.store
         try:
-            skill = skill_from_capture(cap, name, kind, robot=self.console.ctx.robot,
-                                       family_members=members)
-            stored = self.console.ctx.store.put(skill, expected, demonstration=None
-                                                if kind == "family" else
-                                                demonstration_of(cap, kind))
+            stored = teach.commit(store, prepared, expected)
         except Conflict:
-            self.app.call_from_thread(self._check_and_save, cap, name, kind)
+            try:
+                again = teach.refresh(store, prepared)
+            except EngineError as exc:
+                self.app.call_from_thread(self.notify, f"not saved: {exc}", severity="error")
+                return
+            self.app.call_from_thread(self._confirm, again)
             return
-        except (EngineError, SkillsError) as exc:
+        except EngineError as exc:
             self.app.call_from_thread(self.notify, f"not saved: {exc}", severity="error")
             return
         self.last_saved = stored
-        self.app.call_from_thread(self._saved, stored)
+        self.app.call_from_thread(self._saved, stored, prepared.standstill_seconds)
 
-    def _saved(self, skill: Skill) -> None:
-        self.notify(f"saved {skill.name!r} version {skill.version} ({skill.kind})")
+    def _saved(self, skill: Skill, standstill_seconds: float) -> None:
+        cut = f", {standstill_seconds:.1f} s of standstill cut out" if standstill_seconds else ""
+        self.notify(f"saved {skill.name!r} version {skill.version} ({skill.kind}){cut}")
         self.query_one("#presses", JournalLog).add(
             f"[green]saved {skill.name} v{skill.version} ({skill.kind})[/]")
 
@@ -339,38 +331,41 @@ class TeachScreen(Screen[None]):
         self.app.push_screen(PromptDialog("Calibrate component: store the flange pose as its "
                                           "frame", value=snap.attached), named)
 
-    def _frames(self) -> VersionedTable:
-        """Calibrated frames in the store (versioned: an overwritten frame stays in history)."""
-        return VersionedTable(self.console.ctx.store.db, "frames", write_stamp, noun="frame")
-
+    @work(thread=True, group="calibrate", exit_on_error=False)
     def _check_and_calibrate(self, name: str, pose: np.ndarray) -> None:
-        """Store ``pose`` (7,) as ``name``'s frame; an existing frame opens a confirmation."""
+        """Look up ``name``'s calibration (off the UI thread): none stores ``pose`` (7,) at
+        once, an existing one opens the overwrite confirmation."""
         try:
-            stored = self._frames().get(name)
-        except NotFound:
-            self._calibrate(name, pose, None)
-            return
+            current = self.frames.find(name)
         except EngineError as exc:
-            self.notify(f"calibration not stored: {exc}", severity="error")
+            self.app.call_from_thread(self.notify, f"calibration not stored: {exc}",
+                                      severity="error")
             return
+        if current is None:
+            self._store_frame(name, pose, None)
+        else:
+            self.app.call_from_thread(self._ask_overwrite_frame, current, pose)
 
+    def _ask_overwrite_frame(self, current: CalibratedFrame, pose: np.ndarray) -> None:
         def answered(overwrite: bool | None) -> None:
             if overwrite:
-                self._calibrate(name, pose, stored.version)
+                self._calibrate(current.name, pose, current.version)
             else:
-                self.notify(f"calibration not stored; the frame of {name} is unchanged "
-                            f"(version {stored.version})")
+                self.notify(f"calibration not stored; the frame of {current.name} is unchanged "
+                            f"(version {current.version})")
 
-        self.app.push_screen(OverwriteFrameDialog(
-            name, stored.body["pose"], pose, stored.version, stored.written_by,
-            stored.written_at), answered)
+        self.app.push_screen(OverwriteFrameDialog(current, pose), answered)
 
     @work(thread=True, group="calibrate", exit_on_error=False)
     def _calibrate(self, name: str, pose: np.ndarray, expected: int | None) -> None:
-        """Write the frame (off the UI thread), then set it on the cell; a lost race asks
-        again."""
+        """Store the calibration the operator agreed to (off the UI thread)."""
+        self._store_frame(name, pose, expected)
+
+    def _store_frame(self, name: str, pose: np.ndarray, expected: int | None) -> None:
+        """Store the calibration (on a worker thread), then set it on the cell; a lost race
+        asks again."""
         try:
-            rec = self._frames().put(name, {"pose": pose.tolist()}, expected_version=expected)
+            frame = self.frames.put(name, pose, expected_version=expected, method="teach")
         except Conflict:
             self.app.call_from_thread(self._check_and_calibrate, name, pose)
             return
@@ -378,9 +373,7 @@ class TeachScreen(Screen[None]):
             self.app.call_from_thread(self.notify, f"calibration not stored: {exc}",
                                       severity="error")
             return
-
-        def apply(cell: Cell) -> None:
-            cell.frames.set(name, pose)
-
-        self.app.call_from_thread(self.console.cell_call, apply, None)
-        self.app.call_from_thread(self.notify, f"frame of {name} stored (version {rec.version})")
+        self.app.call_from_thread(self.console.cell_call,
+                                  lambda cell: apply_frame(cell, frame), None)
+        self.app.call_from_thread(self.notify,
+                                  f"frame of {name} stored (version {frame.version})")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from textual.widgets import DataTable
 
-from ..teaching import Capture
+from engine.demonstration import Capture
 
 
 class CaptureBuffer(DataTable[str]):

@@ -111,13 +111,13 @@ class TeachScreen(Screen[None]):
             self.query_one(GuideBar).enabled = snap.gravity_compensation
 
     # -- the wrist --------------------------------------------------------------------------
-    def on_cell_events(self, wrist: list[WristEvent], events: list[DeviceEvent]) -> None:
+    def on_cell_events(self, inputs: list[WristEvent], events: list[DeviceEvent]) -> None:
         """Real wrist inputs (from the driver) and device events."""
         log = self.query_one("#presses", JournalLog)
         for ev in events:
             colour = {"error": "red", "warning": "yellow"}.get(ev.level, "grey62")
             log.add(f"[{colour}]{ev.device}: {ev.message}[/]")
-        for w in wrist:
+        for w in inputs:
             if not self.console.in_control:
                 log.add(f"[grey62]{WRIST_NAMES[w.input]} on the wrist (watching: not applied)[/]")
                 continue

@@ -7,25 +7,27 @@ to stderr; ``--json`` prints one document on stdout at the end.
 
 from __future__ import annotations
 
-import signal
 import sys
-import time
 from typing import Any
 
 import click
-import yaml
 
-from engine.behaviours import control
-from engine.behaviours.executor import Executor, RunOptions, RunResult
-from engine.behaviours.format import coerce_param, find_behaviour, load_tree
 from engine.behaviours.graph import mermaid
 from engine.behaviours.journal import list_runs, show_run
 from engine.behaviours.operator import OperatorMode
 from engine.behaviours.schema import AUTONOMY_LEVELS, Behaviour, BehaviourError
 from engine.behaviours.validate import check as check_tree
-from engine.errors import BadInput
+from engine.operations.runs import (
+    CellSource,
+    RunRequest,
+    load_behaviour,
+    pairs_from_items,
+    run_here,
+    typed_params,
+)
+from engine.operations.runs_supervise import supervise
 
-from ..composition_behaviours import CELL_KINDS, close_cell, keep_cell, make_cell
+from ..composition_behaviours import CELL_KINDS, CellKind, close_cell, keep_cell, make_cell
 from ._common import (
     CommandError,
     data_command,
@@ -50,40 +52,12 @@ Format (one behaviour per file):
 """
 
 
-def _pairs(items: tuple[str, ...], option: str) -> list[tuple[str, str]]:
-    out = []
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise BadInput(f"{option} {item!r}: expected KEY=VALUE")
-        out.append((key.strip(), value))
-    return out
-
-
 def _params(tree: Behaviour, items: tuple[str, ...]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, raw in _pairs(items, "--param"):
-        spec = tree.parameters.get(key)
-        if spec is None:
-            raise BadInput(f"--param {key}: behaviour {tree.name!r} has no parameter {key!r}; "
-                           f"its parameters are {sorted(tree.parameters)}")
-        out[key] = coerce_param(spec, raw)
-    return out
-
-
-def _userdata(items: tuple[str, ...]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, raw in _pairs(items, "--userdata"):
-        try:
-            out[key] = yaml.safe_load(raw) if raw else ""
-        except yaml.YAMLError:
-            out[key] = raw
-    return out
+    return typed_params(tree, dict(pairs_from_items(items, "--param")))
 
 
 def _load(home: str | None, name: str) -> Behaviour:
-    folder = workspace(home).behaviours_dir
-    return load_tree(find_behaviour(name, folder), folder)
+    return load_behaviour(name, workspace(home).behaviours_dir)
 
 
 def _cell_option(fn: Any) -> Any:
@@ -135,34 +109,32 @@ def _skills(home: str | None) -> Any:
     return StoreSkills(open_store(home))
 
 
-_T0 = {"t": 0.0}
-
-
-def _progress(entry: dict[str, Any]) -> None:
+class _Progress:
     """One line on stderr per interesting journal entry; time since the run started."""
-    kind = entry.get("kind")
-    if kind == "run_started":
-        _T0["t"] = float(entry.get("t", 0.0))
-    t = f"[{float(entry.get('t', 0.0)) - _T0['t']:8.2f} s]"
-    if kind == "transition":
-        forced = " (forced)" if entry.get("forced") else ""
-        note(f"{t} {entry['state']} --{entry['outcome']}--> {entry['to']}{forced}")
-    elif kind == "run_started":
-        note(f"{t} run of {entry.get('behaviour')} (autonomy {entry.get('autonomy')})")
-    elif kind in ("state_failed", "error"):
-        note(f"{t} {kind}: {entry.get('state') or entry.get('where', '')}: "
-             f"{entry.get('error')}")
-    elif kind == "operator":
-        note(f"{t} operator {entry.get('user')}: {entry.get('action')} {entry.get('arg', '')}"
-             f" -> {entry.get('result')}")
-    elif kind == "operator_request":
-        note(f"{t} waiting for the operator [{entry.get('id')}]: {entry.get('message')}")
-    elif kind == "skill_used":
-        note(f"{t}   skill {entry.get('name')} v{entry.get('version')}")
 
+    def __init__(self) -> None:
+        self.t0 = 0.0
 
-def _sigterm(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt("SIGTERM")
+    def __call__(self, entry: dict[str, Any]) -> None:
+        kind = entry.get("kind")
+        if kind == "run_started":
+            self.t0 = float(entry.get("t", 0.0))
+        t = f"[{float(entry.get('t', 0.0)) - self.t0:8.2f} s]"
+        if kind == "transition":
+            forced = " (forced)" if entry.get("forced") else ""
+            note(f"{t} {entry['state']} --{entry['outcome']}--> {entry['to']}{forced}")
+        elif kind == "run_started":
+            note(f"{t} run of {entry.get('behaviour')} (autonomy {entry.get('autonomy')})")
+        elif kind in ("state_failed", "error"):
+            note(f"{t} {kind}: {entry.get('state') or entry.get('where', '')}: "
+                 f"{entry.get('error')}")
+        elif kind == "operator":
+            note(f"{t} operator {entry.get('user')}: {entry.get('action')} "
+                 f"{entry.get('arg', '')} -> {entry.get('result')}")
+        elif kind == "operator_request":
+            note(f"{t} waiting for the operator [{entry.get('id')}]: {entry.get('message')}")
+        elif kind == "skill_used":
+            note(f"{t}   skill {entry.get('name')} v{entry.get('version')}")
 
 
 @click.command("run", epilog=FORMAT_HELP)
@@ -184,49 +156,32 @@ def _sigterm(signum: int, frame: Any) -> None:
               "confirm` from another process.")
 @click.option("--tick", type=click.FloatRange(0.0001, 1.0), default=0.01, show_default=True,
               help="Executor period [s of cell time].")
+@click.option("--launch", "launch_id", default=None, hidden=True,
+              help="Launch this process was started for (the console's detached runs).")
 @_cell_option
 @data_command
 def run(name: str, params: tuple[str, ...], autonomy: str, start_at: str | None,
-        userdata: tuple[str, ...], repeat: int, operator: str, tick: float, cell_kind: str,
-        home: str | None, as_json: bool) -> None:
+        userdata: tuple[str, ...], repeat: int, operator: str, tick: float,
+        launch_id: str | None, cell_kind: str, home: str | None, as_json: bool) -> None:
     """Run behaviour NAME on the cell (validated first; refused while another run holds it)."""
-    tree = _load(home, name)
+    ws = workspace(home)
     store = open_store(home)
     mode: OperatorMode = ("terminal" if sys.stdin.isatty() and sys.stderr.isatty()
                           else "none") if operator == "auto" else operator  # type: ignore[assignment]
-    options = RunOptions(autonomy=autonomy, params=_params(tree, params),  # type: ignore[arg-type]
-                         userdata=_userdata(userdata), start_at=start_at, operator=mode,
-                         tick=tick)
-    cell = make_cell(cell_kind, workspace(home).root, note)  # type: ignore[arg-type]
-    previous = signal.signal(signal.SIGTERM, _sigterm)
-    results: list[RunResult] = []
-    try:
-        for i in range(repeat):
-            if repeat > 1:
-                note(f"-- run {i + 1}/{repeat}")
-            result = Executor(tree, cell=cell, store=store, options=options,
-                              listener=_progress).run()
-            results.append(result)
-            note(f"run {result.run}: {result.status}"
-                 + (f" ({result.outcome})" if result.outcome else "")
-                 + (f": {result.error}" if result.error else ""))
-            if not result.ok:
-                break
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        try:
-            if results:
-                keep_cell(cell_kind, cell, workspace(home).root)  # type: ignore[arg-type]
-        finally:
-            close_cell(cell)
-    last = results[-1]
-    doc = {"ok": all(r.ok for r in results) and len(results) == repeat,
-           "runs": [r.to_dict() for r in results], **last.to_dict()}
-    emit(doc, as_json, lambda: click.echo(f"{last.run} {last.status} {last.outcome}".strip()))
-    if not doc["ok"]:
-        raise CommandError(f"run {last.run} {last.status}"
-                           + (f" with outcome {last.outcome!r}" if last.outcome else "")
-                           + (f": {last.error}" if last.error else ""), as_json=as_json)
+    request = RunRequest(name, params=dict(pairs_from_items(params, "--param")),
+                         autonomy=autonomy, start_at=start_at,
+                         userdata=dict(pairs_from_items(userdata, "--userdata")),
+                         repeat=repeat, operator=mode, tick=tick)
+    kind: CellKind = cell_kind  # type: ignore[assignment]
+    cells = CellSource(open=lambda: make_cell(kind, ws.root, note),
+                       keep=lambda cell: keep_cell(kind, cell, ws.root), close=close_cell)
+    report = run_here(request, store=store, behaviours=ws.behaviours_dir, cells=cells,
+                      listener=_Progress(), note=note, launch=launch_id)
+    last = report.last
+    emit(report.to_dict(), as_json,
+         lambda: click.echo(f"{last.run} {last.status} {last.outcome}".strip()))
+    if not report.ok:
+        raise CommandError(report.failure, as_json=as_json)
 
 
 @click.command("graph")
@@ -282,28 +237,10 @@ def runs_show(run_id: str, home: str | None, as_json: bool) -> None:
     emit({"summary": summary.to_dict(), "journal": entries}, as_json, human)
 
 
-def _supervise(command: str, arg: str, run_id: str | None, home: str | None, wait: float
-               ) -> dict[str, Any]:
-    db = open_store(home).db
-    live = control.active_run(db, run_id)
-    cid = control.send_command(db, str(live["cell"]), str(live["run"]), command, arg)
-    end = time.monotonic() + wait
-    while time.monotonic() < end:
-        done = control.command_result(db, str(live["cell"]), cid)
-        if done is not None:
-            if not done.get("ok", True):
-                raise CommandError(f"{command}: {done.get('result')}", kind="bad_input")
-            return {"run": live["run"], "command": command, "arg": arg,
-                    "result": done.get("result", "")}
-        time.sleep(0.02)
-    return {"run": live["run"], "command": command, "arg": arg,
-            "result": "sent (not yet handled)"}
-
-
 def _add_supervision(name: str, help_text: str, takes_arg: bool) -> None:
     def action(run_id: str | None, home: str | None, as_json: bool, arg: str = "",
                wait: float = 5.0) -> None:
-        out = _supervise(name, arg, run_id, home, wait)
+        out = supervise(open_store(home), name, arg, run=run_id, wait=wait).to_dict()
         emit(out, as_json, lambda: click.echo(f"{out['run']}: {name} {arg} -> "
                                               f"{out['result']}".replace("  ", " ")))
 

@@ -217,6 +217,18 @@ def list_runs(db: Database, *, behaviour: str | None = None, limit: int | None =
     return out[-limit:] if limit else out
 
 
+def find_run(db: Database, run: str) -> RunSummary | None:
+    """Summary of the run with exactly this id (None when the index has none), read without
+    the rest of the index."""
+    with db.snapshot() as tx:
+        doc = get_doc(tx.table(INDEX_FILE, INDEX_TABLE), run)
+        if doc is None:
+            return None
+        cell = str(doc.get("cell", ""))
+        live = get_doc(tx.table(LIVE_FILE, LIVE_TABLE), cell) if cell else None
+    return _summary(dict(doc), {cell: dict(live)} if live is not None else {})
+
+
 def show_run(db: Database, run: str) -> tuple[RunSummary, list[dict[str, Any]]]:
     """Summary and journal entries of ``run`` (a unique prefix of the id is enough).
 

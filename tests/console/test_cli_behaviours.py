@@ -196,3 +196,24 @@ def test_sigterm_aborts_the_run_and_leaves_it_recorded(home: Path) -> None:
     doc = json.loads(out)
     assert doc["summary"]["status"] == "aborted"
     assert any(e.get("event") == "safe_stop" for e in doc["journal"])
+
+
+def test_sigint_aborts_the_run_like_sigterm(home: Path) -> None:
+    first = _spawn(home, "run", "gated", "--cell", "fake", "--autonomy", "low",
+                   "--operator", "store", "--json")
+    try:
+        run = _wait_for_request(home)
+        first.send_signal(signal.SIGINT)
+        out, err = first.communicate(timeout=30)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert first.returncode == 1 and json.loads(out)["status"] == "aborted"
+    assert f"run {run['run']} aborted" in err and "KeyboardInterrupt: SIGINT" in err
+
+
+def test_the_launch_option_is_hidden_and_a_stale_launch_id_only_notes(home: Path) -> None:
+    code, out, _ = _cli(home, "run", "--help")
+    assert code == 0 and "--launch" not in out and "--repeat" in out
+    code, _, err = _cli(home, "run", "good", "--cell", "fake", "--launch", "L0")
+    assert code == 0 and "note: could not report to launch L0: no launch 'L0'" in err

@@ -3,19 +3,21 @@ and an autonomy level; follow it (state machine with the current state, the jour
 resume, preempt, force an outcome; answer operator confirmations.
 
 The console is a *client* of the executor: a run is a separate ``cell run`` process started in
-its own session (``start_new_session``), so closing the console or losing the SSH connection
-never stops it. Everything shown is read from the store (the run's live document and journal,
-:mod:`engine.behaviours.control`); commands go through the store's supervision channel. A
-console opened later attaches to the running run the same way.
+its own session, so closing the console or losing the SSH connection never stops it. Starting
+one is a launch (:mod:`engine.operations.runs_launch`): the Launches box lists the recent ones
+with what became of each (refused with its reason, failed at start, or the run it started), and
+the journal repeats every outcome in full. Everything shown is read from the store through
+:mod:`engine.operations.runs_supervise`; commands go through it too. A console opened later
+attaches to the running run the same way.
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import shlex
-import subprocess
 from typing import TYPE_CHECKING, Any, cast
 
+from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -23,12 +25,14 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
-from engine.behaviours import control
 from engine.behaviours.format import load_tree
-from engine.behaviours.journal import StoreSkills, read_journal
+from engine.behaviours.journal import StoreSkills
 from engine.behaviours.schema import AUTONOMY_LEVELS, BehaviourError
 from engine.behaviours.validate import check as check_tree
-from engine.errors import EngineError
+from engine.errors import BadInput, EngineError
+from engine.operations.runs import pairs_from_items
+from engine.operations.runs_launch import LaunchRequest, LaunchStatus, launch, recent_launches
+from engine.operations.runs_supervise import is_active, live_runs, run_journal, supervise
 
 from ..widgets.journal_log import JournalLog
 from ..widgets.state_graph import StateGraph
@@ -64,6 +68,70 @@ def journal_line(entry: dict[str, Any]) -> str:
     return f"{t:7.2f} {body}"
 
 
+#: Launches listed in the Launches box (newest first).
+SHOWN_LAUNCHES = 4
+
+
+def launch_outcome(status: LaunchStatus) -> str:
+    """What became of a launch, in words: ``refused: cell busy: ...``, ``failed at start:
+    ...``, ``starting``, or the run's status."""
+    if status.status == "refused":
+        return f"refused: {status.reason}"
+    if status.status == "died":
+        return f"failed at start: {status.reason}"
+    if status.status == "starting":
+        return "starting"
+    shown = status.outcome and status.outcome != status.status
+    return status.status + (f" ({status.outcome})" if shown else "")
+
+
+def _local_time(iso: str) -> str:
+    """``HH:MM`` local time of a UTC ISO 8601 stamp (the stamp itself when it does not
+    parse)."""
+    try:
+        return dt.datetime.fromisoformat(iso).astimezone().strftime("%H:%M")
+    except ValueError:
+        return iso
+
+
+def launches_text(launches: list[LaunchStatus]) -> Text:
+    """One line per launch (cut with an ellipsis; the journal has every reason in full)."""
+    if not launches:
+        return Text("none yet (s starts a run)", style="grey62")
+    out = Text()
+    for i, status in enumerate(launches):
+        style = "red" if status.ended_at_start else ""
+        if i:
+            out.append("\n")
+        out.append(f"{_local_time(status.created)} ")
+        out.append(status.behaviour, style="bold")
+        out.append(f" {launch_outcome(status)}", style=style)
+    return out
+
+
+def request_from_text(name: str, text: str) -> LaunchRequest:
+    """The launch the run dialog's text asks for: ``autonomy=LEVEL`` and ``KEY=VALUE``
+    parameters separated by spaces (an empty value keeps the default).
+
+    Raises
+    ------
+    BadInput
+        Unbalanced quotes, or an item that is not ``KEY=VALUE``.
+    """
+    try:
+        items = shlex.split(text)
+    except ValueError as exc:
+        raise BadInput(f"run dialog: {exc}; quote values with spaces as KEY='a b'") from None
+    autonomy = "high"
+    params: dict[str, str] = {}
+    for key, value in pairs_from_items(items, "run dialog:"):
+        if key == "autonomy":
+            autonomy = value
+        elif value:
+            params[key] = value
+    return LaunchRequest(name, params, autonomy)
+
+
 class SequencesScreen(Screen[None]):
     """Behaviours, runs and supervision."""
 
@@ -84,7 +152,11 @@ class SequencesScreen(Screen[None]):
         self.run_id = ""
         self._seen_seq = -1
         self._asked: set[str] = set()
-        self.launched: subprocess.Popen[bytes] | None = None
+        #: Ids of the launches made from this screen, oldest first.
+        self.launched: list[str] = []
+        #: The recent launches as last read, newest first.
+        self.launches: list[LaunchStatus] = []
+        self._launch_seen: dict[str, str] | None = None
 
     @property
     def console(self) -> CellConsole:
@@ -95,6 +167,7 @@ class SequencesScreen(Screen[None]):
         with Horizontal():
             with Vertical(id="seq-left"):
                 yield DataTable(id="behaviours", cursor_type="row")
+                yield Static(id="launches")
                 yield Static(id="run-status")
             with Vertical(id="seq-right"):
                 yield StateGraph()
@@ -104,6 +177,7 @@ class SequencesScreen(Screen[None]):
     def on_mount(self) -> None:
         table = self.query_one("#behaviours", DataTable)
         table.border_title = "Behaviours"
+        self.query_one("#launches", Static).border_title = "Launches"
         table.add_columns("name", "check")
         table.focus()
         self.action_refresh()
@@ -185,8 +259,7 @@ class SequencesScreen(Screen[None]):
 
     def live_active(self) -> bool:
         """Whether a run is going on now."""
-        return bool(self.live and self.live.get("status") == "running"
-                    and not self.live.get("stale"))
+        return is_active(self.live)
 
     # -- starting ---------------------------------------------------------------------------
     def action_start(self) -> None:
@@ -213,40 +286,42 @@ class SequencesScreen(Screen[None]):
             value=f"autonomy=high {defaults}".strip(),
             hint="KEY=VALUE separated by spaces · Enter start · Esc cancel"), answered)
 
+    @work(thread=True, group="seq-launch", exit_on_error=False)
     def _launch(self, name: str, text: str) -> None:
         ctx = self.console.ctx
-        autonomy = "high"
-        params: list[str] = []
-        for item in shlex.split(text):
-            key, _, value = item.partition("=")
-            if key == "autonomy":
-                autonomy = value
-            elif key and value:
-                params += ["--param", f"{key}={value}"]
-        logs = ctx.workspace.root / "run-logs"
-        logs.mkdir(parents=True, exist_ok=True)
-        log = logs / f"{name}-{dt.datetime.now():%Y%m%d-%H%M%S}.log"
-        cmd = [*ctx.run_command, "run", name, "--autonomy", autonomy, *params,
-               "--operator", "store", "--cell", str(ctx.extras.get("run_cell", "sim")),
-               "--home", str(ctx.workspace.root)]
-        with log.open("w", encoding="utf-8") as out:
-            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=out,
-                                    stderr=subprocess.STDOUT, start_new_session=True,
-                                    cwd=str(ctx.workspace.root))
-        self.launched = proc
-        self.notify(f"started {name} (pid {proc.pid}); it runs on without this console")
-        self.query_one("#journal", JournalLog).add(f"[b]started {name}[/b] log {log.name}")
+        command = [*ctx.run_command, "run", "--cell", str(ctx.extras.get("run_cell", "sim"))]
+        try:
+            status = launch(ctx.store, ctx.workspace, request_from_text(name, text),
+                            command=command, user=ctx.user)
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, f"cannot run {name}: {exc}",
+                                      severity="error")
+            return
+        self.app.call_from_thread(self._launched, status)
+
+    def _launched(self, status: LaunchStatus) -> None:
+        self.launched.append(status.launch)
+        log = self.query_one("#journal", JournalLog)
+        if status.ended_at_start:
+            self.notify(f"{status.behaviour} {launch_outcome(status)}", severity="error")
+        else:
+            self.notify(f"started {status.behaviour} (pid {status.pid}); it runs on without "
+                        "this console")
+            log.add(f"[b]started {status.behaviour}[/b] (launch {status.launch}, pid "
+                    f"{status.pid})")
+        self.poll()
 
     # -- following --------------------------------------------------------------------------
     @work(thread=True, exclusive=True, group="seq-poll", exit_on_error=False)
     def poll(self) -> None:
-        db = self.console.ctx.store.db
+        store = self.console.ctx.store
         try:
-            docs = control.live_status(db)
+            docs = live_runs(store)
+            launches = recent_launches(store, limit=SHOWN_LAUNCHES)
         except EngineError:
             return
-        running = [d for d in docs if d.get("status") == "running" and not d.get("stale")]
-        live = running[0] if running else (self.live if self.live else None)
+        running = [d for d in docs if is_active(d)]
+        live = self.live
         if running:
             live = running[0]
         elif self.run_id:
@@ -254,14 +329,49 @@ class SequencesScreen(Screen[None]):
         entries: list[dict[str, Any]] = []
         if live is not None:
             try:
-                entries = read_journal(db, str(live.get("run")))
+                entries = run_journal(store, str(live.get("run")))
             except EngineError:
                 entries = []
-        self.app.call_from_thread(self._polled, live, entries)
+        self.app.call_from_thread(self._polled, live, entries, launches)
 
-    def _polled(self, live: dict[str, Any] | None, entries: list[dict[str, Any]]) -> None:
+    def _show_launches(self, launches: list[LaunchStatus]) -> None:
+        """The Launches box, and every new outcome of a launch in full in the journal (the
+        launches found when the screen opened are listed, not repeated in the journal)."""
+        self.launches = launches
+        self.query_one("#launches", Static).update(launches_text(launches))
+        seen = self._launch_seen
+        self._launch_seen = {s.launch: s.status for s in launches}
+        if seen is None:
+            return
+        log = self.query_one("#journal", JournalLog)
+        for status in reversed(launches):
+            before = seen.get(status.launch)
+            if before == status.status:
+                continue
+            if status.ended_at_start:
+                log.add(f"[red]{status.behaviour} {launch_outcome(status)}[/]")
+            elif status.started and before in (None, "starting"):
+                log.add(f"{status.behaviour}: launch {status.launch} started run {status.run}")
+
+    def _failed_launch(self, live: dict[str, Any] | None) -> LaunchStatus | None:
+        """The newest launch when it ended at start after the run shown last began (what the
+        status box shows instead of that run)."""
+        newest = self.launches[0] if self.launches else None
+        if newest is None or not newest.ended_at_start or is_active(live):
+            return None
+        if live is not None and newest.created <= str(live.get("since", "")):
+            return None
+        return newest
+
+    def _polled(self, live: dict[str, Any] | None, entries: list[dict[str, Any]],
+                launches: list[LaunchStatus]) -> None:
+        self._show_launches(launches)
+        failed = self._failed_launch(live)
+        if failed is not None:
+            self.query_one("#run-status", Static).update(
+                f"{failed.behaviour} {launch_outcome(failed)}")
         if live is None:
-            if not self.problems.get(self._selected() or ""):
+            if failed is None and not self.problems.get(self._selected() or ""):
                 self.query_one("#run-status", Static).update("no run (s starts one)")
             return
         run = str(live.get("run", ""))
@@ -277,17 +387,18 @@ class SequencesScreen(Screen[None]):
                 log.add(journal_line(e))
         graph = self.query_one(StateGraph)
         self._show_tree()
-        active = live.get("status") == "running" and not live.get("stale")
+        active = is_active(live)
         graph.current = str(live.get("state", "")) if active else ""
         ended = [e for e in entries if e.get("kind") == "run_ended"]
         graph.outcome = str(ended[-1].get("outcome") or ended[-1].get("status")) if ended else ""
         status = "PAUSED" if live.get("paused") else str(live.get("status", ""))
         if live.get("stale") and live.get("status") == "running":
             status = "interrupted (no heartbeat)"
-        self.query_one("#run-status", Static).update(
-            f"run {run}\n{live.get('behaviour', '')} by {live.get('user', '')}\n"
-            f"status: {status}\nstate: {live.get('state', '')}\n"
-            f"autonomy: {live.get('autonomy', '')}")
+        if failed is None:
+            self.query_one("#run-status", Static).update(
+                f"run {run}\n{live.get('behaviour', '')} by {live.get('user', '')}\n"
+                f"status: {status}\nstate: {live.get('state', '')}\n"
+                f"autonomy: {live.get('autonomy', '')}")
         requests = live.get("requests") or {}
         if active and isinstance(requests, dict):
             for rid, message in requests.items():
@@ -326,15 +437,17 @@ class SequencesScreen(Screen[None]):
 
     @work(thread=True, group="seq-send", exit_on_error=False)
     def _send(self, command: str, arg: str) -> None:
-        live = self.live or {}
+        ctx = self.console.ctx
+        run = str((self.live or {}).get("run", "")) or None
         try:
-            control.send_command(self.console.ctx.store.db, str(live.get("cell", "")),
-                                 str(live.get("run", "")), command, arg, self.console.ctx.user)
+            reply = supervise(ctx.store, command, arg, run=run, user=ctx.user)
         except EngineError as exc:
             self.app.call_from_thread(self.notify, f"{command} failed: {exc}",
                                       severity="error")
             return
-        self.app.call_from_thread(self.notify, f"sent {command} {arg}".strip())
+        self.app.call_from_thread(self.notify, f"{command} {arg}: {reply.result}"
+                                  .replace(" :", ":"))
 
 
-__all__ = ["SequencesScreen", "journal_line"]
+__all__ = ["SequencesScreen", "journal_line", "launch_outcome", "launches_text",
+           "request_from_text"]

@@ -19,9 +19,10 @@ from textual.widgets import Input, Static
 from console.tui.app import CellConsole
 from console.tui.screens.dialogs import ConfirmDialog, PromptDialog
 from console.tui.screens.sequences import SequencesScreen
+from console.tui.widgets.launch_list import LaunchList, launch_outcome, launches_text
 from console.tui.widgets.state_graph import StateGraph
 from engine.behaviours import control
-from engine.operations.runs_launch import launch_status
+from engine.operations.runs_launch import LaunchStatus, launch_status
 from engine.store import SkillStore
 
 ASK = """\
@@ -204,7 +205,7 @@ def test_pause_resume_and_attach_from_a_new_console(tmp_path: Path) -> None:
                         and screen.launches[0].status == "finished", timeout=10,
                         what="the launch's outcome")
             assert screen.launches[0].run == screen.run_id
-            assert "ask finished" in _text(screen, "#launches")
+            assert "ask finished" in screen.query_one(LaunchList).text
             await settle(pilot)
 
     try:
@@ -314,3 +315,23 @@ def test_a_launch_whose_process_fails_at_start_shows_why(tmp_path: Path) -> None
         run(go())
     finally:
         _stop(app.ctx.store, screens)
+
+
+def _launch(status: str, **fields: Any) -> LaunchStatus:
+    return LaunchStatus(launch="L1", behaviour="ask", params={}, autonomy="high", user="ada",
+                        host="h", created="2026-01-01T00:00:00.000000Z", pid=1, log="x.log",
+                        status=status, **fields)  # type: ignore[arg-type]
+
+
+def test_launch_outcomes_in_words() -> None:
+    assert launch_outcome(_launch("refused", reason="cell busy: run R0")) == \
+        "refused: cell busy: run R0"
+    assert launch_outcome(_launch("died", reason="the run process (pid 1) ended")) == \
+        "failed at start: the run process (pid 1) ended"
+    assert launch_outcome(_launch("starting")) == "starting"
+    assert launch_outcome(_launch("finished", run="R1", outcome="finished")) == "finished"
+    assert launch_outcome(_launch("finished", run="R1", outcome="done")) == "finished (done)"
+    text = launches_text([_launch("refused", reason="cell busy"), _launch("starting")])
+    assert text.plain.splitlines()[0].endswith("ask refused: cell busy")
+    assert text.plain.splitlines()[1].endswith("ask starting")
+    assert launches_text([]).plain == "none yet (s starts a run)"

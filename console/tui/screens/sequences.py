@@ -13,11 +13,9 @@ attaches to the running run the same way.
 
 from __future__ import annotations
 
-import datetime as dt
 import shlex
 from typing import TYPE_CHECKING, Any, cast
 
-from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -35,6 +33,7 @@ from engine.operations.runs_launch import LaunchRequest, LaunchStatus, launch, r
 from engine.operations.runs_supervise import is_active, live_runs, run_journal, supervise
 
 from ..widgets.journal_log import JournalLog
+from ..widgets.launch_list import LaunchList, launch_outcome
 from ..widgets.state_graph import StateGraph
 from .dialogs import ConfirmDialog, PromptDialog
 
@@ -70,43 +69,6 @@ def journal_line(entry: dict[str, Any]) -> str:
 
 #: Launches listed in the Launches box (newest first).
 SHOWN_LAUNCHES = 4
-
-
-def launch_outcome(status: LaunchStatus) -> str:
-    """What became of a launch, in words: ``refused: cell busy: ...``, ``failed at start:
-    ...``, ``starting``, or the run's status."""
-    if status.status == "refused":
-        return f"refused: {status.reason}"
-    if status.status == "died":
-        return f"failed at start: {status.reason}"
-    if status.status == "starting":
-        return "starting"
-    shown = status.outcome and status.outcome != status.status
-    return status.status + (f" ({status.outcome})" if shown else "")
-
-
-def _local_time(iso: str) -> str:
-    """``HH:MM`` local time of a UTC ISO 8601 stamp (the stamp itself when it does not
-    parse)."""
-    try:
-        return dt.datetime.fromisoformat(iso).astimezone().strftime("%H:%M")
-    except ValueError:
-        return iso
-
-
-def launches_text(launches: list[LaunchStatus]) -> Text:
-    """One line per launch (cut with an ellipsis; the journal has every reason in full)."""
-    if not launches:
-        return Text("none yet (s starts a run)", style="grey62")
-    out = Text()
-    for i, status in enumerate(launches):
-        style = "red" if status.ended_at_start else ""
-        if i:
-            out.append("\n")
-        out.append(f"{_local_time(status.created)} ")
-        out.append(status.behaviour, style="bold")
-        out.append(f" {launch_outcome(status)}", style=style)
-    return out
 
 
 def request_from_text(name: str, text: str) -> LaunchRequest:
@@ -167,7 +129,7 @@ class SequencesScreen(Screen[None]):
         with Horizontal():
             with Vertical(id="seq-left"):
                 yield DataTable(id="behaviours", cursor_type="row")
-                yield Static(id="launches")
+                yield LaunchList(id="launches")
                 yield Static(id="run-status")
             with Vertical(id="seq-right"):
                 yield StateGraph()
@@ -177,7 +139,6 @@ class SequencesScreen(Screen[None]):
     def on_mount(self) -> None:
         table = self.query_one("#behaviours", DataTable)
         table.border_title = "Behaviours"
-        self.query_one("#launches", Static).border_title = "Launches"
         table.add_columns("name", "check")
         table.focus()
         self.action_refresh()
@@ -338,7 +299,7 @@ class SequencesScreen(Screen[None]):
         """The Launches box, and every new outcome of a launch in full in the journal (the
         launches found when the screen opened are listed, not repeated in the journal)."""
         self.launches = launches
-        self.query_one("#launches", Static).update(launches_text(launches))
+        self.query_one(LaunchList).launches = launches
         seen = self._launch_seen
         self._launch_seen = {s.launch: s.status for s in launches}
         if seen is None:
@@ -449,5 +410,4 @@ class SequencesScreen(Screen[None]):
                                   .replace(" :", ":"))
 
 
-__all__ = ["SequencesScreen", "journal_line", "launch_outcome", "launches_text",
-           "request_from_text"]
+__all__ = ["SequencesScreen", "journal_line", "request_from_text"]

@@ -27,7 +27,7 @@ from engine.operations.runs import (
 )
 from engine.operations.runs_supervise import supervise
 
-from ..composition_behaviours import CELL_KINDS, CellKind, close_cell, keep_cell, make_cell
+from ..composition.cells import CELL_KINDS, CellKind, close_cell, keep_cell, make_cell
 from ._common import (
     CommandError,
     data_command,

@@ -22,8 +22,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from skills._validation import check_array
 from skills.rotations import matrix_from_quaternion, quaternion_from_matrix
+from skills.validation import check_array
 
 FloatArray = NDArray[np.float64]
 

@@ -16,10 +16,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import check_positive, check_vector
 from .basis import RBFBasis
 from .dmp import amplitude_factor
 from .speed_profile import floored_speed, grid_design
+from .validation import check_positive, check_vector
 
 if TYPE_CHECKING:
     from .aldmp import ALDMP

@@ -9,8 +9,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._lti import discretise
-from ._validation import check_positive, check_vector
 from .basis import RBFBasis
+from .validation import check_positive, check_vector
 
 if TYPE_CHECKING:
     from .dmp import DMP

@@ -72,14 +72,6 @@ from numpy.typing import ArrayLike, NDArray
 from . import _aldmp_core as core
 from ._aldmp_core import aldmp_fit_parameters, aldmp_path, aldmp_rollout, aldmp_time_law
 from ._aldmp_stepper import ALDMPStepper
-from ._validation import (
-    check_array,
-    check_count,
-    check_option,
-    check_positive,
-    check_trajectory,
-    check_vector,
-)
 from .arclength import (
     PAUSE_END_FRACTION,
     PAUSE_SPEED_FRACTION,
@@ -89,6 +81,14 @@ from .arclength import (
 from .dmp import AMPLITUDE_TOL, DMP, Scaling, check_gains, gain_params
 from .errors import PauseError, ShapeError, SkillsError, ZeroLengthError
 from .speed_profile import SPEED_FITS, hermite, speed_from_phase
+from .validation import (
+    check_array,
+    check_count,
+    check_option,
+    check_positive,
+    check_trajectory,
+    check_vector,
+)
 
 FloatArray = NDArray[np.float64]
 SpeedFit = Literal["time", "thesis"]

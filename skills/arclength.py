@@ -22,8 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import check_array, check_positive, check_trajectory, check_vector
 from .errors import ShapeError, SkillsError, TimeError
+from .validation import check_array, check_positive, check_trajectory, check_vector
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

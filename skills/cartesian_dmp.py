@@ -24,13 +24,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import (
-    as_float_array,
-    check_array,
-    check_count,
-    check_positive,
-    check_trajectory,
-)
 from .basis import RBFBasis
 from .dmp import (
     DMP,
@@ -51,6 +44,13 @@ from .rotations import (
     make_quaternions_continuous,
     quaternion_conjugate,
     quaternion_multiply,
+)
+from .validation import (
+    as_float_array,
+    check_array,
+    check_count,
+    check_positive,
+    check_trajectory,
 )
 
 FloatArray = NDArray[np.float64]

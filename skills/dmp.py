@@ -24,7 +24,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._dmp_stepper import TIME_TOL, DMPStepper, amplitude_factor
 from ._lti import integrate
-from ._validation import (
+from .basis import RBFBasis
+from .errors import ShapeError, SkillsError, TimeError
+from .trajectory import Trajectory
+from .validation import (
     as_float_array,
     check_array,
     check_count,
@@ -33,9 +36,6 @@ from ._validation import (
     check_trajectory,
     check_vector,
 )
-from .basis import RBFBasis
-from .errors import ShapeError, SkillsError, TimeError
-from .trajectory import Trajectory
 
 __all__ = ["DMP", "DMPStepper", "dmp_fit_weights", "dmp_forcing_targets", "dmp_rollout",
            "forcing_weights_from_targets", "amplitude_factor", "check_amplitude"]

@@ -32,11 +32,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import check_array, check_count, check_option, check_trajectory
 from .aldmp import ALDMP
 from .dmp import DMP
 from .errors import ShapeError, SkillsError, TooFewSamplesError
 from .lwr import METHODS, Method, TaughtRegion, lwr_predict
+from .validation import check_array, check_count, check_option, check_trajectory
 
 FloatArray = NDArray[np.float64]
 Kind = Literal["aldmp", "dmp"]

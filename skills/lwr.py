@@ -49,8 +49,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull, QhullError
 
-from ._validation import check_array, check_count, check_option, check_positive, check_vector
 from .errors import OutOfRegionError, ShapeError, TooFewSamplesError
+from .validation import check_array, check_count, check_option, check_positive, check_vector
 
 FloatArray = NDArray[np.float64]
 Method = Literal["average", "linear"]

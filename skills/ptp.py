@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import check_positive, check_times, check_vector
 from .errors import LimitError, ShapeError
 from .quaternions import (
     _CONJ,
@@ -28,6 +27,7 @@ from .quaternions import (
     check_quaternion,
 )
 from .trajectory import Trajectory
+from .validation import check_positive, check_times, check_vector
 
 FloatArray = NDArray[np.float64]
 

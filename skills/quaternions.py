@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import check_finite
 from .errors import RotationError, ShapeError
+from .validation import check_finite
 
 FloatArray = NDArray[np.float64]
 

@@ -33,8 +33,8 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
-from ._validation import check_array, check_positive
 from .errors import NotFittedError, ShapeError, SkillsError, TooFewSamplesError
+from .validation import check_array, check_positive
 
 FloatArray = NDArray[np.float64]
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import check_finite
 from .errors import RotationError, ShapeError
 from .quaternions import (
     QUATERNION_TOLERANCE,
@@ -30,6 +29,7 @@ from .quaternions import (
     slerp,
     slerp_angular_velocity,
 )
+from .validation import check_finite
 
 __all__ = [
     "MATRIX_TOLERANCE",

@@ -56,11 +56,6 @@ KNOWN_VIOLATIONS: dict[str, str] = {
                                        "(imports sim.layout.optimise._CONVERGED, _evaluate)",
     "console.composition_jobs": "layout part: moves to console/composition/jobs.py",
     "console.composition_search": "layout part: moves to console/composition/search.py",
-    # Not a part of issue 12 yet: sim uses skills' boundary checks, which skills keeps
-    # private; skills should make them public (e.g. skills/validation.py).
-    "sim.conventions": "imports skills._validation.check_array",
-    "sim.robot.limits": "imports skills._validation.as_float_array, check_finite",
-    "sim.robot.model": "imports skills._validation.as_float_array, check_finite",
 }
 
 

@@ -20,7 +20,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from skills._validation import as_float_array, check_finite
+from skills.validation import as_float_array, check_finite
 
 from .errors import RobotError
 from .params import N_JOINTS, PandaParams, panda_params

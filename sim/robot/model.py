@@ -31,8 +31,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from skills._validation import as_float_array, check_finite
 from skills.rotations import check_matrix
+from skills.validation import as_float_array, check_finite
 
 from ..conventions import pose7_from_transform, transform_from_pose7
 from .errors import IKError, RobotError, UnknownFrameError

@@ -1,8 +1,7 @@
 """Layout multi-start and batches on a task pool (:mod:`engine.parallel`), and their job kinds.
 
-* Multi-start (best of K, thesis 3.1/4.2): the K start points are drawn in the caller exactly as
-  :func:`sim.layout.optimise.optimise` draws them (start 0 the thesis's guess (4.2), starts
-  1..K-1 :func:`~sim.layout.start.perturbed_start` from one ``default_rng(seed)``), and each
+* Multi-start (best of K, thesis 3.1/4.2): the K start points are those
+  :func:`sim.layout.optimise.optimise` solves (:func:`sim.layout.start.start_points`), and each
   start is solved as an independent pool task (IPOPT from that point; the programme is built
   once per worker process and kept warm). The best valid start (least objective, the first
   on ties) is therefore the one the serial multi-start with the same seed picks. Problems with
@@ -41,20 +40,16 @@ def _problem(d: dict[str, Any]) -> LayoutProblem:
 
 
 def multistart_points(problem: LayoutProblem, starts: int, seed: int | None) -> list[list[float]]:
-    """The K start vectors of the serial multi-start (see the module docstring)."""
-    from sim.layout.nlp import pack
-    from sim.layout.start import perturbed_start, thesis_guess
+    """The K start vectors of the serial multi-start (:func:`sim.layout.start.start_points`)."""
+    from sim.layout.start import start_points
 
-    rng = np.random.default_rng(problem.seed if seed is None else seed)
-    guess = thesis_guess(problem)
-    return [np.asarray(pack(*(guess if k == 0 else perturbed_start(problem, guess, rng))),
-                       dtype=float).tolist() for k in range(starts)]
+    return [x0.tolist() for x0 in start_points(problem, starts, seed)]
 
 
 def solve_start(item: dict[str, Any]) -> dict[str, Any]:
     """Pool task: solve the layout programme from one start point."""
     from sim.layout.nlp import LayoutNLP
-    from sim.layout.optimise import _CONVERGED, _evaluate
+    from sim.layout.optimise import CONVERGED, objective_and_margins
     from sim.layout.verify import max_violation
 
     key = "layout-nlp-" + hashlib.sha1(json.dumps(item["problem"], sort_keys=True,
@@ -62,12 +57,12 @@ def solve_start(item: dict[str, Any]) -> dict[str, Any]:
     problem = warm(key + "-problem", lambda: _problem(item))
     nlp = warm(key, lambda: LayoutNLP(problem))
     res = nlp.solve(np.asarray(item["x0"], dtype=float))
-    obj, margins = _evaluate(problem, res["x"], nlp.extra_constraints)
+    obj, margins = objective_and_margins(problem, res["x"], nlp.extra_constraints)
     viol = max_violation(margins)
     return {"start": item["start"], "status": res["return_status"],
             "iterations": int(res["iterations"]), "objective": float(obj),
             "max_violation": float(viol), "seconds": float(res["seconds"]),
-            "valid": bool(res["return_status"] in _CONVERGED and viol <= 1e-8),
+            "valid": bool(res["return_status"] in CONVERGED and viol <= 1e-8),
             "x": np.asarray(res["x"], dtype=float).tolist()}
 
 

@@ -2,7 +2,9 @@
 
 Everything is re-derived from the solution's bases p_b,i, workpiece poses p_w,j and cone angles
 theta_ij with plain NumPy (3.9) and :mod:`sim.hexapod.kinematics`; the solver's own figures
-(top plates, margins, objective) are only compared against.
+(top plates, margins, objective) are only compared against. A problem with collision
+constraints (3.22) is also verified with exact FCL distances
+(:func:`sim.layout.collisions.verify_layout`): margin ``collision`` = clearance - Delta.
 """
 
 from __future__ import annotations
@@ -60,6 +62,10 @@ def check_solution(problem: LayoutProblem, solution: LayoutSolution, tol: float 
                    ) -> CheckReport:
     """Re-derive every top plate and margin of ``solution`` and judge it.
 
+    With ``problem.collisions`` set, the exact FCL clearance is checked too: margin
+    ``collision`` (m, clearance minus the problem's Delta) and one line naming the closest
+    colliding pair when there is a collision.
+
     Parameters
     ----------
     problem : LayoutProblem
@@ -90,6 +96,15 @@ def check_solution(problem: LayoutProblem, solution: LayoutSolution, tol: float 
         worst = min(margins, key=lambda k: margins[k])
         problems.append(f"margin {worst} = {margins[worst]:.3g} < -{tol:g}; "
                         f"{len(found)} violated constraint(s)")
+    if problem.collisions is not None:
+        from .collisions import verify_layout
+
+        coll = verify_layout(problem, solution)
+        margins["collision"] = float(coll.min_clearance - coll.min_distance)
+        if not coll.ok:
+            problems.append(f"{len(coll.violations)} collision(s); closest: "
+                            f"{coll.violations[0].describe()}")
+        viol = max(viol, -margins["collision"], 0.0)
     if solution.status != "optimal":
         problems.append(f"solution status is {solution.status!r}, not 'optimal'")
     return CheckReport(not problems, margins, viol, criterion(problem, bases, pws, theta),

@@ -25,21 +25,42 @@ from numpy.typing import NDArray
 
 from skills.rotations import pose_from_transform
 
-from .nlp import ConstraintBuilder, IterationHook, LayoutNLP, bound_labels, pack, unpack
+from .nlp import ConstraintBuilder, IterationHook, LayoutNLP, bound_labels, unpack
 from .problem import LayoutProblem
 from .solution import LayoutSolution, Status
-from .start import perturbed_start, thesis_guess
+from .start import start_points
 from .verify import criterion, layout_margins, max_violation, top_plates, violations
 
 FloatArray = NDArray[np.float64]
 
-_CONVERGED = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+#: IPOPT return statuses of a converged solve (its end point still has to pass the re-check).
+CONVERGED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 _ITERATION = {"Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
               "Maximum_WallTime_Exceeded"}
 
 
-def _evaluate(problem: LayoutProblem, x: FloatArray,
-              extra: Sequence[ConstraintBuilder]) -> tuple[float, dict[str, float]]:
+def objective_and_margins(problem: LayoutProblem, x: FloatArray,
+                          extra: Sequence[ConstraintBuilder] = ()
+                          ) -> tuple[float, dict[str, float]]:
+    """Criterion (3.15) and the smallest margin per group at the programme vector ``x``.
+
+    Re-derived in NumPy (:mod:`sim.layout.verify`), with the ``verify`` margins of the extra
+    constraint rows merged in.
+
+    Parameters
+    ----------
+    problem : LayoutProblem
+    x : ndarray, shape (6 (N + M) + M N,)
+        Programme vector (:func:`sim.layout.nlp.pack`).
+    extra : sequence of ConstraintBuilder
+        Extra rows of the programme (e.g. the collision proxy of 3.22).
+
+    Returns
+    -------
+    objective : float
+    margins : dict of str to float
+        Smallest slack per group (m or rad); negative where violated.
+    """
     bases, pws, theta = unpack(problem, x)
     margins = layout_margins(problem, bases, pws, theta)
     for builder in extra:
@@ -82,9 +103,9 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     ----------
     problem : LayoutProblem
     starts : int, optional
-        Number of starts K (default ``problem.starts``): start 0 is the thesis's guess (4.2),
-        the others perturb it (:func:`sim.layout.start.perturbed_start`). The best valid
-        result (lowest criterion) wins.
+        Number of starts K (default ``problem.starts``), drawn by
+        :func:`sim.layout.start.start_points`: start 0 is the thesis's guess (4.2), the others
+        perturb it. The best valid result (lowest criterion; the first on ties) wins.
     seed : int, optional
         Seed of the multi-start rng (default ``problem.seed``).
     extra_constraints : sequence of ConstraintBuilder
@@ -111,7 +132,6 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     n_starts = problem.starts if starts is None else int(starts)
     if n_starts < 1:
         raise ValueError(f"Expected starts >= 1, got {n_starts}")
-    rng = np.random.default_rng(problem.seed if seed is None else seed)
     if nlp is None:
         say(f"building the programme ({problem.n_workpieces} workpieces x "
             f"{problem.n_hexapods} hexapods)")
@@ -119,15 +139,13 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
                         on_iteration=on_iteration)
     build_seconds = nlp.build_seconds
     say(f"built in {build_seconds:.3f} s: {nlp.n_x} variables, {nlp.n_rows} rows")
-    guess = thesis_guess(problem)
     t_solve = time.perf_counter()
     runs: list[dict[str, Any]] = []
-    for k in range(n_starts):
-        x0 = pack(*(guess if k == 0 else perturbed_start(problem, guess, rng)))
+    for k, x0 in enumerate(start_points(problem, n_starts, seed)):
         res = nlp.solve(x0)
-        obj, margins = _evaluate(problem, res["x"], nlp.extra_constraints)
+        obj, margins = objective_and_margins(problem, res["x"], nlp.extra_constraints)
         res.update(objective=obj, margins=margins, max_violation=max_violation(margins), x0=x0)
-        res["valid"] = res["return_status"] in _CONVERGED and \
+        res["valid"] = res["return_status"] in CONVERGED and \
             res["max_violation"] <= feasibility_tol
         runs.append(res)
         say(f"start {k + 1}/{n_starts}: {res['return_status']}, {res['iterations']} it, "
@@ -148,12 +166,12 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
             # from the start and from the end point of the least-violating run; IPOPT can stall
             # on the elastic programme when started at an infeasible end point
             tries = [nlp.elastic_solve(best["x0"])]
-            if tries[0]["return_status"] not in _CONVERGED:
+            if tries[0]["return_status"] not in CONVERGED:
                 tries.append(nlp.elastic_solve(best["x"]))
-            el = min(tries, key=lambda e: (e["return_status"] not in _CONVERGED,
+            el = min(tries, key=lambda e: (e["return_status"] not in CONVERGED,
                                            float(np.sum(e["slack"]))))
             total = float(np.sum(el["slack"]))
-            el_obj, el_margins = _evaluate(problem, el["x"], nlp.extra_constraints)
+            el_obj, el_margins = objective_and_margins(problem, el["x"], nlp.extra_constraints)
             el_viol = max_violation(el_margins)
             say(f"elastic: {el['return_status']}, total slack {total:.3e}, "
                 f"max violation {el_viol:.3e}")
@@ -165,11 +183,11 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
                         "return_status": best["return_status"]}
             else:
                 res = nlp.solve(el["x"])
-                obj, margins = _evaluate(problem, res["x"], nlp.extra_constraints)
+                obj, margins = objective_and_margins(problem, res["x"], nlp.extra_constraints)
                 viol = max_violation(margins)
                 say(f"restart from the elastic point: {res['return_status']}, "
                     f"max violation {viol:.2e}")
-                if res["return_status"] in _CONVERGED and viol <= feasibility_tol:
+                if res["return_status"] in CONVERGED and viol <= feasibility_tol:
                     status = "optimal"
                     res.update(objective=obj, margins=margins, max_violation=viol, valid=True)
                     best = res

@@ -1,4 +1,9 @@
-"""Initial guesses of the layout programme: the thesis's guess (4.2) and multi-start samples."""
+"""Initial guesses of the layout programme: the thesis's guess (4.2) and multi-start samples.
+
+:func:`start_points` draws the K start points of a multi-start; the serial solve
+(:func:`sim.layout.optimise.optimise`) and the parallel one (:mod:`sim.layout.multistart`) both
+call it, so the same seed gives the same points and the same best start.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,7 @@ from numpy.typing import NDArray
 
 from skills.rotations import pose_from_transform, transform_from_pose
 
+from .nlp import pack
 from .problem import LayoutProblem
 
 FloatArray = NDArray[np.float64]
@@ -90,3 +96,35 @@ def perturbed_start(problem: LayoutProblem, guess: tuple[FloatArray, FloatArray,
                           for k, b in enumerate(w.theta_bounds))
                 theta[j, i] = rng.uniform(lo, hi) if hi > lo else lo
     return bases, workpieces, theta
+
+
+def start_points(problem: LayoutProblem, starts: int, seed: int | None = None
+                 ) -> list[FloatArray]:
+    """The K start points of a multi-start, as programme vectors x (:func:`sim.layout.nlp.pack`).
+
+    Start 0 is :func:`thesis_guess` (4.2); starts 1..K-1 are :func:`perturbed_start` samples
+    drawn, in order, from one ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    problem : LayoutProblem
+    starts : int
+        K >= 1.
+    seed : int, optional
+        Seed of the rng (default ``problem.seed``).
+
+    Returns
+    -------
+    list of ndarray, each shape (6 (N + M) + M N,)
+
+    Raises
+    ------
+    ValueError
+        When ``starts < 1``.
+    """
+    if starts < 1:
+        raise ValueError(f"Expected starts >= 1, got {starts}")
+    rng = np.random.default_rng(problem.seed if seed is None else seed)
+    guess = thesis_guess(problem)
+    return [pack(*(guess if k == 0 else perturbed_start(problem, guess, rng)))
+            for k in range(starts)]

@@ -67,7 +67,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _skills_common import Goal, fmt, json_default  # noqa: E402
 
-from console.composition_search import EXAMPLE_SEARCH, preload, run_search  # noqa: E402
+from console.composition.search import EXAMPLE_SEARCH, preload, run_search  # noqa: E402
 from engine.parallel import LocalPool, TaskPool  # noqa: E402
 from sim.search import SearchSpec, heat_map_png, search_from_dict  # noqa: E402
 

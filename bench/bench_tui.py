@@ -130,7 +130,7 @@ def pty_figures(kind: str, presses: int) -> dict[str, Any]:
 
 def _start_load(home: Path) -> tuple[list[subprocess.Popen[bytes]], str]:
     """A layout job in a ``cell worker`` and a sequence in ``cell run`` (both detached)."""
-    from console.composition_jobs import submit_layout
+    from console.composition.layout import submit_layout
     from console.composition_tui import job_extras
     from engine.jobs import JobQueue
     from engine.store import SkillStore

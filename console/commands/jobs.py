@@ -102,13 +102,13 @@ def worker(home: str | None, once: bool, poll: float, lease: float, grace: float
     A long-running process of its own (systemd unit or tmux), not a child of a console:
     jobs keep running when an SSH session ends. SIGTERM stops it gracefully.
     """
-    from console import composition_jobs
+    from console.composition.jobs import registry
 
     logging.basicConfig(stream=sys.stderr, level=logging.DEBUG if verbose else logging.INFO,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         db = open_store(home).db
-        w = Worker(db, composition_jobs.registry(), make_executor(executor), poll,
+        w = Worker(db, registry(), make_executor(executor), poll,
                    lease=lease, grace=grace)
     except BadInput as exc:
         raise click.BadParameter(str(exc)) from None
@@ -127,9 +127,9 @@ def worker(home: str | None, once: bool, poll: float, lease: float, grace: float
 def layout_submit(problem: str, starts: int | None, seed: int | None, home: str | None,
                   as_json: bool) -> None:
     """Queue a layout optimisation of PROBLEM for `cell worker`; prints the job id."""
-    from console import composition_jobs
+    from console.composition.layout import submit_layout
 
-    job = composition_jobs.submit_layout(_queue(home), problem, starts=starts, seed=seed)
+    job = submit_layout(_queue(home), problem, starts=starts, seed=seed)
     emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
 
 

@@ -14,7 +14,7 @@ from typing import Any, NoReturn
 
 import click
 
-from console import composition_layout as comp
+from console.composition import layout as comp
 
 _BAD_INPUT = 2
 
@@ -205,3 +205,4 @@ def modular(workpieces: int, hexapods: int, seed: int, bases: str, box: float | 
 def headlights(collisions: bool) -> None:
     """Two headlight housings (X07, X82) on three hexapods (4.2.3)."""
     click.echo(comp.example_headlights_yaml(collisions=collisions), nl=False)
+

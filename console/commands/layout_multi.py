@@ -98,18 +98,19 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
     \b
     Prints one line per finished start on stderr (start k/K: status, objective, violation,
     seconds), then a table, or with --json: status,
-    best_start (0-based index into runs), objective, x, runs, pool, workers, wall.
+    best_start (0-based index into runs), objective, x, runs, solution (the best start's
+    layout, as --out writes it), pool, workers, wall.
     Exit codes: 0 a valid layout, 1 no valid start, 2 bad input.
     """
-    from console import composition_layout_multi as comp
-    from console.composition_layout_pool import multistart as run_multistart
+    from console.composition import layout as comp
+    from engine.operations.layout_jobs import LAYOUT_MULTISTART
 
     params, label = comp.multistart_params(problem, starts=starts, seed=seed, cluster=cluster,
                                            workers=workers)
     if submit:
         from .jobs import _queue
 
-        job = _queue(home).submit("layout_multistart", params, label=label)
+        job = _queue(home).submit(LAYOUT_MULTISTART, params, label=label)
         emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
         return
     k = int(params["starts"])
@@ -125,18 +126,16 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
     pool = make_pool(cluster, workers)
     t0 = time.perf_counter()
     try:
-        doc = run_multistart({"problem": params["problem"], "source": params["source"]},
-                             starts=k, seed=params["seed"], pool=pool, on_result=progress)
+        doc = comp.multistart(params, pool, on_result=progress)
     finally:
         pool.close()
     doc.update(problem=label, pool=pool.name, workers=pool.n_workers,
                wall=time.perf_counter() - t0, out=None)
     if out:
-        solution = comp.solution_from_multistart(params, doc)
-        if solution is None:
+        if doc["solution"] is None:
             note(f"no valid start: {out} not written")
         else:
-            Path(out).write_text(solution.to_json() + "\n", encoding="utf-8")
+            Path(out).write_text(comp.solution_json(doc["solution"]) + "\n", encoding="utf-8")
             doc["out"] = out
     emit(doc, as_json, lambda: _print_multistart(doc))
     if doc["best_start"] is None:
@@ -214,15 +213,15 @@ def batch(problems: tuple[str, ...], starts: int | None, seed: int | None,
     results[i] = the solution mapping or {"error": ...}, names, files, pool).
     Exit codes: 0 a valid layout for every problem, 1 not for some, 2 bad input.
     """
-    from console import composition_layout_multi as comp
-    from console.composition_layout_pool import solve_batch
+    from console.composition import layout as comp
+    from engine.operations.layout_jobs import LAYOUT_BATCH
 
     params, label = comp.batch_params(list(problems), starts=starts, seed=seed,
                                       cluster=cluster, workers=workers)
     if submit:
         from .jobs import _queue
 
-        job = _queue(home).submit("layout_batch", params, label=label)
+        job = _queue(home).submit(LAYOUT_BATCH, params, label=label)
         emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
         return
     names = [Path(p).name for p in problems]
@@ -241,7 +240,7 @@ def batch(problems: tuple[str, ...], starts: int | None, seed: int | None,
     pool = make_pool(cluster, workers)
     t0 = time.perf_counter()
     try:
-        doc = solve_batch(params["problems"], pool=pool, on_result=progress)
+        doc = comp.solve_batch(params, pool, on_result=progress)
     finally:
         pool.close()
     files: list[str | None] = [None] * n

@@ -21,7 +21,7 @@ def _print(doc: dict[str, Any]) -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    from console.composition_search import failure_legend, heat_map_text
+    from console.composition.search import failure_legend, heat_map_text
 
     con = Console()
     table = Table(title=f"layout search {doc['search']}: {doc['sequence']}, moving "
@@ -72,13 +72,14 @@ def search(search_file: str, cluster: str | None, workers: int | None, plot: str
            submit: bool, home: str | None, as_json: bool) -> None:
     """Move a component over a grid of placements, simulate SEARCH_FILE's sequence at each,
     compare cycle time and the total sum of torques (thesis 3.2.2, (3.24))."""
-    from console import composition_search as comp
+    from console.composition import search as comp
+    from engine.operations.layout_jobs import LAYOUT_SEARCH
 
     spec = comp.load_search(search_file)
     if submit:
         from .jobs import _queue
 
-        job = _queue(home).submit("layout_search", comp.submit_params(spec, cluster, workers),
+        job = _queue(home).submit(LAYOUT_SEARCH, comp.search_params(spec, cluster, workers),
                                   label=spec.name)
         emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
         return
@@ -89,7 +90,11 @@ def search(search_file: str, cluster: str | None, workers: int | None, plot: str
         state = "ok" if v.get("ok") else f"failed: {v.get('reason') or r.error}"
         click.echo(f"placement {r.index + 1}/{n} {spec.offsets[r.index]}: {state}", err=True)
 
-    doc = comp.run_search(spec, cluster=cluster, workers=workers, on_result=progress)
+    pool = comp.search_pool(cluster, workers)
+    try:
+        doc = comp.run_search(spec, pool, on_result=progress)
+    finally:
+        pool.close()
     if plot:
         doc["plot"] = str(comp.heat_map_png(doc, plot))
     emit(doc, as_json, lambda: _print(doc))
@@ -100,6 +105,6 @@ def search(search_file: str, cluster: str | None, workers: int | None, plot: str
 @click.command("search")
 def example_search() -> None:
     """A small layout search: 3 x 3 tool-rack placements, fastening a screw (screw_side)."""
-    from console.composition_search import EXAMPLE_SEARCH
+    from console.composition.search import EXAMPLE_SEARCH
 
     click.echo(EXAMPLE_SEARCH, nl=False)

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from numpy.typing import NDArray
 
 from .geometry_shapes import (
@@ -175,3 +176,9 @@ def headlights_problem(*, collisions: bool = True) -> dict[str, Any]:
         "constraints": constraints,
         "solver": {"starts": 1, "seed": 0, "max_iterations": 500},
     }
+
+
+def headlights_yaml(*, collisions: bool = True) -> str:
+    """YAML text of :func:`headlights_problem` (``cell layout example headlights``)."""
+    return yaml.safe_dump(headlights_problem(collisions=collisions), sort_keys=False,
+                          default_flow_style=None, width=100)

@@ -280,6 +280,14 @@ def _workpiece(w: Any, key: str, n: int, base_dir: Path | None) -> WorkpieceSpec
         mesh=mesh_path, boxes=tuple(boxes))
 
 
+def problem_from_doc(doc: dict[str, Any]) -> LayoutProblem:
+    """The problem of a document ``{"problem": mapping, "source": path or None}`` (how a
+    problem travels in job parameters and pool tasks; ``source`` resolves relative mesh
+    paths)."""
+    source = doc.get("source")
+    return problem_from_dict(doc["problem"], source=Path(source) if source else None)
+
+
 def load_problem(path: str | Path) -> LayoutProblem:
     """Read and validate a YAML problem file.
 

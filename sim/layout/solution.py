@@ -23,6 +23,8 @@ from numpy.typing import NDArray
 from .errors import ProblemError
 
 FloatArray = NDArray[np.float64]
+#: Largest margin violation (m or rad) of a valid layout (the optimiser's default tolerance).
+FEASIBILITY_TOL = 1e-8
 Status = Literal["optimal", "infeasible", "iteration_limit"]
 STATUSES = ("optimal", "infeasible", "iteration_limit")
 
@@ -79,8 +81,8 @@ class LayoutSolution:
 
     @property
     def valid(self) -> bool:
-        """True when the layout is optimal and every margin holds to 1e-8."""
-        return self.status == "optimal" and self.max_violation <= 1e-8
+        """True when the layout is optimal and every margin holds to :data:`FEASIBILITY_TOL`."""
+        return self.status == "optimal" and self.max_violation <= FEASIBILITY_TOL
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types; :meth:`from_dict` round-trips exactly."""

@@ -51,7 +51,30 @@ import yaml
 
 from engine.errors import BadInput
 
-__all__ = ["COMPONENTS", "TEACH", "SearchSpec", "load_search", "placed_config", "search_from_dict"]
+__all__ = ["COMPONENTS", "EXAMPLE_SEARCH", "TEACH", "SearchSpec", "load_search", "placed_config",
+           "search_from_dict"]
+
+#: The example search file (``cell layout example search``): the tool rack over a 3 x 3 grid
+#: while the robot fastens a screw with the screwdriver it takes from the rack
+#: (``screw_side``); pick and place follow the slots where they are, so cycle time and the
+#: torque sum change with the rack's placement in both x and y, and the placement the arm
+#: cannot serve fails with its reason (Fig. 3.5).
+EXAMPLE_SEARCH = """\
+# Layout search in simulation (thesis 3.2.2, Fig. 3.5): move the tool rack over a 3 x 3 grid,
+# fasten one screw on the round part at every placement (take the screwdriver from the rack,
+# screw, put it back) and compare cycle time and the total sum of torques (3.24). The rack's
+# slots are read from the cell at run time, so the robot program follows the rack; placements
+# the arm cannot serve fail with the reason (e.g. the path leaves the arm's reach).
+search: tool-rack
+sequence: screw_side
+parameters: {index: 0}
+component: tool_rack             # robot_base | tool_rack | hexapods | trolley:<name>
+grid:
+  x: {from: -0.3, to: 0.3, step: 0.3}    # rack offset along world x (m), toward the robot: +
+  y: {from: -0.1, to: 0.1, step: 0.1}    # rack offset along world y (m)
+seed: 0
+teach: once                      # the taught skills (home, screw pose) do not depend on the rack
+"""
 
 #: Components a search can move (``trolley:<name>`` for a part trolley).
 COMPONENTS = ("robot_base", "tool_rack", "hexapods", "trolley:<name>")

@@ -140,10 +140,12 @@ def test_killed_worker_job_is_requeued_and_finishes_exactly_once(
     assert {r["attempt"] for r in queue.progress_history(job_id)} == {1, 2}
     result = queue.result(job_id)
     assert result["status"] == "optimal" and job.summary and job.summary["valid"] is True
-    from console.composition_jobs import layout_job_problem, layout_job_solution
+    from sim.layout.problem import problem_from_doc
+    from sim.layout.solution import LayoutSolution
 
-    solution = layout_job_solution(queue, job_id)
-    assert solution.valid and layout_job_problem(queue, job_id).n_hexapods == len(solution.bases)
+    solution = LayoutSolution.from_dict(result)
+    assert solution.valid and problem_from_doc(queue.params(job_id)).n_hexapods == \
+        len(solution.bases)
 
     # the warm worker picks a new job up within a second
     latencies = []

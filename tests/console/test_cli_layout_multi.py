@@ -10,7 +10,7 @@ import yaml
 from click.testing import CliRunner
 
 from console.cli import cell
-from console.composition_layout import example_headlights_yaml, example_modular_yaml
+from console.composition.layout import example_headlights_yaml, example_modular_yaml
 from engine.jobs import JobQueue
 from engine.store import SkillStore
 from sim.layout.optimise import optimise

@@ -9,11 +9,11 @@ import yaml
 from click.testing import CliRunner
 
 from console.cli import cell
-from console.composition_layout import example_modular_yaml
-from console.composition_layout_pool import multistart, solve_batch
+from console.composition.layout import example_modular_yaml
 from engine.jobs import JobQueue
-from engine.parallel import LocalPool
+from engine.parallel import LocalPool, warm
 from engine.store import SkillStore
+from sim.layout.multistart import multistart, solve_batch
 from sim.layout.optimise import optimise
 from sim.layout.problem import problem_from_dict
 
@@ -78,9 +78,10 @@ def test_parallel_multistart_equals_serial_and_batch() -> None:
                                             min_base_distance=0.28))
     serial = optimise(problem_from_dict(d), starts=4, seed=3)
     with LocalPool(2) as pool:
-        par = multistart({"problem": d, "source": None}, starts=4, seed=3, pool=pool)
+        par = multistart({"problem": d, "source": None}, starts=4, seed=3, map_fn=pool.map,
+                         cache=warm)
         batch = solve_batch([{"problem": d, "source": None, "starts": 2, "seed": 1}] * 2,
-                            pool=pool)
+                            map_fn=pool.map)
     assert par["status"] == "optimal" and par["objective"] == serial.objective
     assert [r["objective"] for r in par["runs"]] == [s["objective"] for s in serial.starts]
     assert [r["status"] for r in batch["results"]] == ["optimal", "optimal"]

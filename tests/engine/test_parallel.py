@@ -108,7 +108,7 @@ def test_a_search_gives_the_same_results_on_every_pool(pool: TaskPool) -> None:
     """Two placements of the example search on this pool equal the in-process evaluation."""
     import yaml
 
-    from console.composition_search import EXAMPLE_SEARCH, evaluate_placement, run_search
+    from console.composition.search import EXAMPLE_SEARCH, evaluate_placement, run_search
     from sim.search import search_from_dict
 
     d = yaml.safe_load(EXAMPLE_SEARCH)

@@ -10,7 +10,7 @@ import pybullet as p
 import pytest
 import yaml
 
-from console.composition_search import EXAMPLE_SEARCH, evaluate_placement, run_search
+from console.composition.search import EXAMPLE_SEARCH, evaluate_placement, run_search
 from engine.errors import BadInput
 from engine.parallel import LocalPool
 from sim.cell.config import default_config_dict, parse_config

@@ -15,6 +15,9 @@ from typing import Any, NoReturn
 import click
 
 from console.composition import layout as comp
+from engine.operations import layouts
+
+from ._common import data_command, emit, open_store
 
 _BAD_INPUT = 2
 
@@ -206,3 +209,22 @@ def headlights(collisions: bool) -> None:
     """Two headlight housings (X07, X82) on three hexapods (4.2.3)."""
     click.echo(comp.example_headlights_yaml(collisions=collisions), nl=False)
 
+
+@layout.command()
+@click.argument("job_id", metavar="JOB")
+@data_command
+def accept(job_id: str, home: str | None, as_json: bool) -> None:
+    """Make the layout JOB found the cell's (a layout job, or a multi-start's best start).
+
+    The layout is stored as a new version of the cell's accepted layout in the workspace's
+    store (earlier versions are kept); cell.yaml is not changed. The cell server builds the
+    hexapods from it when it next starts. Exit codes: 0 accepted, 2 the job holds no valid
+    layout, 3 no such job or no result.
+    """
+    done = layouts.accept_job(open_store(home), job_id)
+    emit({"accepted": {"version": done.version, "job": done.job, "kind": done.kind,
+                       "label": done.label, "accepted_by": done.accepted_by,
+                       "accepted_at": done.accepted_at}}, as_json,
+         lambda: click.echo(f"layout of job {done.job} accepted as version {done.version} "
+                            "(the cell server builds the hexapods from it when it next "
+                            "starts)"))

@@ -23,13 +23,18 @@ value ``builtin`` means the shipped headlight example.
 API
 ---
 ``default_config_dict() -> dict``; ``parse_config(d, base_dir=None) -> CellConfig``;
-``load_config(path) -> CellConfig``; ``config_yaml(d) -> str``; ``CellConfig.to_dict()``.
+``load_config(path) -> CellConfig``; ``config_yaml(d) -> str``; ``CellConfig.to_dict()``;
+``with_solution(cfg, solution, folder) -> CellConfig`` (the hexapods placed from a layout
+solution other than ``hexapods.solution``, e.g. the accepted one in the store).
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
+import hashlib
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -355,3 +360,60 @@ def load_config(path: str | Path) -> CellConfig:
     except yaml.YAMLError as exc:
         raise BadInput(f"{file}: not valid YAML ({exc})") from None
     return parse_config(data, file.parent)
+
+
+def with_solution(cfg: CellConfig, solution: dict[str, Any], folder: str | Path) -> CellConfig:
+    """``cfg`` with the hexapods placed from ``solution`` instead of ``hexapods.solution``.
+
+    The cell reads its layout from a file, so the solution is written to
+    ``folder/layout-<sha256 of its JSON, 16 hex>.json`` (the same solution is the same file;
+    ``folder`` is created) and ``hexapods.solution`` of the returned config names that file.
+    ``cfg`` itself, and the ``cell.yaml`` it came from, are unchanged.
+
+    Parameters
+    ----------
+    cfg : CellConfig
+    solution : dict
+        A layout solution mapping (:meth:`sim.layout.solution.LayoutSolution.to_dict`), for
+        the hexapods of ``cfg``'s layout problem (``hexapods.problem``).
+    folder : str or Path
+        Where the solution file goes (e.g. the workspace's state folder).
+
+    Raises
+    ------
+    BadInput
+        The mapping is not a layout solution, names other hexapods than the problem, or lacks
+        the current workpiece (``hexapods.workpiece``).
+    """
+    from sim.layout.errors import LayoutError
+    from sim.layout.problem import load_problem
+    from sim.layout.solution import LayoutSolution
+
+    try:
+        parsed = LayoutSolution.from_dict(solution)
+    except LayoutError as exc:
+        raise _fail("hexapods.solution", f"expected a layout solution, got one with {exc}"
+                    ) from None
+    try:
+        problem = load_problem(cfg.problem_path)
+    except LayoutError as exc:
+        raise _fail("hexapods.problem", str(exc)) from None
+    names = [h.name for h in problem.hexapods]
+    if parsed.hexapod_names != names:
+        raise _fail("hexapods.solution", f"the layout places hexapods {parsed.hexapod_names} "
+                                         f"but the problem {cfg.problem_path.name} has {names}; "
+                                         "accept a layout of this cell's problem")
+    workpiece = cfg.section("hexapods")["workpiece"]
+    if workpiece not in parsed.workpiece_names:
+        raise _fail("hexapods.workpiece", f"expected one of the layout's workpieces "
+                                          f"{parsed.workpiece_names}, got {workpiece!r}")
+    text = parsed.to_json() + "\n"
+    path = Path(folder) / f"layout-{hashlib.sha256(text.encode()).hexdigest()[:16]}.json"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    raw = cfg.to_dict()
+    raw["hexapods"]["solution"] = str(path.absolute())
+    return dataclasses.replace(cfg, raw=raw, solution_path=path.absolute())

@@ -110,3 +110,38 @@ def test_solve_writes_a_plot(tmp_path: Path) -> None:
     code, _, err = _run("solve", str(_example(tmp_path)), "--plot", str(png))
     assert code == 0, err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_accept_stores_the_layout_of_a_job_and_refuses_a_batch(tmp_path: Path) -> None:
+    """`cell layout accept JOB`: a new version of the cell's layout in the store (the same use
+    case as the Jobs screen's accept); cell.yaml is not written."""
+    from engine.jobs import JobQueue
+    from engine.operations.layouts import accepted
+    from engine.store import SkillStore
+
+    problem = _example(tmp_path)
+    sol = tmp_path / "solution.json"
+    code, _, err = _run("solve", str(problem), "--out", str(sol))
+    assert code == 0, err
+    home = tmp_path / "home"
+    store = SkillStore(home / "store")
+    queue = JobQueue(store.db)
+    ids = []
+    for kind, result in (("layout", json.loads(sol.read_text())),
+                         ("layout_batch", {"problems": 1, "results": []})):
+        ids.append(queue.submit(kind, {"problem": {}}, label="problem.yaml").id)
+        claim = queue.pick("test-worker")
+        assert claim is not None
+        queue.finish(claim, "succeeded", result=result)
+    res = CliRunner().invoke(cell, ["layout", "accept", ids[0], "--json", "--home", str(home)])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)["accepted"]
+    assert (doc["version"], doc["job"], doc["kind"]) == (1, ids[0], "layout")
+    assert accepted(store) == (1, json.loads(sol.read_text()))
+    human = CliRunner().invoke(cell, ["layout", "accept", ids[0], "--home", str(home)])
+    assert human.exit_code == 0 and "accepted as version 2" in human.stdout
+    for job, code in ((ids[1], 2), ("j-none", 3)):
+        bad = CliRunner().invoke(cell, ["layout", "accept", job, "--home", str(home)])
+        assert bad.exit_code == code, bad.output
+        assert len(bad.stderr.strip().splitlines()) == 1
+    assert not (home / "cell.yaml").exists()

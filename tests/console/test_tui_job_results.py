@@ -1,5 +1,5 @@
 """The Jobs screen shows the result of every job kind, and accepts only a single layout (a
-batch or a search holds none; a multi-start holds its best start's)."""
+batch or a search holds none; a multi-start holds its best start's) into the store."""
 
 from __future__ import annotations
 
@@ -9,12 +9,13 @@ from typing import Any
 from _tui_helpers import fake_app, run, settle, until
 
 from console.tui.screens.dialogs import ConfirmDialog
-from console.tui.screens.jobs import JobsScreen, job_solution, result_view
+from console.tui.screens.jobs import JobsScreen, result_view
 from console.tui.widgets.job_table import JobTable
 from engine.jobs import JobQueue
+from engine.operations.layouts import accepted, current, job_solution
 
 SOLUTION = {"status": "optimal", "hexapods": [{"name": "H1", "base": [0.5, 0.2, 0, 0, 0, 0]}],
-            "margins": {"legs": 0.01}}
+            "margins": {"legs": 0.01}, "max_violation": 0.0}
 MULTI = {"status": "optimal", "starts": 4, "best_start": 2, "objective": 0.25,
          "solution": SOLUTION, "runs": []}
 BATCH = {"problems": 2, "results": [{"status": "optimal", "objective": 0.3,
@@ -48,12 +49,11 @@ def _finish(queue: JobQueue, kind: str, result: dict[str, Any]) -> str:
 
 
 def test_accept_takes_a_multistart_solution_and_refuses_a_batch(tmp_path: Path) -> None:
-    accepted: list[Any] = []
-    extras = {"accept_layout": lambda ws, job_id, result: accepted.append(result) or "ok"}
-    app = fake_app(tmp_path, cell_factory=None, extras=extras)
-    queue = JobQueue(app.ctx.store.db)
+    app = fake_app(tmp_path, cell_factory=None)
+    store = app.ctx.store
+    queue = JobQueue(store.db)
     _finish(queue, "layout_batch", BATCH)
-    _finish(queue, "layout_multistart", MULTI)
+    multi = _finish(queue, "layout_multistart", MULTI)
 
     async def go() -> None:
         async with app.run_test(size=(80, 24)) as pilot:
@@ -69,8 +69,10 @@ def test_accept_takes_a_multistart_solution_and_refuses_a_batch(tmp_path: Path) 
             await pilot.press("a")
             await until(pilot, lambda: isinstance(app.screen, ConfirmDialog))
             await pilot.press("y")
-            await settle(pilot)
-            assert accepted == [SOLUTION]
+            await until(pilot, lambda: accepted(store) is not None, what="the accept")
+            assert accepted(store) == (1, SOLUTION)
+            layout = current(store)
+            assert layout is not None and (layout.job, layout.kind) == (multi, "layout_multistart")
             table.move_cursor(row=1)                  # the batch
             await pilot.press("v")
             await settle(pilot)
@@ -78,6 +80,6 @@ def test_accept_takes_a_multistart_solution_and_refuses_a_batch(tmp_path: Path) 
             await pilot.press("a")
             await settle(pilot)
             assert not isinstance(app.screen, ConfirmDialog)
-            assert accepted == [SOLUTION]             # nothing more was accepted
+            assert accepted(store) == (1, SOLUTION)   # nothing more was accepted
 
     run(go())

@@ -17,13 +17,14 @@ from console.tui.widgets.device_table import DeviceTable
 from console.tui.widgets.halfblock_image import HalfblockImage, halfblock_lines
 from console.tui.widgets.job_table import JobTable, bar
 from engine.jobs import JobQueue
+from engine.operations.layouts import accepted, history
 
-RESULT = {"status": "ok", "hexapods": [{"name": "H1", "base": [0.5, 0.2, 0.0, 0, 0, 0.1]},
-                                       {"name": "H2", "base": [0.5, -0.2, 0.0, 0, 0, 0.0]}],
-          "workpieces": [], "margins": {"legs": 0.012}}
+RESULT = {"status": "optimal", "hexapods": [{"name": "H1", "base": [0.5, 0.2, 0.0, 0, 0, 0.1]},
+                                            {"name": "H2", "base": [0.5, -0.2, 0.0, 0, 0, 0.0]}],
+          "workpieces": [], "margins": {"legs": 0.012}, "max_violation": 0.0}
 
 
-def _extras(accepted: list[Any]) -> dict[str, Any]:
+def _extras() -> dict[str, Any]:
     def submit(queue: JobQueue, path: str) -> Any:
         return queue.submit("layout", {"problem": {}, "source": path}, label=Path(path).name)
 
@@ -32,18 +33,13 @@ def _extras(accepted: list[Any]) -> dict[str, Any]:
 
         mpimg.imsave(out, np.full((20, 30, 3), 0.5))
 
-    def accept(ws: Any, job_id: str, result: dict[str, Any]) -> str:
-        accepted.append((job_id, result))
-        return f"accepted {job_id}"
-
-    return {"submit_layout": submit, "plot_layout": plot, "accept_layout": accept,
-            "default_problem": "cell-a.yaml"}
+    return {"submit_layout": submit, "plot_layout": plot, "default_problem": "cell-a.yaml"}
 
 
 def test_submit_progress_cancel_result_accept(tmp_path: Path) -> None:
-    accepted: list[Any] = []
-    app = fake_app(tmp_path, cell_factory=None, extras=_extras(accepted))
-    queue = JobQueue(app.ctx.store.db)
+    app = fake_app(tmp_path, cell_factory=None, extras=_extras())
+    store = app.ctx.store
+    queue = JobQueue(store.db)
 
     async def go() -> None:
         async with app.run_test(size=(80, 24)) as pilot:
@@ -75,8 +71,9 @@ def test_submit_progress_cancel_result_accept(tmp_path: Path) -> None:
             await pilot.press("a")
             await until(pilot, lambda: isinstance(app.screen, ConfirmDialog))
             await pilot.press("y")
-            await settle(pilot)
-            assert accepted and accepted[0][1] == RESULT
+            await until(pilot, lambda: accepted(store) is not None, what="the accept")
+            assert accepted(store) == (1, RESULT)
+            assert [(v.version, v.job) for v in history(store)] == [(1, claim.job_id)]
             # a second job, queued, cancelled from the console
             queue.submit("layout", {"problem": {}}, label="b.yaml")
             await until(pilot, lambda: len(table.jobs) == 2)

@@ -3,8 +3,9 @@ iteration, objective and constraint violation), cancel, show the result (base po
 margins, and the layout plot) and accept a solution into the cell.
 
 Jobs run in ``cell worker`` processes (never in the console); this screen only reads and writes
-the job queue in the store (:class:`engine.jobs.JobQueue`). The composition root provides
-``extras["submit_layout"]``, ``extras["plot_layout"]`` and ``extras["accept_layout"]``.
+the job queue in the store (:class:`engine.jobs.JobQueue`). Accepting a layout is the engine's
+use case (:func:`engine.operations.layouts.accept_job`, also ``cell layout accept JOB``). The
+composition root provides ``extras["submit_layout"]`` and ``extras["plot_layout"]``.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from textual.widgets import DataTable, Footer, Header, ProgressBar, Static
 
 from engine.errors import EngineError
 from engine.jobs import Job, JobQueue
+from engine.operations.layouts import accept_job, job_solution
 
 from ..widgets.halfblock_image import HalfblockImage
 from ..widgets.job_table import JobTable
@@ -47,17 +49,6 @@ def result_rows(result: dict[str, Any]) -> list[tuple[str, ...]]:
 
 def _num(v: Any, spec: str = ".4g") -> str:
     return "-" if v is None else format(float(v), spec)
-
-
-def job_solution(kind: str, result: dict[str, Any]) -> dict[str, Any] | None:
-    """The layout solution a job produced (the one "accept" would install), None when its
-    result is not one layout (a batch, a search, a multi-start with no valid start)."""
-    if kind == "layout":
-        return result
-    if kind == "layout_multistart":
-        sol = result.get("solution")
-        return sol if isinstance(sol, dict) else None
-    return None
 
 
 def result_view(kind: str, result: dict[str, Any]) -> list[tuple[str, ...]]:
@@ -287,20 +278,25 @@ class JobsScreen(Screen[None]):
             self.notify("show the result of a layout job first (v): batches and searches "
                         "hold no single layout to accept", severity="warning")
             return
-        accept = self.console.ctx.extras.get("accept_layout")
-        if accept is None:
-            self.notify("this console cannot change the cell's layout", severity="error")
-            return
-        job_id, result = self.result_job, self.result
+        job_id = self.result_job
 
         def answered(yes: bool | None) -> None:
             if yes:
-                try:
-                    self.notify(str(accept(self.console.ctx.workspace, job_id, result)))
-                except (EngineError, OSError) as exc:
-                    self.notify(f"not accepted: {exc}", severity="error")
+                self._accept(job_id)
 
         self.app.push_screen(ConfirmDialog("Accept this layout?",
                                            f"Place the hexapods of the cell as job {job_id} "
-                                           "found (cell.yaml; the simulated cell uses it when "
-                                           "the console restarts)."), answered)
+                                           "found (a new version of the cell's layout; the "
+                                           "cell server uses it when it next starts)."),
+                             answered)
+
+    @work(thread=True, group="jobs-op", exit_on_error=False)
+    def _accept(self, job_id: str) -> None:
+        try:
+            done = accept_job(self.console.ctx.store, job_id)
+        except (EngineError, OSError) as exc:
+            self.app.call_from_thread(self.notify, f"not accepted: {exc}", severity="error")
+            return
+        self.app.call_from_thread(self.notify, f"layout of job {done.job} accepted as version "
+                                  f"{done.version} (the cell server uses it when it next "
+                                  "starts)")

@@ -49,14 +49,7 @@ CONSOLE_ONLY = frozenset({"textual", "textual_plotext", "rich", "click"})
 
 #: Modules that break a rule today and whose fix is another part of issue 12, with that part.
 #: Each is a strict xfail: once fixed the test passes, fails as XPASS, and the entry must go.
-KNOWN_VIOLATIONS: dict[str, str] = {
-    "console.composition_layout": "layout part: moves to console/composition/layout.py",
-    "console.composition_layout_multi": "layout part: moves to console/composition/",
-    "console.composition_layout_pool": "layout part: multi-start moves to sim/layout "
-                                       "(imports sim.layout.optimise._CONVERGED, _evaluate)",
-    "console.composition_jobs": "layout part: moves to console/composition/jobs.py",
-    "console.composition_search": "layout part: moves to console/composition/search.py",
-}
+KNOWN_VIOLATIONS: dict[str, str] = {}
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,10 @@ from typing import TYPE_CHECKING, Literal, cast
 
 from engine.capabilities import Closeable, Persistable
 from engine.fake import default_fake_cell
+from engine.operations import layouts
 from engine.ports import Cell
 from engine.remote import RemoteCell, connect, hold_cell
+from engine.store import SkillStore
 from engine.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -31,7 +33,9 @@ CELL_KINDS: tuple[CellKind, ...] = ("sim", "fake")
 def open_cell(ws: Workspace, owner: str = "a cell command") -> SimCell:
     """The simulated cell of the workspace, in its saved state.
 
-    The calling process becomes the owner of the workspace's cell until the cell is closed
+    The hexapods stand where the operator's accepted layout puts them
+    (:func:`engine.operations.layouts.accepted`), else where ``cell.yaml`` says. The calling
+    process becomes the owner of the workspace's cell until the cell is closed
     (:func:`engine.remote.hold_cell`): a second process that tries -- another command, or a
     cell server -- gets :class:`~engine.errors.CellBusy` naming ``owner``, instead of moving a
     second copy of the cell and overwriting the saved state.
@@ -39,7 +43,8 @@ def open_cell(ws: Workspace, owner: str = "a cell command") -> SimCell:
     from sim.cell.persistence import CellFiles
 
     files = CellFiles(ws.root)
-    config = files.load_config()
+    layout = layouts.accepted(SkillStore(ws.store_dir))
+    config = files.load_config(None if layout is None else layout[1])
     lock = hold_cell(ws.root, owner)
     try:
         cell = files.build_cell(config)

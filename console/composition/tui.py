@@ -11,7 +11,6 @@ uses the fake cell and says so in its title.
 from __future__ import annotations
 
 import importlib.util
-import json
 import os
 import sys
 from collections.abc import Callable
@@ -19,8 +18,6 @@ from functools import partial
 from importlib.resources import files
 from pathlib import Path
 from typing import Any, cast
-
-import yaml
 
 from engine.fake import default_fake_cell
 from engine.ports import Cell
@@ -56,38 +53,13 @@ def console_cell(ws: Workspace, kind: str | None = None
     return served_cell_factory(ws.root), render_cell, "simulated cell"
 
 
-def accept_layout(ws: Workspace, job_id: str, result: dict[str, Any]) -> str:
-    """Make a layout job's solution the cell's: write it to ``<ws>/layouts/JOB.json`` and point
-    ``hexapods.solution`` of ``<ws>/cell.yaml`` at it (the cell uses it when it is next
-    built). Returns what was done, for the operator.
-
-    Kept as it was until :mod:`engine.operations.layouts` (the layout part of issue 12)
-    replaces it: a use case, not wiring.
-    """
-    from sim.cell.config import config_yaml
-
-    layouts = ws.root / "layouts"
-    layouts.mkdir(parents=True, exist_ok=True)
-    path = layouts / f"{job_id}.json"
-    path.write_text(json.dumps(result, indent=1), encoding="utf-8")
-    config = ws.root / "cell.yaml"
-    if not config.is_file():
-        config.write_text(config_yaml(), encoding="utf-8")
-    data = yaml.safe_load(config.read_text(encoding="utf-8")) or {}
-    data.setdefault("hexapods", {})["solution"] = str(path.relative_to(ws.root))
-    tmp = config.with_suffix(".yaml.tmp")
-    tmp.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
-    os.replace(tmp, config)
-    return f"layout of job {job_id} accepted: {path.name} in cell.yaml (restart to rebuild)"
-
-
 def job_extras(kind: str) -> dict[str, Any]:
     """Services of the Jobs and Sequences screens (layout jobs need :mod:`sim`)."""
-    from ..composition_jobs import submit_layout
+    from .layout import submit_layout
 
     return {"submit_layout": submit_layout,
             "plot_layout": partial(plot_layout_in_process, command=PLOT_LAYOUT_COMMAND),
-            "accept_layout": accept_layout, "default_problem": str(DEFAULT_PROBLEM),
+            "default_problem": str(DEFAULT_PROBLEM),
             "run_cell": "fake" if kind.startswith("fake") else "sim"}
 
 

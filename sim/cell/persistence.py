@@ -7,11 +7,19 @@ Each ``cell sim ...`` command is a fresh process, so the cell lives in files of 
   arm, tool changer, tools, workpiece), read when the cell is built and rewritten atomically
   by whoever owns the cell (after every command, periodically by the cell server);
 * ``frames.json`` -- the calibrated component frames (:class:`~sim.cell.devices.frames.
-  SimFrames` writes it itself).
+  SimFrames` writes it itself);
+* ``layouts/layout-<hash>.json`` -- the operator's accepted layout (kept in the store,
+  :mod:`engine.operations.layouts`) as the file the cell reads it from.
+
+The saved state records which layout file placed the hexapods (``"layout"``). When the cell is
+next built with another layout (one was accepted since), the plates of the saved state belong
+to bases that moved: the hexapods are then built at the new layout's pose of the saved
+workpiece and the rest of the state (rail, table, arm, latch, tools) is restored.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,12 +29,13 @@ from engine.capabilities import Persistable
 from engine.errors import BadInput
 
 from .cell import SimCell, make_sim_cell
-from .config import CellConfig, config_yaml, load_config
+from .config import CellConfig, config_yaml, load_config, with_solution
 from .devices.frames import write_json_atomic
 
 CELL_FILE = "cell.yaml"
 STATE_FILE = "sim_state.json"
 FRAMES_FILE = "frames.json"
+LAYOUTS_FOLDER = "layouts"
 
 
 @dataclass(frozen=True)
@@ -66,12 +75,20 @@ class CellFiles:
         self.state.unlink(missing_ok=True)
         return wrote
 
-    def load_config(self) -> CellConfig:
-        """The parsed ``cell.yaml``; BadInput naming ``cell init`` when there is none."""
+    def load_config(self, layout: dict[str, Any] | None = None) -> CellConfig:
+        """The parsed ``cell.yaml``; BadInput naming ``cell init`` when there is none.
+
+        ``layout`` (a layout solution mapping, the operator's accepted layout) places the
+        hexapods instead of ``cell.yaml``'s ``hexapods.solution``
+        (:func:`sim.cell.config.with_solution`; BadInput when it does not fit the cell).
+        """
         if not self.config.exists():
             raise BadInput(f"no {CELL_FILE} in {self.root}; run 'cell init --home {self.root}' "
                            "first")
-        return load_config(self.config)
+        cfg = load_config(self.config)
+        if layout is not None:
+            cfg = with_solution(cfg, layout, self.root / LAYOUTS_FOLDER)
+        return cfg
 
     def load_state(self) -> dict[str, Any] | None:
         """The saved state (None when there is none; BadInput when it is not JSON)."""
@@ -85,12 +102,34 @@ class CellFiles:
         return state
 
     def save_state(self, cell: Persistable) -> Path:
-        """Write the cell's state atomically."""
-        write_json_atomic(self.state, cell.sim_state())
+        """Write the cell's state atomically, with the layout file that placed its hexapods."""
+        state = cell.sim_state()
+        if isinstance(cell, SimCell):
+            state["layout"] = cell.config.solution_path.name
+        write_json_atomic(self.state, state)
         return self.state
 
     def build_cell(self, config: CellConfig | None = None, seed: int = 0) -> SimCell:
         """The cell of ``config`` (default: :meth:`load_config`) in its saved state, its
         calibrated frames persisting to ``frames.json``."""
         cfg = self.load_config() if config is None else config
-        return make_sim_cell(cfg, seed=seed, state=self.load_state(), frames_path=self.frames)
+        state = self.load_state()
+        if state is not None and state.get("layout", cfg.solution_path.name) \
+                != cfg.solution_path.name:
+            cfg, state = _on_new_layout(cfg, state)
+        return make_sim_cell(cfg, seed=seed, state=state, frames_path=self.frames)
+
+
+def _on_new_layout(cfg: CellConfig, state: dict[str, Any]
+                   ) -> tuple[CellConfig, dict[str, Any]]:
+    """The config and state of a cell whose layout changed since its state was saved: the
+    hexapods at the new layout's pose of the saved workpiece (module docstring)."""
+    from sim.layout.solution import load_solution
+
+    raw = cfg.to_dict()
+    workpiece = state.get("workpiece")
+    if workpiece in load_solution(cfg.solution_path).workpiece_names:
+        raw["hexapods"]["workpiece"] = workpiece
+    else:
+        workpiece = raw["hexapods"]["workpiece"]
+    return dataclasses.replace(cfg, raw=raw), {**state, "hexapods": {}, "workpiece": workpiece}

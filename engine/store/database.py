@@ -14,6 +14,10 @@ fast to rewrite. All access goes through a :class:`Transaction`:
   discards the buffered writes (and the parse cache, in case a document was edited in place).
 * ``with db.snapshot() as tx:`` reads without the lock (files are replaced atomically, so a
   reader never sees a torn file); writing in a snapshot raises :class:`RuntimeError`.
+* Every committed transaction that wrote something bumps the folder's *change stamp*
+  (:meth:`Database.change_stamp`, a counter in ``<folder>/store.stamp``): one small read tells
+  a watcher (the cell server, which publishes store changes to its subscribers) whether
+  anything changed, in any process.
 
 Inside a transaction ``tx.table(file, name)`` returns a TinyDB :class:`~tinydb.table.Table`
 (``cache_size=0``, no stale query cache). Keyed tables (``keyed=True``, the default) use the
@@ -30,10 +34,12 @@ journals (one integer-id table file per run, e.g. ``journal/<run id>``, so appen
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import re
+import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -47,6 +53,7 @@ from tinydb.table import Document, Table
 from engine.errors import NotFound, StoreBusy, StoreCorrupt
 
 from .files import (
+    TMP_PREFIX,
     JsonFileCache,
     TableData,
     atomic_write,
@@ -59,6 +66,8 @@ from .files import (
 
 #: Name of the lock file inside the database folder.
 LOCK_NAME = "store.lock"
+#: Name of the change-stamp file inside the database folder.
+STAMP_NAME = "store.stamp"
 _FILE_RE = re.compile(r"^[A-Za-z0-9_.-]+(/[A-Za-z0-9_.-]+)*$")
 _SHA_RE = re.compile(r"^[0-9a-f]{64}$")
 
@@ -240,6 +249,8 @@ class Transaction:
                 if p.exists():
                     p.unlink()
             self._db._cache.forget(path)
+        if self._tables or self._blobs or self._deletes:
+            self._db._bump_stamp()
         for action in self._after:
             action()
 
@@ -260,6 +271,7 @@ class Database:
         self.lock_timeout = lock_timeout
         self._cache = JsonFileCache()
         self._cleaned: set[Path] = set()
+        self._stamp_path = self.root / STAMP_NAME
 
     def file_path(self, file: str) -> Path:
         """Path of the table file ``file`` (relative name without ``.json``)."""
@@ -295,6 +307,28 @@ class Database:
                 raise
         finally:
             lock.release()
+
+    def change_stamp(self) -> int:
+        """A number that grows whenever a transaction that wrote something commits (in any
+        process); 0 before the first. One small read, no lock: cheap to poll."""
+        try:
+            return int(self._stamp_path.read_bytes() or b"0")
+        except (FileNotFoundError, ValueError):
+            return 0
+
+    def _bump_stamp(self) -> None:
+        """Advance the change stamp (under the lock, after a commit). Replaced atomically but
+        not synced: a crash may lose a bump, never a write."""
+        data = str(self.change_stamp() + 1).encode()
+        fd, tmp = tempfile.mkstemp(dir=self.root, prefix=TMP_PREFIX, suffix=".stamp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(tmp, self._stamp_path)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            raise
 
     @contextmanager
     def snapshot(self) -> Iterator[Transaction]:
@@ -360,4 +394,6 @@ class Database:
                 atomic_write(path, bak.read_bytes(), backup=False)
                 self._cache.forget(path)
                 restored.append(path)
+            if restored:
+                self._bump_stamp()
         return restored

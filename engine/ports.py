@@ -1,7 +1,7 @@
 """Device interfaces (ports) of the cell: the only way the engine talks to hardware.
 
 A real-robot adapter and the simulation (:mod:`sim`) implement the same protocols, and so does
-the scripted fake cell the engine ships for tests (:mod:`engine.fake_cell`). One test suite runs
+the scripted fake cell the engine ships for tests (:mod:`engine.fake`). One test suite runs
 against every implementation.
 
 Conventions
@@ -509,13 +509,19 @@ class Component:
     coupling: FloatArray = field(default_factory=lambda: np.zeros(7))
 
 
+#: Faults a :class:`~engine.capabilities.FaultInjector` takes (never a real cell).
 FaultKind = Literal["lock_fails", "brake_fails", "gripper_slips", "screw_short", "collision"]
 FAULT_KINDS: tuple[FaultKind, ...] = ("lock_fails", "brake_fails", "gripper_slips",
                                       "screw_short", "collision")
 
 
 class Cell(Protocol):
-    """The whole cell as the engine sees it."""
+    """The whole cell as the engine sees it: what a real cell offers.
+
+    A simulation or a test double may offer more (take injected faults, draw itself, save its
+    state): each such extra is a capability Protocol of :mod:`engine.capabilities`, found with
+    ``isinstance``.
+    """
 
     # Read-only members, so an implementation may declare them with its own subtypes.
     @property
@@ -555,8 +561,4 @@ class Cell(Protocol):
 
     def status(self) -> dict[str, Any]:
         """JSON-serialisable snapshot of every device."""
-        ...
-
-    def inject_fault(self, kind: FaultKind, device: str = "", *, count: int = 1) -> None:
-        """Make the next ``count`` matching actions fail (tests and operator training)."""
         ...

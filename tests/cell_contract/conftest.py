@@ -4,7 +4,7 @@
 seed=0)`` and is skipped (with the reason) while that factory does not exist. "remote-fake" and
 "remote-sim" are the same cells served by an :class:`engine.remote.CellServer` (lockstep, a real
 Unix socket) and used through a :class:`engine.remote.RemoteCell`: every rule holds over the
-wire too.
+wire too, and the client offers the capabilities (``FaultInjector``) the served cell has.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from typing import Any
 
 import pytest
 
+from engine.capabilities import Closeable
 from engine.fake import default_fake_cell
 
 IMPLEMENTATIONS = ("fake", "sim", "remote-fake", "remote-sim")
@@ -41,9 +42,8 @@ class ServedCell:
     def close(self) -> None:
         self.remote.close()
         self.server.stop()
-        close = getattr(self.inner, "close", None)
-        if callable(close):
-            close()
+        if isinstance(self.inner, Closeable):
+            self.inner.close()
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
@@ -77,7 +77,5 @@ def cell(request: pytest.FixtureRequest) -> Iterator[Any]:
     served = _SERVED.pop(id(c), None)
     if served is not None:
         served.close()
-        return
-    close = getattr(c, "close", None)
-    if callable(close):
-        close()
+    elif isinstance(c, Closeable):
+        c.close()

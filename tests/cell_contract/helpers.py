@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from engine.capabilities import FaultInjector
 from engine.ports import Cell, Component, ComponentKind, wait
 from engine.programs import approach, latch, withdraw
 from engine.programs.moves import backed_off, pose_distance
@@ -17,6 +18,13 @@ def component(cell: Cell, kind: ComponentKind, name: str = "") -> Component:
     found = [c for c in cell.components() if c.kind == kind and (not name or c.name == name)]
     assert found, f"the cell has no component of kind {kind!r} {name!r}"
     return found[0]
+
+
+def faults(cell: Cell) -> FaultInjector:
+    """The cell as a :class:`~engine.capabilities.FaultInjector` (every implementation under
+    test takes faults; a real cell would not)."""
+    assert isinstance(cell, FaultInjector), f"{cell!r} takes no injected faults"
+    return cell
 
 
 def latch_onto(cell: Cell, kind: ComponentKind, name: str = "") -> str:
@@ -93,5 +101,5 @@ def near(a: np.ndarray, b: np.ndarray, tol: float = 1e-3) -> bool:
     return pose_distance(a, b)[0] <= tol
 
 
-__all__ = ["APPROACH", "assert_safe", "backed_off", "component", "first_hexapod",
+__all__ = ["APPROACH", "assert_safe", "backed_off", "component", "faults", "first_hexapod",
            "hold_pose_path", "latch_onto", "near", "run", "unlatch_and_withdraw"]

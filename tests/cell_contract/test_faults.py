@@ -1,4 +1,6 @@
-"""Injected faults surface as DeviceFault and leave the cell safe."""
+"""Injected faults (the :class:`~engine.capabilities.FaultInjector` capability, which every
+implementation under test has, over the wire too) surface as DeviceFault and leave the cell
+safe."""
 
 from __future__ import annotations
 
@@ -8,11 +10,11 @@ from engine.errors import BadInput, DeviceError, DeviceFault, InterlockError
 from engine.ports import Cell, MotionStatus, ScrewProgram, wait
 from engine.programs import move_rail, pick_tool
 
-from .helpers import assert_safe, hold_pose_path, latch_onto, run, unlatch_and_withdraw
+from .helpers import assert_safe, faults, hold_pose_path, latch_onto, run, unlatch_and_withdraw
 
 
 def test_lock_fails(cell: Cell) -> None:
-    cell.inject_fault("lock_fails")
+    faults(cell).inject_fault("lock_fails")
     with pytest.raises(DeviceFault):
         latch_onto(cell, "rail_anchor")
     s = cell.tool_changer.state()
@@ -26,7 +28,7 @@ def test_lock_fails(cell: Cell) -> None:
 def test_brake_fails_keeps_the_part_latched(cell: Cell) -> None:
     latch_onto(cell, "rail_anchor")
     cell.rail.release_brakes()
-    cell.inject_fault("brake_fails", "rail")
+    faults(cell).inject_fault("brake_fails", "rail")
     with pytest.raises(DeviceFault):
         cell.rail.engage_brakes()
     assert not cell.rail.state().brakes_engaged
@@ -41,7 +43,7 @@ def test_brake_fails_keeps_the_part_latched(cell: Cell) -> None:
 def test_brake_fault_in_a_program_names_the_step(cell: Cell) -> None:
     lo, hi = cell.status()["rail"]["range"]
     target = min(hi, cell.rail.state().position + 0.1)
-    cell.inject_fault("brake_fails", "rail")
+    faults(cell).inject_fault("brake_fails", "rail")
     with pytest.raises(DeviceFault, match="move_rail.*engage brakes"):
         move_rail(cell, target)
     assert cell.tool_changer.state().attached       # still latched: nothing is free
@@ -50,7 +52,7 @@ def test_brake_fault_in_a_program_names_the_step(cell: Cell) -> None:
 
 def test_gripper_slips(cell: Cell) -> None:
     pick_tool(cell, "gripper")
-    cell.inject_fault("gripper_slips", "gripper")
+    faults(cell).inject_fault("gripper_slips", "gripper")
     motion = cell.gripper.close()
     assert wait(motion, cell.clock, 5.0) is MotionStatus.FAILED
     assert isinstance(motion.error, DeviceFault)
@@ -60,7 +62,7 @@ def test_gripper_slips(cell: Cell) -> None:
 
 def test_screw_short(cell: Cell) -> None:
     pick_tool(cell, "screwdriver")
-    cell.inject_fault("screw_short", "screwdriver")
+    faults(cell).inject_fault("screw_short", "screwdriver")
     motion = cell.screwdriver.run(ScrewProgram("torque", target=2.0, limit=40.0))
     assert wait(motion, cell.clock, 10.0) is MotionStatus.FAILED
     assert isinstance(motion.error, DeviceFault)
@@ -73,7 +75,7 @@ def test_screw_short(cell: Cell) -> None:
 
 
 def test_collision_stops_the_arm(cell: Cell) -> None:
-    cell.inject_fault("collision", "arm")
+    faults(cell).inject_fault("collision", "arm")
     p0 = cell.arm.state().tool_pose
     goal = p0.copy()
     goal[2] += 0.05
@@ -89,4 +91,4 @@ def test_collision_stops_the_arm(cell: Cell) -> None:
 
 def test_unknown_fault_is_refused(cell: Cell) -> None:
     with pytest.raises((BadInput, DeviceError, ValueError)):
-        cell.inject_fault("meteor", "arm")  # type: ignore[arg-type]
+        faults(cell).inject_fault("meteor", "arm")  # type: ignore[arg-type]

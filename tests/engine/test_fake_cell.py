@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from engine.capabilities import FaultInjector
 from engine.clock import ManualClock, WallClock
 from engine.errors import BadInput, DeviceError, DeviceFault, InterlockError, NotFound
 from engine.fake import (
@@ -318,6 +319,7 @@ def test_screwdriver_programs(cell: FakeCell) -> None:
 # --- faults, events, status, inputs, frames -------------------------------------------------
 
 def test_faults_match_device_and_count(cell: FakeCell) -> None:
+    assert isinstance(cell, FaultInjector)          # a capability, not part of the Cell port
     _latch(cell, "H1")
     cell.hexapods["H1"].release_brakes()
     cell.inject_fault("brake_fails", "H2")                    # another device: no effect

@@ -23,6 +23,7 @@ from engine.behaviours.library import (
     PtpMove,
 )
 from engine.behaviours.state import State
+from engine.capabilities import FaultInjector
 from engine.errors import BadInput, NotFound
 from engine.store import Skill
 from skills import ALDMP, DMP, CartesianDMP, SkillFamily
@@ -93,6 +94,7 @@ def test_move_joint_pose_outside_limits_fails_with_device_reason(tmp_path: Path)
 def test_collision_during_move_fails(tmp_path: Path) -> None:
     ctx = make_context(tmp_path)
     put(ctx, "above", "joint_pose", {"q": (Q_HOME + 0.2).tolist()})
+    assert isinstance(ctx.cell, FaultInjector)
     ctx.cell.inject_fault("collision")
     assert drive(MoveJointPose("go", {"skill": "above"}), ctx) == "failed"
     assert journal_of(ctx).of("state_failed")[0]["device"] == "arm"

@@ -18,6 +18,7 @@ from engine.behaviours.library import (
     TurnTable,
     check_plan,
 )
+from engine.capabilities import FaultInjector
 from engine.errors import BadInput, DeviceFault, NotFound
 from engine.fake_cell import default_fake_cell
 from skills.ptp import minimum_jerk
@@ -114,6 +115,7 @@ def test_move_rail_out_of_range_fails_with_reason(tmp_path: Path) -> None:
 
 def test_move_rail_brake_fault_fails_and_leaves_cell_safe(tmp_path: Path) -> None:
     ctx = make_context(tmp_path)
+    assert isinstance(ctx.cell, FaultInjector)
     ctx.cell.inject_fault("brake_fails", "rail")
     assert drive(MoveRail("rail", {"position": 0.4}), ctx) == "failed"
     assert journal_of(ctx).of("state_failed")[0]["device"] == "rail"

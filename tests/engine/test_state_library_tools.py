@@ -30,6 +30,7 @@ from engine.behaviours.library import (
     Wait,
 )
 from engine.behaviours.state import Context
+from engine.capabilities import FaultInjector
 
 DOWN = [0.0, 1.0, 0.0, 0.0]
 
@@ -66,6 +67,7 @@ def test_pick_unknown_tool_and_place_unmounted_tool_fail(tmp_path: Path) -> None
 
 def test_pick_tool_lock_fault_fails(tmp_path: Path) -> None:
     ctx = make_context(tmp_path)
+    assert isinstance(ctx.cell, FaultInjector)
     ctx.cell.inject_fault("lock_fails")
     assert drive(PickTool("pick", {"tool": "gripper"}), ctx) == "failed"
     assert journal_of(ctx).of("state_failed")[0]["device"] == "tool_changer"
@@ -97,6 +99,7 @@ def test_gripper_slip_fails(tmp_path: Path) -> None:
     ctx = _with_tool(tmp_path, "gripper")
     assert drive(GripperOpen("open", {}), ctx) == "done"
     _goto(ctx, [0.45, -0.25, 0.2])
+    assert isinstance(ctx.cell, FaultInjector)
     ctx.cell.inject_fault("gripper_slips")
     assert drive(GripperClose("close", {}), ctx) == "failed"
     assert "slipped" in journal_of(ctx).of("state_failed")[0]["error"]
@@ -138,6 +141,7 @@ def test_screw_program_done_and_short_screw_fails(tmp_path: Path) -> None:
     assert drive(RunScrewProgram("screw", {"mode": "angle", "target": 12.0, "limit": 5.0}),
                  ctx) == "done"
     assert ctx.userdata["screw_result"]["angle"] == pytest.approx(12.0)
+    assert isinstance(ctx.cell, FaultInjector)
     ctx.cell.inject_fault("screw_short")
     assert drive(RunScrewProgram("screw", args), ctx) == "failed"
     assert "Screw failed" in journal_of(ctx).of("state_failed")[0]["error"]

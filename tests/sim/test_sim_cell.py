@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from engine.capabilities import FaultInjector
 from engine.errors import BadInput, DeviceError, DeviceFault, InterlockError, NotFound
 from engine.ports import MotionStatus, wait
 from engine.programs import approach, latch, move_linear, withdraw
@@ -141,6 +142,7 @@ def test_hexapod_leg_limit_stops_within_a_step(cell) -> None:  # type: ignore[no
 def test_lock_fault_and_brake_fault(cell) -> None:  # type: ignore[no-untyped-def]
     comp = _component(cell, "rail_anchor")
     approach(cell, comp.coupling, 0.08, "approach")
+    assert isinstance(cell, FaultInjector)          # a capability, not part of the Cell port
     cell.inject_fault("lock_fails")
     with pytest.raises(DeviceFault):
         cell.tool_changer.lock()

@@ -10,7 +10,9 @@ go. Each such capability is its own small Protocol, discovered with ``isinstance
 
 The cell server (:mod:`engine.remote`) tells its clients which capabilities the served cell
 has, and the client offers exactly those, so ``isinstance`` gives the same answer through the
-wire as it does in the server's process.
+wire as it does in the server's process (:data:`engine.remote.CARRIED` lists the ones the wire
+carries; ``Closeable`` and ``CellReader`` a client has of its own: it closes its connections and
+reads the whole cell in one request).
 
 Every Protocol here is ``runtime_checkable``: ``isinstance`` checks that the members exist, not
 their signatures; mypy checks the signatures.
@@ -19,9 +21,12 @@ their signatures; mypy checks the signatures.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from .ports import FaultKind
+
+if TYPE_CHECKING:
+    from .reading import CellReading
 
 
 @runtime_checkable
@@ -64,4 +69,13 @@ class Closeable(Protocol):
 
     def close(self) -> None:
         """Release them; the cell is unusable afterwards."""
+        ...
+
+
+@runtime_checkable
+class CellReader(Protocol):
+    """A cell that reads every device state in one go (a served cell: in one request)."""
+
+    def read(self) -> CellReading:
+        """The states of every device at one instant (see :func:`engine.reading.read_cell`)."""
         ...

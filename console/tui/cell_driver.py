@@ -34,7 +34,7 @@ from engine.clock import WallClock
 from engine.errors import DeviceError
 from engine.events import DeviceEvent, WristEvent
 from engine.ports import Cell
-from engine.remote import read_cell
+from engine.reading import read_cell
 from engine.remote.client import ServerGone
 
 FloatArray = NDArray[np.float64]

@@ -1,120 +1,100 @@
 """A :class:`~engine.ports.Cell` that lives in another process (see :mod:`engine.remote`).
 
-Every attribute of the served cell is reachable by name: ``remote.arm.state()`` sends one
-request and returns the server's :class:`~engine.ports.ArmState`; device errors raised in the
-server are raised here (the same classes, the same messages); a :class:`~engine.ports.Motion`
-comes back as a :class:`RemoteMotion` whose ``status`` is read from the server.
+:class:`RemoteCell` has the typed properties and methods of the ``Cell`` port and its devices
+are the typed proxies of :mod:`engine.remote.devices`; ``remote.arm.state()`` sends one request
+and returns the server's :class:`~engine.ports.ArmState`.
 
-Each thread of the client gets its own connection (one request at a time per connection), so a
-thread waiting on the clock never holds up another one reading the arm.
+Optional capabilities: the server's hello names the capabilities of the served cell (those of
+:data:`engine.remote.offer.CARRIED` it implements); the client's class is built from one typed
+mixin per capability, so ``isinstance(remote, Renderer)`` is True exactly when the served cell
+renders. Every client is a :class:`~engine.capabilities.CellReader` (one request reads the whole
+cell) and :class:`~engine.capabilities.Closeable` (closing closes its connections, not the
+cell).
 """
 
 from __future__ import annotations
 
 import contextlib
-import socket
-import threading
-from collections.abc import Callable, Mapping
-from multiprocessing import AuthenticationError
-from multiprocessing.connection import Connection
-from typing import Any
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from ..clock import check_seconds
-from ..errors import DeviceError, DeviceFault
-from ..events import DeviceEvent, WristEvent
-from ..ports import Component, MotionStatus
-from .reading import CellReading
-from .wire import MotionRef, authenticate
+from ..errors import DeviceError
+from ..events import DeviceEvent
+from ..ports import Component, FaultKind
+from ..reading import CellReading
+from .devices import (
+    RemoteArm,
+    RemoteClock,
+    RemoteFrames,
+    RemoteGripper,
+    RemoteHexapod,
+    RemoteRail,
+    RemoteScrewdriver,
+    RemoteTable,
+    RemoteToolChanger,
+    RemoteWrist,
+)
+from .errors import ServerGone
+from .link import ANSWER_TIMEOUT, Link
+from .offer import ROOT
+from .push import TOPICS, Subscription, Update
+from .wire import WIRE_VERSION
 
-#: Seconds a request may take beyond the cell time it asks to wait for.
-ANSWER_TIMEOUT = 60.0
+if TYPE_CHECKING:
+    from ..capabilities import CellReader, Closeable, FaultInjector, Persistable, Renderer
+    from ..ports import Cell
 
-
-class ServerGone(DeviceFault):
-    """The connection to the cell server broke (the server stopped or crashed)."""
-
-
-class RemoteMotion:
-    """A motion running in the server (:class:`~engine.ports.Motion`)."""
-
-    def __init__(self, cell: RemoteCell, mid: int) -> None:
-        self._cell = cell
-        self.id = mid
-
-    def _read(self) -> tuple[MotionStatus, DeviceError | None, float]:
-        status, error, progress = self._cell._request("motion", self.id)
-        return MotionStatus(status), error, float(progress)
-
-    @property
-    def status(self) -> MotionStatus:
-        return self._read()[0]
-
-    @property
-    def error(self) -> DeviceError | None:
-        return self._read()[1]
-
-    @property
-    def progress(self) -> float:
-        return self._read()[2]
-
-    def cancel(self) -> None:
-        self._cell._request("cancel", self.id)
-
-    def __repr__(self) -> str:
-        return f"RemoteMotion({self.id})"
+__all__ = ["MIXINS", "RemoteCell", "RemoteFaultInjector", "RemotePersistable",
+           "RemoteRenderer", "ServerGone"]
 
 
-class RemoteClock:
-    """The server's cell clock; ``sleep`` returns once that much cell time has passed there.
+class _OnTheCell:
+    """Calls of the served cell's own methods (path ``""``)."""
 
-    ``realtime`` is True when the server lets time pass by itself (the console must then not
-    advance it).
-    """
+    _link: Link
 
-    def __init__(self, cell: RemoteCell, realtime: bool) -> None:
-        self._cell = cell
-        self.realtime = realtime
-
-    def now(self) -> float:
-        return float(self._cell._request("now"))
-
-    def sleep(self, seconds: float) -> None:
-        value = check_seconds(seconds)
-        self._cell._request("sleep", value, wait=value)
+    def _root(self, method: str, *args: Any, **kwargs: Any) -> Any:
+        return self._link.call(ROOT, method, args, kwargs)
 
 
-class RemoteObject:
-    """A device (or any object) of the served cell, reached by its ``path``."""
+class RemoteFaultInjector(_OnTheCell):
+    """:class:`~engine.capabilities.FaultInjector` of a served cell that takes faults."""
 
-    def __init__(self, cell: RemoteCell, path: str) -> None:
-        self._cell = cell
-        self._path = path
-        self._members: dict[str, Any] = {}
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("_"):
-            raise AttributeError(name)
-        return self._cell._attribute(self, name)
-
-    def __repr__(self) -> str:
-        return f"RemoteObject({self._path or 'cell'!r})"
+    def inject_fault(self, kind: FaultKind, device: str = "", *, count: int = 1) -> None:
+        self._root("inject_fault", kind, device, count=count)
 
 
-class _RemoteWrist(RemoteObject):
-    """The wrist inputs; ``poll`` reads from the server's event buffer with this client's
-    cursor, so several clients each see every press."""
+class RemoteRenderer(_OnTheCell):
+    """:class:`~engine.capabilities.Renderer` of a served cell that draws itself (the server
+    writes the file: give an absolute path)."""
 
-    def __init__(self, cell: RemoteCell, path: str, seq: int) -> None:
-        super().__init__(cell, path)
-        self._seq = seq
-
-    def poll(self) -> list[WristEvent]:
-        events, self._seq = self._cell._request("events", "wrist", self._seq)
-        return list(events)
+    def snapshot(self, path: str | Path, width: int = 320,
+                 height: int = 240) -> dict[str, float]:
+        return dict(self._root("snapshot", path, width, height))
 
 
-class RemoteCell:
+class RemotePersistable(_OnTheCell):
+    """:class:`~engine.capabilities.Persistable` of a served cell whose state can be saved."""
+
+    def sim_state(self) -> dict[str, Any]:
+        return dict(self._root("sim_state"))
+
+    def restore(self, state: dict[str, Any]) -> None:
+        self._root("restore", state)
+
+
+#: The client's mixin of each capability the wire carries (by the Protocol's name).
+MIXINS: dict[str, type[_OnTheCell]] = {"FaultInjector": RemoteFaultInjector,
+                                       "Renderer": RemoteRenderer,
+                                       "Persistable": RemotePersistable}
+
+
+class RemoteCell(_OnTheCell):
     """Client of a :class:`~engine.remote.CellServer` (implements :class:`~engine.ports.Cell`).
+
+    ``RemoteCell(...)`` connects and reads the server's hello; the object it returns is of a
+    subclass with the mixins of the served cell's capabilities.
 
     Parameters
     ----------
@@ -123,31 +103,59 @@ class RemoteCell:
     authkey : bytes
         The handshake key.
     connect_timeout : float
-        [s] to wait for the first connection.
+        [s] to wait for a connection.
+    answer_timeout : float
+        [s] a request may wait for its answer (beyond the cell time it sleeps); a server that
+        does not answer in time is reported as stalled (see :mod:`engine.remote.link`).
     """
 
-    def __init__(self, address: str, authkey: bytes, *, connect_timeout: float = 5.0) -> None:
+    _hello: dict[str, Any]
+
+    def __new__(cls, address: str, authkey: bytes, *, connect_timeout: float = 5.0,
+                answer_timeout: float = ANSWER_TIMEOUT) -> RemoteCell:
+        link = Link(address, authkey, connect_timeout=connect_timeout,
+                    answer_timeout=answer_timeout)
+        try:
+            hello = link.request("hello")
+            if not isinstance(hello, dict) or hello.get("version") != WIRE_VERSION:
+                raise ServerGone(f"the cell server at {address} speaks another version of the "
+                                 "wire; restart it (`cell server stop`, then start it again)")
+        except BaseException:
+            link.close()
+            raise
+        known = tuple(c for c in hello["capabilities"] if c in MIXINS)
+        self = super().__new__(_with_capabilities(cls, known))
+        self._link = link
+        self._hello = hello
+        return self
+
+    def __init__(self, address: str, authkey: bytes, *, connect_timeout: float = 5.0,
+                 answer_timeout: float = ANSWER_TIMEOUT) -> None:
+        hello = self._hello
+        link = self._link
         self.address = address
-        self._authkey = authkey
-        self._local = threading.local()
-        self._conns: list[Connection] = []
-        self._conns_lock = threading.Lock()
-        self._session = 0
-        self._closed = False
-        self._connect_timeout = connect_timeout
-        self.rate = 1.0
-        hello = self._request("hello")
-        self._name = str(hello["name"])
         self.mode = str(hello["mode"])
         self.rate = float(hello["rate"])
-        self._event_seq = int(hello["event_seq"])
-        self._root = RemoteObject(self, "")
-        self._clock = RemoteClock(self, self.mode == "realtime")
-        self._devices = {n: RemoteObject(self, n) for n in
-                         ("arm", "tool_changer", "gripper", "screwdriver", "rail", "table",
-                          "frames")}
-        self._wrist = _RemoteWrist(self, "wrist", int(hello["wrist_seq"]))
-        self._hexapods = {n: RemoteObject(self, f"hexapods/{n}") for n in hello["hexapods"]}
+        link.rate = self.rate
+        #: Names of the served cell's capabilities (``FaultInjector``, ``Renderer``, ...).
+        self.capabilities: tuple[str, ...] = tuple(hello["capabilities"])
+        #: Every device path and its methods, as the server offers them.
+        self.offers: dict[str, list[str]] = dict(hello["offers"])
+        attrs: dict[str, dict[str, Any]] = hello["attributes"]
+        self._name = str(attrs[ROOT]["name"])
+        self._clock = RemoteClock(link, self.mode == "realtime")
+        self._arm = RemoteArm(link, "arm", tuple(attrs["arm"]["joint_names"]))
+        self._tool_changer = RemoteToolChanger(link, "tool_changer")
+        self._gripper = RemoteGripper(link, "gripper")
+        self._screwdriver = RemoteScrewdriver(link, "screwdriver")
+        self._rail = RemoteRail(link, "rail")
+        self._table = RemoteTable(link, "table")
+        self._wrist = RemoteWrist(link, "wrist")
+        self._frames = RemoteFrames(link, "frames")
+        self._subscriptions: list[Subscription] = []
+        self._hexapods = {path.removeprefix("hexapods/"): RemoteHexapod(
+            link, path, str(attrs[path]["name"])) for path in self.offers
+            if path.startswith("hexapods/")}
 
     # -- the port ---------------------------------------------------------------------------
     @property
@@ -159,86 +167,89 @@ class RemoteCell:
         return self._clock
 
     @property
-    def arm(self) -> Any:
-        return self._devices["arm"]
+    def arm(self) -> RemoteArm:
+        return self._arm
 
     @property
-    def tool_changer(self) -> Any:
-        return self._devices["tool_changer"]
+    def tool_changer(self) -> RemoteToolChanger:
+        return self._tool_changer
 
     @property
-    def gripper(self) -> Any:
-        return self._devices["gripper"]
+    def gripper(self) -> RemoteGripper:
+        return self._gripper
 
     @property
-    def screwdriver(self) -> Any:
-        return self._devices["screwdriver"]
+    def screwdriver(self) -> RemoteScrewdriver:
+        return self._screwdriver
 
     @property
-    def rail(self) -> Any:
-        return self._devices["rail"]
+    def rail(self) -> RemoteRail:
+        return self._rail
 
     @property
-    def table(self) -> Any:
-        return self._devices["table"]
+    def table(self) -> RemoteTable:
+        return self._table
 
     @property
-    def frames(self) -> Any:
-        return self._devices["frames"]
-
-    @property
-    def wrist(self) -> Any:
+    def wrist(self) -> RemoteWrist:
         return self._wrist
 
     @property
-    def hexapods(self) -> Mapping[str, Any]:
+    def frames(self) -> RemoteFrames:
+        return self._frames
+
+    @property
+    def hexapods(self) -> Mapping[str, RemoteHexapod]:
         return self._hexapods
 
     def components(self) -> list[Component]:
-        return list(self._call("", "components"))
+        return list(self._root("components"))
 
     def drain_events(self) -> list[DeviceEvent]:
         """Device events since this client's last call (every client sees every event)."""
-        events, self._event_seq = self._request("events", "device", self._event_seq)
-        return list(events)
+        return list(self._root("drain_events"))
 
     def safe_stop(self) -> None:
-        """Safe-stop the served cell; never raises (a broken link is logged by the caller's
+        """Safe-stop the served cell; never raises (a broken link is reported by the caller's
         next request)."""
         with contextlib.suppress(DeviceError):
-            self._call("", "safe_stop")
+            self._root("safe_stop")
 
     def status(self) -> dict[str, Any]:
-        return dict(self._call("", "status"))
+        return dict(self._root("status"))
 
-    def inject_fault(self, kind: Any, device: str = "", *, count: int = 1) -> None:
-        self._call("", "inject_fault", kind, device, count=count)
-
+    # -- the client's own -------------------------------------------------------------------
     def read(self) -> CellReading:
-        """Every device state in one request (:func:`engine.remote.read_cell`)."""
-        reading: CellReading = self._request("read")
+        """Every device state in one request (:class:`~engine.capabilities.CellReader`)."""
+        reading: CellReading = self._root("read")
         return reading
 
-    def server_stats(self) -> dict[str, Any]:
-        """Mode, rate, uptime, real-time factor and clients of the server."""
-        return dict(self._request("stats"))
+    def subscribe(self, on_update: Callable[[Update], None], topics: Iterable[str] = TOPICS,
+                  on_lost: Callable[[str], None] | None = None) -> Subscription:
+        """Push: ``on_update(update)`` for every change the server publishes on ``topics``,
+        from a thread and a connection of the subscription's own (:mod:`engine.remote.push`);
+        ``close()`` the subscription to end it (closing the client ends it too)."""
+        sub = Subscription(self._link, on_update, topics, on_lost)
+        self._subscriptions = [s for s in self._subscriptions if s.active] + [sub]
+        return sub
 
-    def __getattr__(self, name: str) -> Any:
-        """Members the served cell has beyond the port (e.g. a simulation's ``snapshot``)."""
-        if name.startswith("_"):
-            raise AttributeError(name)
-        root = self.__dict__.get("_root")
-        if root is None:
-            raise AttributeError(name)
-        return self._attribute(root, name)
+    def server_stats(self) -> dict[str, Any]:
+        """Mode, rate, uptime, real-time factor, clients and stalls of the server."""
+        return dict(self._link.request("stats"))
+
+    def link_stats(self) -> dict[str, int]:
+        """Requests, connections, time-outs and dropped late replies of this client."""
+        s = self._link.stats
+        return {"requests": s.requests, "connections": s.connections, "timeouts": s.timeouts,
+                "late_replies": s.late_replies}
 
     def close(self) -> None:
-        """Close this client's connections (the server and the cell keep running)."""
-        self._closed = True
-        with self._conns_lock:
-            conns, self._conns = self._conns, []
-        for c in conns:
-            c.close()
+        """Close this client's connections and subscriptions (the server and the cell keep
+        running)."""
+        subs, self._subscriptions = self._subscriptions, []
+        for sub in subs:
+            sub.close()
+        self._link.close()
 
     def __enter__(self) -> RemoteCell:
         return self
@@ -249,91 +260,26 @@ class RemoteCell:
     def __repr__(self) -> str:
         return f"RemoteCell({self.address!r})"
 
-    # -- transport --------------------------------------------------------------------------
-    def _connection(self) -> Connection:
-        conn: Connection | None = getattr(self._local, "conn", None)
-        if conn is not None:
-            return conn
-        if self._closed:
-            raise ServerGone("this connection to the cell server was closed")
-        try:
-            conn = _handshake(self.address, self._authkey, self._connect_timeout)
-            conn.send(("open", (self._session,)))
-            if not conn.poll(self._connect_timeout):
-                conn.close()
-                raise ServerGone(f"the cell server at {self.address} did not answer within "
-                                 f"{self._connect_timeout:.0f} s")
-            _, sid = conn.recv()
-        except AuthenticationError:
-            raise ServerGone(f"the cell server at {self.address} refused this client (wrong "
-                             "key: is the server file stale? `cell server status`)") from None
-        except (OSError, EOFError) as exc:
-            raise ServerGone(f"cannot reach the cell server at {self.address} ({exc}); start "
-                             "it with `cell server start`") from None
-        self._session = int(sid)
-        with self._conns_lock:
-            self._conns.append(conn)
-        self._local.conn = conn
-        return conn
 
-    def _request(self, op: str, *args: Any, wait: float = 0.0) -> Any:
-        conn = self._connection()
-        try:
-            conn.send((op, args))
-            budget = ANSWER_TIMEOUT + wait / self.rate
-            if not conn.poll(budget):
-                raise ServerGone(f"the cell server did not answer {op} within {budget:.0f} s")
-            status, value = conn.recv()
-        except (OSError, EOFError) as exc:
-            self._local.conn = None
-            raise ServerGone(f"lost the connection to the cell server ({exc or 'closed'}); "
-                             "the server keeps the cell safe; reconnect when it is back") from None
-        if status == "err":
-            raise value
-        if isinstance(value, MotionRef):
-            return RemoteMotion(self, value.id)
-        return value
-
-    def _call(self, path: str, method: str, *args: Any, **kwargs: Any) -> Any:
-        return self._request("call", path, method, args, kwargs)
-
-    def _attribute(self, owner: RemoteObject, name: str) -> Any:
-        """``owner.name``: a method, a device or a mapping of devices (asked once, then
-        remembered), or a plain value (asked every time: it may change)."""
-        member = owner._members.get(name)
-        if member is not None:
-            return member
-        path = f"{owner._path}/{name}" if owner._path else name
-        kind = self._request("get", path)
-        if kind[0] == "value":
-            return kind[1]
-        if kind[0] == "method":
-            member = _method(self, owner._path, name)
-        elif kind[0] == "mapping":
-            member = {k: RemoteObject(self, f"{path}/{k}") for k in kind[1]}
-        else:
-            member = RemoteObject(self, path)
-        owner._members[name] = member
-        return member
+_CLASSES: dict[tuple[type[RemoteCell], tuple[str, ...]], type[RemoteCell]] = {}
 
 
-def _handshake(address: str, authkey: bytes, timeout: float) -> Connection:
-    """Connect and authenticate like :func:`multiprocessing.connection.Client`, but give up
-    after ``timeout`` seconds when the server does not answer."""
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    try:
-        sock.settimeout(timeout)
-        sock.connect(address)
-        sock.settimeout(None)
-    except BaseException:
-        sock.close()
-        raise
-    return authenticate(sock, authkey, timeout, server=False)
+def _with_capabilities(base: type[RemoteCell], capabilities: tuple[str, ...]
+                       ) -> type[RemoteCell]:
+    """``base`` with the mixins of ``capabilities`` (one class per set, made once)."""
+    if not capabilities:
+        return base
+    kind = _CLASSES.get((base, capabilities))
+    if kind is None:
+        mixins = tuple(MIXINS[c] for c in capabilities)
+        kind = type(f"{base.__name__}[{', '.join(capabilities)}]", (base, *mixins),
+                    {"__module__": base.__module__, "__doc__": base.__doc__})
+        _CLASSES[(base, capabilities)] = kind
+    return kind
 
 
-def _method(cell: RemoteCell, path: str, name: str) -> Callable[..., Any]:
-    def call(*args: Any, **kwargs: Any) -> Any:
-        return cell._call(path, name, *args, **kwargs)
-
-    call.__name__ = name
-    return call
+if TYPE_CHECKING:   # mypy proves the client implements the ports and the capabilities
+    def _conforms(remote: RemoteCell, faults: RemoteFaultInjector, renderer: RemoteRenderer,
+                  persistable: RemotePersistable
+                  ) -> tuple[Cell, CellReader, Closeable, FaultInjector, Renderer, Persistable]:
+        return remote, remote, remote, faults, renderer, persistable

@@ -23,7 +23,8 @@ from typing import Any
 from filelock import FileLock, Timeout
 
 from ..errors import CellBusy
-from .client import RemoteCell, ServerGone
+from .client import RemoteCell
+from .errors import ServerGone
 
 SERVER_FILE = "cell_server.json"
 OWNER_LOCK = "cell.owner.lock"

@@ -1,11 +1,16 @@
 """The cell server: owns one :class:`~engine.ports.Cell` and serves it to clients.
 
+What a client can call is an allow-list derived from the port and capability Protocols
+(:class:`~engine.remote.offer.MethodTable`); nothing else of the served cell is reachable.
+
 Threads
 -------
 * the **ticker** lets cell time pass (mode ``"realtime"``: the cell's clock is advanced by the
   elapsed wall time times ``rate`` every ``period``; a :class:`~engine.clock.WallClock` runs by
-  itself), collects device and wrist events into numbered buffers every client reads with its
-  own cursor (so two clients both see every event), and calls ``persist`` now and then;
+  itself), collects device and wrist events into numbered buffers every client session reads
+  with its own cursor (so two clients both see every event), publishes changes to subscribers
+  (:mod:`engine.remote.push`), polls the store's change stamp, calls ``persist`` now and then,
+  and notices when the process was stalled (stopped by a signal, starved);
 * one **handler** per client connection. Every device call takes the cell lock, so calls from
   all clients and the ticker are serialised: the cell is never used from two threads at once,
   and every interlock of the cell applies to everyone.
@@ -15,22 +20,21 @@ semantics of a local simulated cell: as fast as the computer allows; for headles
 tests).
 
 Safety: when the last connection of a client session closes (the client process ended or was
-killed), the motions that session started are cancelled, so the arm holds still instead of
-finishing a motion nobody supervises. ``stop()`` calls ``cell.safe_stop()``.
+killed, or it gave up on a stalled server), the motions that session started are cancelled, so
+the arm holds still instead of finishing a motion nobody supervises. ``stop()`` calls
+``cell.safe_stop()``.
 """
 
 from __future__ import annotations
 
 import contextlib
-import itertools
 import logging
 import os
 import socket
 import threading
 import time
-from collections import OrderedDict, deque
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, is_dataclass
+from collections.abc import Callable
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any, Literal
 
@@ -38,9 +42,21 @@ import numpy as np
 
 from ..clock import WallClock, check_seconds
 from ..errors import BadInput, DeviceFault
-from ..ports import Cell, Motion, MotionStatus
-from .reading import read_cell
-from .wire import MotionRef, authenticate
+from ..events import DeviceEvent, WristEvent
+from ..ports import Cell
+from .errors import NotOffered
+from .offer import ROOT, MethodTable
+from .push import (
+    EventsUpdate,
+    Publisher,
+    StateUpdate,
+    StoreUpdate,
+    WristUpdate,
+    check_topics,
+    stream,
+)
+from .sessions import EventLog, Session, Sessions
+from .wire import NO_ID, OPS, WIRE_VERSION, authenticate, send_timeout, shutdown
 
 ServerMode = Literal["realtime", "lockstep"]
 SERVER_MODES: tuple[ServerMode, ...] = ("realtime", "lockstep")
@@ -50,31 +66,20 @@ log = logging.getLogger(__name__)
 #: Largest step of cell time the ticker takes at once [s]; a stalled server falls behind real
 #: time instead of jumping.
 MAX_STEP = 0.25
+#: A ticker period longer than this [s of wall time] counts as a stall of the server.
+STALL_GAP = 1.0
 #: Seconds a client has to complete the connection handshake.
 HANDSHAKE_TIMEOUT = 10
-#: Events kept for clients that read late.
-EVENT_BUFFER = 10_000
-#: Finished motions remembered for status reads.
-MOTION_BUFFER = 2_000
-
-_PLAIN = (bool, int, float, str, bytes, type(None), np.ndarray, np.generic)
+#: Seconds a send to a subscriber that reads nothing may block before it is dropped.
+SUBSCRIBER_SEND_TIMEOUT = 5.0
 
 
 @dataclass
-class _Session:
-    connections: int = 0
-    motions: set[int] = field(default_factory=set)
-
-
-def _is_plain(value: Any) -> bool:
-    """True for data a client gets a copy of (not a device it talks to)."""
-    if isinstance(value, _PLAIN) or (is_dataclass(value) and not isinstance(value, type)):
-        return True
-    if isinstance(value, (list, tuple, set, frozenset)):
-        return all(_is_plain(v) for v in value)
-    if isinstance(value, Mapping):
-        return all(_is_plain(v) for v in value.values())
-    return False
+class _Stalls:
+    count: int = 0
+    longest: float = 0.0
+    last_at: float = 0.0         # time.monotonic() when the last one ended
+    undelivered: int = 0         # answers whose client had gone (gave up waiting)
 
 
 class CellServer:
@@ -101,12 +106,20 @@ class CellServer:
     idle_exit : float, optional
         :meth:`serve_forever` returns (and stops the server) after this many seconds [wall]
         with no client connected; None serves until stopped.
+    store_stamp : callable, optional
+        ``store_stamp()`` returns a cheap change stamp of the workspace's store (e.g.
+        :meth:`engine.store.Database.change_stamp`); polled every ``store_every`` seconds, a
+        new value is published to the ``"store"`` subscribers.
+    store_every : float
+        [s] of wall time.
     """
 
     def __init__(self, cell: Cell, address: str, authkey: bytes, *,
                  mode: ServerMode = "realtime", rate: float = 1.0, period: float = 0.01,
                  persist: Callable[[Cell], None] | None = None,
-                 persist_every: float = 5.0, idle_exit: float | None = None) -> None:
+                 persist_every: float = 5.0, idle_exit: float | None = None,
+                 store_stamp: Callable[[], object] | None = None,
+                 store_every: float = 0.1) -> None:
         if mode not in SERVER_MODES:
             raise BadInput(f"Expected a server mode in {SERVER_MODES}, got {mode!r}")
         if not (np.isfinite(rate) and rate > 0.0):
@@ -119,6 +132,8 @@ class CellServer:
         self.persist = persist
         self.persist_every = float(persist_every)
         self.idle_exit = None if idle_exit is None else float(idle_exit)
+        self.store_stamp = store_stamp
+        self.store_every = float(store_every)
         self._idle_since = time.monotonic()
         self._authkey = authkey
         self._lock = threading.RLock()
@@ -126,20 +141,22 @@ class CellServer:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._listener: socket.socket | None = None
-        self._objects: dict[str, Any] = {"": cell}
-        self._motions: OrderedDict[int, Motion] = OrderedDict()
-        self._motion_ids = itertools.count(1)
-        self._session_ids = itertools.count(1)
-        self._sessions: dict[int, _Session] = {}
-        self._events: deque[tuple[int, Any]] = deque(maxlen=EVENT_BUFFER)
-        self._wrist: deque[tuple[int, Any]] = deque(maxlen=EVENT_BUFFER)
-        self._event_seq = 0
-        self._wrist_seq = 0
+        self._open: set[Connection] = set()
+        self.table = MethodTable(cell, {(ROOT, "drain_events"): self._drain_events,
+                                        ("wrist", "poll"): self._poll_wrist})
+        self._read_cell = self.table.lookup(ROOT, "read").fn
+        self.publisher = Publisher()
+        self._sessions = Sessions()
+        self._events: EventLog[DeviceEvent] = EventLog()
+        self._wrist: EventLog[WristEvent] = EventLog()
+        self._stamp: object = None
+        self._stalls = _Stalls()
         self._dirty = False
         self._advances_clock = mode == "realtime" and not isinstance(cell.clock, WallClock)
         self.started_at = 0.0
         self.cell_time_at_start = 0.0
         self.requests = 0
+        self.refused = 0
 
     # -- life cycle -------------------------------------------------------------------------
     def start(self) -> None:
@@ -151,6 +168,7 @@ class CellServer:
         self._listener = listener
         self.started_at = time.monotonic()
         self.cell_time_at_start = float(self.cell.clock.now())
+        self._stamp = self._read_stamp()
         for target, name in ((self._accept_loop, "cell-server-accept"),
                              (self._tick_loop, "cell-server-ticker")):
             t = threading.Thread(target=target, name=name, daemon=True)
@@ -169,9 +187,11 @@ class CellServer:
         self.stop()
 
     def idle_for(self) -> float:
-        """Seconds [wall] since the last client disconnected (0 while one is connected)."""
+        """Seconds [wall] since the last client disconnected (0 while one is connected or
+        subscribed)."""
         with self._lock:
-            return 0.0 if self._sessions else time.monotonic() - self._idle_since
+            busy = self._sessions or len(self.publisher)
+            return 0.0 if busy else time.monotonic() - self._idle_since
 
     def stop(self) -> None:
         """Stop serving: safe-stop the cell, save its state, close the socket."""
@@ -192,6 +212,10 @@ class CellServer:
                 s.settimeout(1.0)
                 s.connect(self.address)
             self._listener.close()
+        with self._lock:
+            conns, self._open = list(self._open), set()
+        for conn in conns:          # clients see the end at once, not at their next request
+            shutdown(conn)
         for t in self._threads:
             t.join(timeout=2.0)
 
@@ -201,14 +225,21 @@ class CellServer:
         return self._listener is not None and not self._stop.is_set()
 
     def stats(self) -> dict[str, Any]:
-        """Mode, rate, uptime, cell time passed, real-time factor achieved, clients."""
+        """Mode, rate, uptime, cell time passed, real-time factor achieved, clients, and the
+        stalls the server noticed (``stalls``, ``longest_stall`` [s], ``last_stall_ago`` [s],
+        ``undelivered``: answers whose client had stopped waiting)."""
         with self._lock:
-            up = time.monotonic() - self.started_at if self.started_at else 0.0
+            now = time.monotonic()
+            up = now - self.started_at if self.started_at else 0.0
             passed = float(self.cell.clock.now()) - self.cell_time_at_start
+            st = self._stalls
             return {"mode": self.mode, "rate": self.rate, "uptime": up, "cell_time": passed,
                     "rtf": passed / up if up > 0 else 0.0,
-                    "sessions": len(self._sessions), "requests": self.requests,
-                    "cell": self.cell.name}
+                    "sessions": len(self._sessions), "subscribers": len(self.publisher),
+                    "requests": self.requests, "refused": self.refused,
+                    "stalls": st.count, "longest_stall": st.longest,
+                    "last_stall_ago": now - st.last_at if st.count else None,
+                    "undelivered": st.undelivered, "cell": self.cell.name}
 
     # -- threads ----------------------------------------------------------------------------
     def _accept_loop(self) -> None:
@@ -241,22 +272,51 @@ class CellServer:
 
     def _tick_loop(self) -> None:
         last = time.monotonic()
-        saved = last
+        saved = stamped = last
         while not self._stop.wait(self.period):
             now = time.monotonic()
-            dt = min((now - last) * self.rate, MAX_STEP)
+            gap = now - last
+            if gap > STALL_GAP:
+                self._note_stall(gap, now)
+            dt = min(gap * self.rate, MAX_STEP)
             last = now
             with self._cond:
                 try:
                     if self._advances_clock and dt > 0.0:
                         self.cell.clock.sleep(dt)
                     self._collect()
+                    if self.publisher.state_due(now):
+                        self.publisher.offer_state(self._read_cell(), now)
                 except Exception:  # a device failed while time passed: keep serving
                     log.exception("cell tick failed")
                 self._cond.notify_all()
                 if self._dirty and now - saved >= self.persist_every:
                     saved = now
                     self._save()
+            if self.store_stamp is not None and now - stamped >= self.store_every:
+                stamped = now
+                stamp = self._read_stamp()
+                if stamp != self._stamp:
+                    self._stamp = stamp
+                    self.publisher.publish(StoreUpdate(stamp))
+
+    def _note_stall(self, gap: float, now: float) -> None:
+        with self._lock:
+            st = self._stalls
+            st.count += 1
+            st.longest = max(st.longest, gap)
+            st.last_at = now
+        log.warning("the cell server was stalled for %.1f s (stopped or starved); cell time "
+                    "fell behind real time", gap)
+
+    def _read_stamp(self) -> object:
+        if self.store_stamp is None:
+            return None
+        try:
+            return self.store_stamp()
+        except Exception:
+            log.exception("reading the store's change stamp failed")
+            return self._stamp
 
     def _save(self) -> None:
         if self.persist is None or not self._dirty:
@@ -268,143 +328,176 @@ class CellServer:
             log.exception("saving the cell state failed")
 
     def _collect(self) -> None:
-        for ev in self.cell.drain_events():
-            self._event_seq += 1
-            self._events.append((self._event_seq, ev))
-        for press in self.cell.wrist.poll():
-            self._wrist_seq += 1
-            self._wrist.append((self._wrist_seq, press))
+        events = self.cell.drain_events()
+        self._events.extend(events)
+        presses = self.cell.wrist.poll()
+        self._wrist.extend(presses)
+        if events:
+            self.publisher.publish(EventsUpdate(tuple(events)))
+        if presses:
+            self.publisher.publish(WristUpdate(tuple(presses)))
 
     # -- one client -------------------------------------------------------------------------
     def _serve(self, sock: socket.socket) -> None:
         conn = self._authenticate(sock)
         if conn is None:
             return
+        with self._lock:
+            if self._stop.is_set():
+                conn.close()
+                return
+            self._open.add(conn)
         session: int | None = None
         try:
             while not self._stop.is_set():
                 try:
-                    op, args = conn.recv()
+                    request = conn.recv()
                 except (EOFError, OSError):
                     return
-                if op == "open":
-                    session = self._open_session(args[0])
-                    conn.send(("ok", session))
-                    continue
+                except Exception as exc:  # a message that does not unpickle
+                    request = (NO_ID, "", exc)
                 try:
-                    reply = ("ok", self._handle(session, op, args))
+                    rid, op, args = request
+                    if not (isinstance(rid, int) and isinstance(args, tuple)):
+                        raise ValueError
+                except (TypeError, ValueError):
+                    rid, op, args = NO_ID, "", ()
+                if op == "subscribe":
+                    self._subscribe(conn, rid, args)
+                    return
+                try:
+                    if op == "open":
+                        session = self._open_session(args[0])
+                        reply: tuple[Any, ...] = (rid, "ok", session)
+                    else:
+                        reply = (rid, "ok", self._handle(session, op, args))
                 except BaseException as exc:  # the client re-raises it
-                    reply = ("err", exc)
+                    reply = (rid, "err", exc)
                 try:
                     conn.send(reply)
                 except (OSError, EOFError):
+                    with self._lock:
+                        self._stalls.undelivered += 1
                     return
                 except Exception as exc:  # the value or error did not pickle
-                    conn.send(("err", DeviceFault(f"the cell server could not send the answer "
-                                                  f"to {op} {args[:2]!r}: {exc}")))
+                    with contextlib.suppress(OSError, EOFError):
+                        conn.send((rid, "err", DeviceFault(
+                            f"the cell server could not send the answer to {op} "
+                            f"{args[:2]!r}: {exc}")))
         finally:
+            with self._lock:
+                self._open.discard(conn)
             conn.close()
             if session is not None:
                 self._close_session(session)
 
+    def _subscribe(self, conn: Connection, rid: int, args: tuple[Any, ...]) -> None:
+        try:
+            topics = check_topics(args[0] if args else ())
+        except BadInput as exc:
+            with contextlib.suppress(OSError, EOFError):
+                conn.send((rid, "err", exc))
+            return
+        with self._cond:
+            sub = self.publisher.add(topics)
+            try:
+                if "state" in topics:
+                    sub.put(StateUpdate(self._read_cell()))
+            except Exception as exc:  # a device read failed: the subscriber is told
+                self.publisher.remove(sub)
+                with contextlib.suppress(OSError, EOFError):
+                    conn.send((rid, "err", exc))
+                return
+            if "store" in topics and self.store_stamp is not None:
+                sub.put(StoreUpdate(self._stamp))
+        try:
+            send_timeout(conn, SUBSCRIBER_SEND_TIMEOUT)
+            conn.send((rid, "ok", topics))
+            stream(conn, sub, self._stop.is_set)
+        except (OSError, EOFError):
+            pass
+        finally:
+            self.publisher.remove(sub)
+            with self._lock:
+                if not self._sessions and not len(self.publisher):
+                    self._idle_since = time.monotonic()
+
     def _open_session(self, wanted: int) -> int:
         with self._lock:
-            sid = wanted if wanted in self._sessions else next(self._session_ids)
-            s = self._sessions.setdefault(sid, _Session())
-            s.connections += 1
-            return sid
+            return self._sessions.join(int(wanted), self._events.seq, self._wrist.seq)
 
     def _close_session(self, sid: int) -> None:
         with self._lock:
-            s = self._sessions.get(sid)
-            if s is None:
-                return
-            s.connections -= 1
-            if s.connections > 0:
-                return
-            del self._sessions[sid]
-            if not self._sessions:
+            if self._sessions.leave(sid) and not self._sessions and not len(self.publisher):
                 self._idle_since = time.monotonic()
-            for mid in s.motions:
-                m = self._motions.get(mid)
-                if m is not None and m.status is MotionStatus.RUNNING:
-                    log.warning("client session %d ended; cancelling its motion %d", sid, mid)
-                    m.cancel()
-
-    def _resolve(self, path: str) -> Any:
-        obj = self._objects.get(path)
-        if obj is not None:
-            return obj
-        parent_path, _, name = path.rpartition("/")
-        parent = self._resolve(parent_path)
-        obj = parent[name] if isinstance(parent, Mapping) else getattr(parent, name)
-        if not _is_plain(obj) and not callable(obj):
-            self._objects[path] = obj
-        return obj
 
     def _handle(self, session: int | None, op: str, args: tuple[Any, ...]) -> Any:
         self.requests += 1
+        if op == "call":
+            try:
+                path, method, a, kw = args
+                if not (isinstance(a, tuple | list) and isinstance(kw, dict)):
+                    raise ValueError
+            except (TypeError, ValueError):
+                self.refused += 1
+                raise NotOffered("Expected a call (path, method, args, kwargs), got "
+                                 f"{args!r:.200}") from None
+            return self._call(session, path, method, tuple(a), kw)
         if op == "sleep":
             return self._sleep(float(args[0]))
         with self._lock:
-            if op == "call":
-                path, method, a, kw = args
-                fn = getattr(self._resolve(path), method)
-                self._dirty = True
-                return self._wrap(session, fn(*a, **kw))
             if op == "now":
                 return float(self.cell.clock.now())
             if op == "motion":
-                m = self._motion(args[0])
+                m = self._sessions.motion(args[0])
                 return (m.status, m.error, float(m.progress))
             if op == "cancel":
-                self._motion(args[0]).cancel()
+                self._sessions.motion(args[0]).cancel()
                 return None
-            if op == "read":
-                return read_cell(self.cell)
-            if op == "events":
-                self._collect()
-                buf = self._events if args[0] == "device" else self._wrist
-                since = int(args[1])
-                seq = self._event_seq if args[0] == "device" else self._wrist_seq
-                return [e for s, e in buf if s > since], seq
-            if op == "get":
-                return self._describe(args[0])
             if op == "hello":
-                self._collect()
-                return {"name": self.cell.name, "mode": self.mode, "rate": self.rate,
-                        "event_seq": self._event_seq, "wrist_seq": self._wrist_seq,
-                        "hexapods": sorted(self.cell.hexapods)}
+                return {"version": WIRE_VERSION, "name": self.cell.name, "mode": self.mode,
+                        "rate": self.rate, "capabilities": self.table.capabilities,
+                        "offers": self.table.offers(), "attributes": self.table.attributes()}
             if op == "stats":
                 return self.stats()
-        raise BadInput(f"the cell server does not know the request {op!r}")
+        self.refused += 1
+        raise NotOffered(f"the cell server does not know the request {op!r}; it knows: "
+                         f"{', '.join(OPS)}")
 
-    def _describe(self, path: str) -> tuple[Any, ...]:
-        obj = self._resolve(path)
-        if callable(obj):
-            return ("method",)
-        if _is_plain(obj):
-            return ("value", obj)
-        if isinstance(obj, Mapping):
-            return ("mapping", sorted(obj))
-        return ("object",)
+    def _call(self, session: int | None, path: str, method: str, args: tuple[Any, ...],
+              kwargs: dict[str, Any]) -> Any:
+        try:
+            entry = self.table.lookup(path, method)
+            self.table.check_arguments(path, method, entry, args, kwargs)
+        except NotOffered:
+            self.refused += 1
+            raise
+        with self._lock:
+            self._dirty = True
+            if entry.per_session:
+                return entry.fn(self._session(session), *args, **kwargs)
+            value = entry.fn(*args, **kwargs)
+            return self._sessions.keep(session, value) if entry.motion else value
 
-    def _wrap(self, session: int | None, value: Any) -> Any:
-        if isinstance(value, Motion) and not is_dataclass(value):
-            mid = next(self._motion_ids)
-            self._motions[mid] = value
-            while len(self._motions) > MOTION_BUFFER:
-                self._motions.popitem(last=False)
-            if session is not None and session in self._sessions:
-                self._sessions[session].motions.add(mid)
-            return MotionRef(mid)
-        return value
+    def _session(self, sid: int | None) -> Session:
+        s = self._sessions.get(sid)
+        if s is None:
+            raise NotOffered("open a session (request 'open') before reading events")
+        return s
 
-    def _motion(self, mid: int) -> Motion:
-        m = self._motions.get(int(mid))
-        if m is None:
-            raise BadInput(f"the cell server has no motion {mid} (too old?)")
-        return m
+    def _drain_events(self, session: Session) -> list[DeviceEvent]:
+        """``Cell.drain_events`` for one client session: the events since its last call."""
+        self._collect()
+        out = self._events.since(session.event_seq)
+        session.event_seq = self._events.seq
+        return out
+
+    def _poll_wrist(self, session: Session) -> list[WristEvent]:
+        """``WristInputs.poll`` for one client session."""
+        self._collect()
+        out = self._wrist.since(session.wrist_seq)
+        session.wrist_seq = self._wrist.seq
+        return out
 
     def _sleep(self, seconds: float) -> None:
         """Let ``seconds`` of cell time pass for the asking client."""

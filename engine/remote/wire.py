@@ -1,8 +1,25 @@
-"""The connection handshake shared by the cell server and its clients.
+"""The messages and the connection handshake shared by the cell server and its clients.
 
+Messages
+--------
+Every message is a pickled tuple on a :class:`multiprocessing.connection.Connection`:
+
+* a request ``(id, op, args)``: ``id`` an int the client never reuses on that connection,
+  ``op`` one of :data:`OPS`, ``args`` a tuple;
+* its reply ``(id, status, value)``: the request's ``id``, ``status`` ``"ok"`` (``value`` is
+  the answer) or ``"err"`` (``value`` is the exception to raise in the client). A reply the
+  server could not match to a request carries the id ``-1``.
+
+A client waits for the reply with its own id and drops any other (a late answer to a request
+that timed out); after a time-out it closes the connection, so a late answer is never read
+as the answer to a later request. A ``subscribe`` request turns its connection into a stream
+of updates from the server (:mod:`engine.remote.push`).
+
+Handshake
+---------
 The HMAC challenge of :mod:`multiprocessing.connection` (what ``Listener``/``Client`` do), run
-on a plain Unix socket with a kernel receive timeout (``SO_RCVTIMEO``) for the handshake only,
-so neither side waits forever on a peer that never answers.
+on a plain Unix socket with a kernel receive timeout (``SO_RCVTIMEO``), so neither side waits
+forever on a peer that never answers.
 """
 
 from __future__ import annotations
@@ -12,6 +29,16 @@ import socket
 import struct
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, answer_challenge, deliver_challenge
+from typing import Literal
+
+#: The requests a server understands.
+Op = Literal["open", "hello", "call", "now", "sleep", "motion", "cancel", "stats", "subscribe"]
+OPS: tuple[Op, ...] = ("open", "hello", "call", "now", "sleep", "motion", "cancel", "stats",
+                       "subscribe")
+#: Version of this protocol, told in the server's hello (a client refuses another one).
+WIRE_VERSION = 2
+#: Id of a reply to a request the server could not read.
+NO_ID = -1
 
 
 @dataclass(frozen=True)
@@ -21,33 +48,56 @@ class MotionRef:
     id: int
 
 
-def _receive_timeout(fd: int, seconds: float) -> None:
-    """Set the socket's receive timeout (0: block without limit)."""
+def _socket_timeout(fd: int, option: int, seconds: float) -> None:
     limit = struct.pack("ll", int(seconds), int((seconds % 1.0) * 1e6))
     with socket.socket(fileno=os.dup(fd)) as view:
-        view.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, limit)
+        view.setsockopt(socket.SOL_SOCKET, option, limit)
+
+
+def receive_timeout(conn: Connection, seconds: float) -> None:
+    """Make a read that waits longer than ``seconds`` fail with ``OSError`` (0: wait forever).
+
+    ``Connection.poll`` is not affected: it waits as long as it is told.
+    """
+    _socket_timeout(conn.fileno(), socket.SO_RCVTIMEO, seconds)
+
+
+def send_timeout(conn: Connection, seconds: float) -> None:
+    """Make a send that cannot proceed for ``seconds`` (the peer reads nothing) fail."""
+    _socket_timeout(conn.fileno(), socket.SO_SNDTIMEO, seconds)
 
 
 def authenticate(sock: socket.socket, authkey: bytes, timeout: float, *,
-                 server: bool) -> Connection:
+                 server: bool, read_timeout: float = 0.0) -> Connection:
     """Turn a connected socket into an authenticated :class:`Connection`.
 
     The server challenges first, then answers the client's challenge; the client the other way
     round. Raises :class:`multiprocessing.AuthenticationError` for a wrong key and
     ``OSError``/``EOFError`` when the peer goes away or stays silent for ``timeout`` seconds;
-    the socket is closed then.
+    the socket is closed then. Afterwards a read that stalls for ``read_timeout`` seconds fails
+    (0: reads wait forever).
     """
     conn = Connection(sock.detach())
     try:
-        _receive_timeout(conn.fileno(), timeout)
+        receive_timeout(conn, timeout)
         if server:
             deliver_challenge(conn, authkey)
             answer_challenge(conn, authkey)
         else:
             answer_challenge(conn, authkey)
             deliver_challenge(conn, authkey)
-        _receive_timeout(conn.fileno(), 0.0)   # requests have their own time limits
+        receive_timeout(conn, read_timeout)
     except BaseException:
         conn.close()
         raise
     return conn
+
+
+def shutdown(conn: Connection) -> None:
+    """Shut the connection's socket down (wakes a thread blocked on it), then close it."""
+    try:
+        with socket.socket(fileno=os.dup(conn.fileno())) as view:
+            view.shutdown(socket.SHUT_RDWR)
+    except OSError:
+        pass
+    conn.close()

@@ -1,5 +1,7 @@
-"""The cell server and its client over a real Unix socket (the port contract itself runs over
-the wire in tests/cell_contract: implementations ``remote-fake`` and ``remote-sim``)."""
+"""The cell server and its typed client over a real Unix socket (the port contract itself runs
+over the wire in tests/cell_contract: implementations ``remote-fake`` and ``remote-sim``; the
+allow-list, stalls and push have their own files: test_remote_offer, test_remote_stall,
+test_remote_push)."""
 
 from __future__ import annotations
 
@@ -11,29 +13,47 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _remote_harness import Served, serve
 
+from engine.capabilities import (
+    CellReader,
+    Closeable,
+    FaultInjector,
+    Persistable,
+    Renderer,
+)
 from engine.errors import BadInput, DeviceFault, InterlockError
 from engine.fake import default_fake_cell
-from engine.ports import MotionStatus, wait
-from engine.remote import CellServer, RemoteCell, ServerInfo, connect, hold_cell, read_cell
-from engine.remote.client import ServerGone
-from engine.remote.info import new_authkey, read_info, socket_address, write_info
+from engine.ports import ArmState, Cell, MotionStatus, wait
+from engine.reading import CellReading, read_cell
+from engine.remote import CellServer, RemoteCell, ServerGone, ServerInfo, connect, hold_cell
+from engine.remote.info import read_info, socket_address, write_info
 
 
 def _serve(tmp_path: Path, **kwargs: object) -> tuple[CellServer, bytes]:
-    key = bytes.fromhex(new_authkey())
-    server = CellServer(default_fake_cell(), str(tmp_path / "s.sock"), key, **kwargs)  # type: ignore[arg-type]
-    server.start()
-    return server, key
+    s = serve(tmp_path, **kwargs)
+    return s.server, s.key
 
 
 @pytest.fixture
-def served(tmp_path: Path) -> Iterator[tuple[CellServer, RemoteCell]]:
-    server, key = _serve(tmp_path, mode="realtime", rate=20.0)
-    remote = RemoteCell(server.address, key)
-    yield server, remote
+def realtime(tmp_path: Path) -> Iterator[Served]:
+    s = serve(tmp_path, mode="realtime", rate=20.0)
+    yield s
+    s.server.stop()
+
+
+@pytest.fixture
+def served(realtime: Served) -> Iterator[tuple[CellServer, RemoteCell]]:
+    remote = realtime.client()
+    yield realtime.server, remote
     remote.close()
-    server.stop()
+
+
+@pytest.fixture
+def fake_served(tmp_path: Path) -> Iterator[Served]:
+    s = serve(tmp_path, mode="lockstep")
+    yield s
+    s.server.stop()
 
 
 def _a_move(remote: RemoteCell, seconds: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -59,9 +79,9 @@ def test_realtime_server_lets_cell_time_pass_at_its_rate(served: tuple[CellServe
 
 
 def test_motion_runs_in_the_server_and_is_seen_by_a_second_client(
-        served: tuple[CellServer, RemoteCell]) -> None:
-    server, remote = served
-    other = RemoteCell(server.address, remote._authkey)
+        realtime: Served, served: tuple[CellServer, RemoteCell]) -> None:
+    _, remote = served
+    other = realtime.client()
     try:
         t, q = _a_move(remote)
         motion = remote.arm.follow_joint_trajectory(t, q)
@@ -82,13 +102,13 @@ def test_device_errors_cross_the_wire_with_their_class_and_message(
     with pytest.raises(BadInput):
         remote.clock.sleep(-1.0)
     with pytest.raises(AttributeError):
-        remote.arm.no_such_method()
-    assert getattr(remote, "snapshot", None) is None   # the fake cell cannot draw itself
+        remote.arm.no_such_method()  # type: ignore[attr-defined]
 
 
-def test_every_client_sees_every_device_event(served: tuple[CellServer, RemoteCell]) -> None:
-    server, remote = served
-    other = RemoteCell(server.address, remote._authkey)
+def test_every_client_sees_every_device_event(realtime: Served,
+                                              served: tuple[CellServer, RemoteCell]) -> None:
+    _, remote = served
+    other = realtime.client()
     try:
         with pytest.raises(InterlockError):
             remote.rail.release_brakes()      # refused: recorded as an event
@@ -214,3 +234,74 @@ def test_an_idle_server_stops_by_itself(tmp_path: Path) -> None:
     remote.close()
     assert done.wait(3.0)                 # no client for 0.3 s: it stopped
     assert not server.running
+
+
+# -- typed proxies and capabilities -------------------------------------------------------------
+def test_the_client_is_a_typed_cell_with_the_served_cells_constants(fake_served: Served
+                                                                     ) -> None:
+    remote = fake_served.client()
+    try:
+        cell: Cell = remote        # mypy checks this for real (engine.remote.client)
+        assert cell.name == fake_served.cell.name
+        assert remote.arm.joint_names == fake_served.cell.arm.joint_names   # sent at hello
+        assert sorted(remote.hexapods) == sorted(fake_served.cell.hexapods)
+        assert {n: h.name for n, h in remote.hexapods.items()} == {n: n for n in
+                                                                   remote.hexapods}
+        assert isinstance(remote.arm.state(), ArmState)
+        assert isinstance(remote.read(), CellReading)
+        assert remote.frames.names() == fake_served.cell.frames.names()
+        np.testing.assert_array_equal(remote.frames.get("rail_anchor"),
+                                      fake_served.cell.frames.get("rail_anchor"))
+    finally:
+        remote.close()
+
+
+def test_the_client_offers_exactly_the_served_cells_capabilities(fake_served: Served) -> None:
+    remote = fake_served.client()
+    try:
+        assert remote.capabilities == ("FaultInjector",)
+        assert isinstance(remote, FaultInjector)           # the fake takes faults ...
+        assert not isinstance(remote, Renderer)            # ... but cannot draw itself
+        assert not isinstance(remote, Persistable)
+        assert isinstance(remote, CellReader) and isinstance(remote, Closeable)
+        assert not hasattr(remote, "snapshot") and not hasattr(remote, "press")
+        remote.inject_fault("lock_fails")
+        assert any(e.kind == "fault_injected" for e in remote.drain_events())
+        with pytest.raises(BadInput, match="Unknown fault"):
+            remote.inject_fault("meteor")  # type: ignore[arg-type]
+    finally:
+        remote.close()
+
+
+def test_read_cell_uses_a_cell_reader_and_reads_any_other_cell_device_by_device(
+        fake_served: Served) -> None:
+    local = default_fake_cell()
+    assert not isinstance(local, CellReader)
+    mine = read_cell(local)
+    remote = fake_served.client()
+    try:
+        theirs = read_cell(remote)             # one request: the server read its cell
+        assert theirs == remote.read().__class__(**{**theirs.__dict__})
+        assert theirs.arm.q == pytest.approx(mine.arm.q)
+        assert theirs.leds == mine.leds and theirs.hexapods.keys() == mine.hexapods.keys()
+    finally:
+        remote.close()
+
+
+def test_a_served_simulation_renders_and_saves_its_state_through_the_wire(tmp_path: Path
+                                                                          ) -> None:
+    sim_cell = pytest.importorskip("sim.cell")
+    cell = sim_cell.make_sim_cell(config=None, seed=0)
+    s = serve(tmp_path, cell, mode="lockstep")
+    remote = s.client()
+    try:
+        assert set(remote.capabilities) == {"FaultInjector", "Renderer", "Persistable"}
+        assert isinstance(remote, Renderer) and isinstance(remote, Persistable)
+        timing = remote.snapshot(tmp_path / "cell.png", 64, 48)
+        assert (tmp_path / "cell.png").stat().st_size == timing["bytes"] > 100
+        state = remote.sim_state()
+        assert state == cell.sim_state()
+    finally:
+        remote.close()
+        s.server.stop()
+        cell.close()

@@ -1,0 +1,154 @@
+"""A stalled cell server (issue 16, part 1): requests carry ids, a client that waited too long
+closes its connection and says the server stalled, and after the server resumes every request
+gets its own answer, never the late answer to an earlier one.
+
+The server runs in a subprocess that the test pauses with SIGSTOP, for longer than the client's
+(shortened) answer timeout, while the client waits on a motion."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _remote_harness import until
+
+from engine.ports import ArmState, MotionStatus, wait
+from engine.reading import CellReading
+from engine.remote import RemoteCell, ServerGone, ServerStalled
+from engine.remote.info import new_authkey
+
+SERVER = """
+import sys
+from engine.fake import default_fake_cell
+from engine.remote import CellServer
+
+server = CellServer(default_fake_cell(), sys.argv[1], bytes.fromhex(sys.argv[2]),
+                    mode="realtime", rate=1.0)
+server.start()
+print("ready", flush=True)
+server.serve_forever()
+"""
+#: The client's answer timeout in these tests [s]; the pause is longer.
+TIMEOUT = 1.0
+PAUSE = 2.5
+
+
+@dataclass
+class Subprocess:
+    proc: subprocess.Popen[str]
+    address: str
+    key: bytes
+
+    def pause(self) -> None:
+        os.kill(self.proc.pid, signal.SIGSTOP)
+
+    def resume(self) -> None:
+        os.kill(self.proc.pid, signal.SIGCONT)
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[Subprocess]:
+    address, key = str(tmp_path / "s.sock"), new_authkey()
+    proc = subprocess.Popen([sys.executable, "-c", SERVER, address, key],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
+        yield Subprocess(proc, address, bytes.fromhex(key))
+    finally:
+        os.kill(proc.pid, signal.SIGCONT)
+        proc.kill()
+        proc.wait(timeout=10)
+
+
+def _a_move(remote: RemoteCell, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    q0 = np.asarray(remote.arm.state().q, dtype=float)
+    t = np.linspace(0.0, seconds, 11)
+    return t, q0 + np.outer(t / seconds, np.r_[0.2, np.zeros(q0.size - 1)])
+
+
+def test_a_stalled_server_is_reported_and_no_client_reads_a_stale_answer(server: Subprocess
+                                                                         ) -> None:
+    remote = RemoteCell(server.address, server.key, answer_timeout=TIMEOUT)
+    try:
+        motion = remote.arm.follow_joint_trajectory(*_a_move(remote, 5.0))
+        timer = threading.Timer(0.3, server.pause)
+        timer.start()
+        t0 = time.monotonic()
+        with pytest.raises(ServerStalled) as stalled:
+            wait(motion, remote.clock, timeout=30.0)     # the client waits on the motion
+        reported = time.monotonic() - t0
+        message = str(stalled.value)
+        assert "stalled" in message and "\n" not in message
+        assert reported < 0.3 + TIMEOUT + 1.5            # said so at its time limit, not later
+        time.sleep(max(0.0, 0.3 + PAUSE - reported))
+        server.resume()
+        # every request gets its own answer (a new connection; the late one was never read)
+        for _ in range(20):
+            assert isinstance(remote.arm.state(), ArmState)
+            assert isinstance(remote.clock.now(), float)
+            assert isinstance(motion.status, MotionStatus)
+            assert isinstance(remote.read(), CellReading)
+            assert remote.tool_changer.state().locked in (True, False)
+        # the client gave up on its motion: the server cancels it, the arm holds still
+        until(lambda: motion.status is MotionStatus.STOPPED, 5.0, "the motion cancelled")
+        assert not remote.arm.state().moving
+        link = remote.link_stats()
+        assert link["timeouts"] == 1 and link["connections"] == 2
+        stats = remote.server_stats()                     # what `cell server status` shows
+        assert stats["stalls"] >= 1 and stats["longest_stall"] >= PAUSE - 0.5
+        assert stats["last_stall_ago"] < 30.0
+        # a motion started now runs to the end
+        again = remote.arm.follow_joint_trajectory(*_a_move(remote, 0.5))
+        assert wait(again, remote.clock, timeout=10.0) is MotionStatus.SUCCEEDED
+    finally:
+        remote.close()
+
+
+def test_another_thread_of_the_client_is_not_held_up_and_its_motion_survives(
+        server: Subprocess) -> None:
+    remote = RemoteCell(server.address, server.key, answer_timeout=TIMEOUT)
+    try:
+        motion = remote.arm.follow_joint_trajectory(*_a_move(remote, 3.0))
+        errors: list[BaseException] = []
+
+        def watch() -> None:          # its own connection; the main thread keeps its own
+            try:
+                wait(motion, remote.clock, timeout=30.0)
+            except ServerGone as exc:
+                errors.append(exc)
+
+        watcher = threading.Thread(target=watch)
+        watcher.start()
+        time.sleep(0.3)
+        server.pause()
+        watcher.join(timeout=TIMEOUT + 5.0)
+        assert not watcher.is_alive() and isinstance(errors[0], ServerStalled)
+        time.sleep(PAUSE - TIMEOUT)
+        server.resume()
+        # the main thread's connection was not the one that timed out: the session lives on,
+        # and so does the motion it started
+        assert wait(motion, remote.clock, timeout=30.0) is MotionStatus.SUCCEEDED
+        assert remote.link_stats()["timeouts"] == 1
+    finally:
+        remote.close()
+
+
+def test_a_request_to_a_paused_server_from_a_new_connection_times_out(server: Subprocess
+                                                                      ) -> None:
+    server.pause()
+    t0 = time.monotonic()
+    with pytest.raises(ServerGone, match="cell server"):
+        RemoteCell(server.address, server.key, connect_timeout=TIMEOUT, answer_timeout=TIMEOUT)
+    assert time.monotonic() - t0 < TIMEOUT + 2.0
+    server.resume()
+    with RemoteCell(server.address, server.key, answer_timeout=TIMEOUT) as remote:
+        assert isinstance(remote.arm.state(), ArmState)

@@ -94,12 +94,11 @@ class Link:
         conn = self._connection()
         rid = next(self._ids)
         budget = self.answer_timeout + wait / self.rate
-        deadline = time.monotonic() + budget
         self.stats.requests += 1
         try:
             conn.send((rid, op, args))
+            start, left = time.monotonic(), budget
             while True:
-                left = deadline - time.monotonic()
                 if left <= 0.0 or not conn.poll(left):
                     self._drop(conn)
                     self.stats.timeouts += 1
@@ -112,6 +111,7 @@ class Link:
                     break
                 if isinstance(got, int) and 0 < got < rid:   # the answer to an earlier request
                     self.stats.late_replies += 1
+                    left = budget - (time.monotonic() - start)
                     continue
                 self._drop(conn)
                 raise ServerGone(f"the cell server answered request {got!r} while this client "

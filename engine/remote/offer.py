@@ -44,9 +44,6 @@ ROOT = ""
 #: by every server.
 CARRIED: tuple[type, ...] = (FaultInjector, Renderer, Persistable)
 
-_BASES = (object, Protocol)
-
-
 @dataclass(frozen=True)
 class Members:
     """The public members of a Protocol.
@@ -68,7 +65,7 @@ def members_of(protocol: type) -> Members:
     methods: dict[str, inspect.Signature] = {}
     attributes: list[str] = []
     for klass in reversed(protocol.__mro__):
-        if klass in _BASES or klass.__module__ == "typing":
+        if klass is object or klass.__module__ == "typing":   # Protocol, Generic
             continue
         for name, value in vars(klass).items():
             if name.startswith("_"):
@@ -138,7 +135,7 @@ def cell_devices(cell: Cell) -> dict[str, tuple[type, Any]]:
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Entry:
     """One offered method.
 
@@ -159,6 +156,17 @@ class Entry:
     motion: bool = False
     per_session: bool = False
 
+    @functools.cached_property
+    def positional(self) -> tuple[float, float]:
+        """Fewest and most positional arguments a call without keywords may pass (the fast
+        check; any other call is bound to the signature)."""
+        params = list(self.signature.parameters.values())[1:]
+        if any(p.kind is p.KEYWORD_ONLY and p.default is p.empty for p in params):
+            return (float("inf"), 0.0)
+        named = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+        most = float("inf") if any(p.kind is p.VAR_POSITIONAL for p in params) else len(named)
+        return (float(sum(p.default is p.empty for p in named)), float(most))
+
 
 def _returns_motion(signature: inspect.Signature) -> bool:
     # the annotation is a string where the Protocol's module postpones annotations
@@ -174,7 +182,12 @@ class MethodTable:
         The served cell.
     own : mapping of (path, method) to callable, optional
         Methods the server implements itself instead of the device's (``drain_events`` and
-        ``wrist.poll`` with a cursor per client, ``read``); each takes the session first.
+        ``wrist.poll``, with a cursor per client); each takes the client session first.
+
+    Raises
+    ------
+    TypeError
+        When the cell lacks a member of a port (the server refuses to start).
     """
 
     def __init__(self, cell: Cell,
@@ -192,12 +205,12 @@ class MethodTable:
             entries = self._entries.setdefault(path, {})
             for name, sig in members.methods.items():
                 mine = own.pop((path, name), None)
-                entries[name] = Entry(mine if mine is not None else getattr(obj, name), sig,
-                                      motion=_returns_motion(sig),
+                entries[name] = Entry(mine if mine is not None else _member(obj, path, name),
+                                      sig, motion=_returns_motion(sig),
                                       per_session=mine is not None)
-            if obj is not None and protocol is not Cell and members.attributes:
+            if protocol is not Cell and members.attributes:
                 self._attributes.setdefault(path, {}).update(
-                    {a: getattr(obj, a) for a in members.attributes})
+                    {a: _member(obj, path, a) for a in members.attributes})
         self._attributes[ROOT] = {a: getattr(cell, a) for a in cell_layout().data}
         if own:
             raise TypeError(f"the cell server implements methods no Protocol has: {sorted(own)}")
@@ -214,6 +227,9 @@ class MethodTable:
     def check_arguments(self, path: str, method: str, entry: Entry, args: tuple[Any, ...],
                         kwargs: dict[str, Any]) -> None:
         """Refuse arguments that do not fit the Protocol's signature (:class:`NotOffered`)."""
+        fewest, most = entry.positional
+        if not kwargs and fewest <= len(args) <= most:
+            return
         try:
             entry.signature.bind(None, *args, **kwargs)
         except TypeError as exc:
@@ -236,6 +252,15 @@ class MethodTable:
         devices = ", ".join(_label(p) for p in self._entries)
         return NotOffered(f"the cell server does not offer {_label(path)}.{method}: it has no "
                           f"device {path!r}; its devices are: {devices}")
+
+
+def _member(obj: Any, path: str, name: str) -> Any:
+    """The member ``name`` a Protocol names (read once, when the table is built)."""
+    try:
+        return getattr(obj, name)
+    except AttributeError:
+        raise TypeError(f"the served cell's {_label(path)} ({type(obj).__name__}) has no "
+                        f"{name}, which its port requires") from None
 
 
 class _Reader:

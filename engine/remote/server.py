@@ -44,7 +44,7 @@ from ..clock import WallClock, check_seconds
 from ..errors import BadInput, DeviceFault
 from ..events import DeviceEvent, WristEvent
 from ..ports import Cell
-from .errors import NotOffered
+from .errors import NotOffered, ServerGone
 from .offer import ROOT, MethodTable
 from .push import (
     EventsUpdate,
@@ -77,9 +77,8 @@ SUBSCRIBER_SEND_TIMEOUT = 5.0
 @dataclass
 class _Stalls:
     count: int = 0
-    longest: float = 0.0
+    longest: float = 0.0         # [s]
     last_at: float = 0.0         # time.monotonic() when the last one ended
-    undelivered: int = 0         # answers whose client had gone (gave up waiting)
 
 
 class CellServer:
@@ -157,6 +156,7 @@ class CellServer:
         self.cell_time_at_start = 0.0
         self.requests = 0
         self.refused = 0
+        self.undelivered = 0
 
     # -- life cycle -------------------------------------------------------------------------
     def start(self) -> None:
@@ -239,7 +239,7 @@ class CellServer:
                     "requests": self.requests, "refused": self.refused,
                     "stalls": st.count, "longest_stall": st.longest,
                     "last_stall_ago": now - st.last_at if st.count else None,
-                    "undelivered": st.undelivered, "cell": self.cell.name}
+                    "undelivered": self.undelivered, "cell": self.cell.name}
 
     # -- threads ----------------------------------------------------------------------------
     def _accept_loop(self) -> None:
@@ -375,9 +375,9 @@ class CellServer:
                     reply = (rid, "err", exc)
                 try:
                     conn.send(reply)
-                except (OSError, EOFError):
+                except (OSError, EOFError):    # the client stopped waiting (or died)
                     with self._lock:
-                        self._stalls.undelivered += 1
+                        self.undelivered += 1
                     return
                 except Exception as exc:  # the value or error did not pickle
                     with contextlib.suppress(OSError, EOFError):
@@ -473,6 +473,8 @@ class CellServer:
             self.refused += 1
             raise
         with self._lock:
+            if self._stop.is_set():     # the cell was safe-stopped: nothing may move it now
+                raise ServerGone("the cell server is stopping; the cell is safe-stopped")
             self._dirty = True
             if entry.per_session:
                 return entry.fn(self._session(session), *args, **kwargs)

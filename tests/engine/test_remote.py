@@ -140,6 +140,7 @@ def test_a_client_that_goes_away_has_its_motion_cancelled(tmp_path: Path) -> Non
 
 def test_wrong_key_is_refused_and_a_stopped_server_is_reported(tmp_path: Path) -> None:
     server, key = _serve(tmp_path)
+    assert oct(os.stat(server.address).st_mode & 0o777) == "0o600"   # the owner's only
     with pytest.raises(ServerGone, match="refused"):
         RemoteCell(server.address, b"not the key")
     remote = RemoteCell(server.address, key)
@@ -280,8 +281,11 @@ def test_read_cell_uses_a_cell_reader_and_reads_any_other_cell_device_by_device(
     mine = read_cell(local)
     remote = fake_served.client()
     try:
+        before = remote.link_stats()["requests"]
         theirs = read_cell(remote)             # one request: the server read its cell
-        assert theirs == remote.read().__class__(**{**theirs.__dict__})
+        assert remote.link_stats()["requests"] == before + 1
+        assert isinstance(theirs, CellReading)
+        assert theirs.arm.q == pytest.approx(fake_served.cell.arm.state().q)
         assert theirs.arm.q == pytest.approx(mine.arm.q)
         assert theirs.leds == mine.leds and theirs.hexapods.keys() == mine.hexapods.keys()
     finally:

@@ -87,6 +87,10 @@ def test_arguments_must_fit_the_protocols_signature(served: Served) -> None:
     try:
         _refused(raw.call("arm", "state", 1), "arm.state takes ()",
                  "too many positional arguments")
+        _refused(raw.call("arm", "guide_joint"), "arm.guide_joint takes (dq)",
+                 "missing a required argument: 'dq'")
+        _refused(raw.call("rail", "release_brakes", now=True), "unexpected keyword")
+        assert raw.call("", "inject_fault", "collision")[0] == "ok"   # defaults left out
         _refused(raw.call("", "inject_fault", "lock_fails", colour="red"),
                  "cell.inject_fault takes (kind, device='', *, count=1)",
                  "unexpected keyword argument 'colour'")

@@ -131,12 +131,20 @@ class Link:
         return self.request("call", path, method, args, kwargs or {})
 
     def close(self) -> None:
-        """Close every connection of this link (the server and the cell keep running)."""
+        """End every connection of this link (the server and the cell keep running).
+
+        This thread's connection is closed; another thread's is shut down, and closed by that
+        thread when it next uses it (or when the thread ends).
+        """
         self._closed = True
         with self._lock:
             conns, self._conns = self._conns, []
+        mine = getattr(self._local, "conn", None)
+        self._local.conn = None
         for c in conns:
-            c.close()
+            shutdown(c)
+        if mine is not None:
+            mine.close()
 
     # -- connections ------------------------------------------------------------------------
     def open(self) -> Connection:
@@ -193,7 +201,8 @@ class Link:
                 self._conns.remove(conn)
             if not self._conns:
                 self._session = 0
-        shutdown(conn)
+        shutdown(conn)      # the server sees the close at once, even with a reply in flight
+        conn.close()
 
 
 def _reply(conn: Connection) -> tuple[Any, str, Any]:

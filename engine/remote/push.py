@@ -21,7 +21,6 @@ server.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import threading
 from collections import deque
@@ -246,6 +245,7 @@ class Subscription:
             conn.close()
             raise
         self._conn = conn
+        self._conn_lock = threading.Lock()
         self._thread = threading.Thread(target=self._run, name="cell-subscription", daemon=True)
         self._thread.start()
 
@@ -257,7 +257,9 @@ class Subscription:
     def close(self, timeout: float = 2.0) -> None:
         """End the subscription (the server drops it; other subscribers are not affected)."""
         self._closed = True
-        shutdown(self._conn)
+        with self._conn_lock:
+            if not self._conn.closed:
+                shutdown(self._conn)      # the subscription's thread wakes and closes it
         if self._thread is not threading.current_thread():
             self._thread.join(timeout)
 
@@ -268,6 +270,22 @@ class Subscription:
         self.close()
 
     def _run(self) -> None:
+        try:
+            reason = self._stream()
+        finally:
+            with self._conn_lock:
+                self._conn.close()
+        if self._closed:
+            return
+        self.lost = reason
+        if self._on_lost is not None:
+            try:
+                self._on_lost(reason)
+            except Exception:
+                log.exception("a subscriber's on_lost callback failed")
+
+    def _stream(self) -> str:
+        """Deliver updates until the stream ends; returns why ("" after :meth:`close`)."""
         reason = ""
         while not self._closed:
             try:
@@ -286,13 +304,4 @@ class Subscription:
                 self._on_update(item)
             except Exception:
                 log.exception("a subscriber's callback failed on %s", type(item).__name__)
-        if self._closed:
-            return
-        self.lost = reason
-        with contextlib.suppress(OSError):
-            self._conn.close()
-        if self._on_lost is not None:
-            try:
-                self._on_lost(reason)
-            except Exception:
-                log.exception("a subscriber's on_lost callback failed")
+        return reason

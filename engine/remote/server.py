@@ -212,10 +212,9 @@ class CellServer:
                 s.settimeout(1.0)
                 s.connect(self.address)
             self._listener.close()
-        with self._lock:
-            conns, self._open = list(self._open), set()
-        for conn in conns:          # clients see the end at once, not at their next request
-            shutdown(conn)
+        with self._lock:            # clients see the end at once, not at their next request
+            for conn in self._open:
+                shutdown(conn)      # their handler threads close them
         for t in self._threads:
             t.join(timeout=2.0)
 
@@ -387,7 +386,7 @@ class CellServer:
         finally:
             with self._lock:
                 self._open.discard(conn)
-            conn.close()
+                conn.close()
             if session is not None:
                 self._close_session(session)
 

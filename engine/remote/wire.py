@@ -94,10 +94,13 @@ def authenticate(sock: socket.socket, authkey: bytes, timeout: float, *,
 
 
 def shutdown(conn: Connection) -> None:
-    """Shut the connection's socket down (wakes a thread blocked on it), then close it."""
+    """Shut the connection's socket down: a thread blocked on it wakes up and sees the end.
+
+    Only the thread that owns the connection closes it (two threads closing one descriptor
+    could close an unrelated file that reused its number).
+    """
     try:
         with socket.socket(fileno=os.dup(conn.fileno())) as view:
             view.shutdown(socket.SHUT_RDWR)
-    except OSError:
+    except OSError:       # closed already, or the peer is gone
         pass
-    conn.close()

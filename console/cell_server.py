@@ -51,13 +51,15 @@ CONSOLE_IDLE_EXIT = 900.0
 def run_server(cell: Cell, root: Path, *, label: str, mode: ServerMode = "realtime",
                rate: float = 1.0, idle_exit: float | None = None,
                persist: Callable[[Persistable], object] | None = None,
+               store_stamp: Callable[[], object] | None = None,
                ready: Callable[[ServerInfo], object] | None = None) -> None:
     """Serve ``cell`` for the workspace ``root`` until SIGTERM/SIGINT, or until no client was
     connected for ``idle_exit`` seconds (blocks); then close the cell.
 
     ``persist(cell)`` saves a :class:`~engine.capabilities.Persistable` cell's state (every
-    few seconds while clients act on it, and at stop); ``ready(info)`` is called once the
-    server listens.
+    few seconds while clients act on it, and at stop); ``store_stamp()`` is the workspace
+    store's change stamp, whose changes the server pushes to its subscribers; ``ready(info)``
+    is called once the server listens.
     """
     address = socket_address(root)
     Path(address).unlink(missing_ok=True)   # we own the cell: an old socket is stale
@@ -68,7 +70,7 @@ def run_server(cell: Cell, root: Path, *, label: str, mode: ServerMode = "realti
             persist(c)
 
     server = CellServer(cell, address, bytes.fromhex(key), mode=mode, rate=rate,
-                        persist=save, idle_exit=idle_exit)
+                        persist=save, idle_exit=idle_exit, store_stamp=store_stamp)
 
     def stop(signum: int, frame: FrameType | None) -> None:
         server.stop()

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from engine.remote import ServerInfo, ServerMode
+from engine.store import Database
 from engine.workspace import Workspace, open_workspace
 from sim.cell import SimCell
 from sim.cell.persistence import CellFiles
@@ -33,4 +34,5 @@ def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
     connected for ``idle_exit`` seconds (blocks); its state is saved in the workspace."""
     ws = open_workspace(home)
     run_server(served_cell(ws), ws.root, label=LABEL, mode=mode, rate=rate,
-               idle_exit=idle_exit, persist=CellFiles(ws.root).save_state, ready=ready)
+               idle_exit=idle_exit, persist=CellFiles(ws.root).save_state,
+               store_stamp=Database(ws.store_dir).change_stamp, ready=ready)

@@ -26,7 +26,7 @@ import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,6 +38,7 @@ from engine.behaviours.journal import read_journal
 from engine.behaviours.runs import RunOptions, RunResult
 from engine.behaviours.schema import Behaviour
 from engine.capabilities import Closeable
+from engine.clocked_cell import ClockedCell
 from engine.parallel import warm
 from engine.ports import Cell, Clock
 from engine.store import SkillStore
@@ -103,17 +104,6 @@ class RecordingClock:
         self.q.append(self._sample())
 
 
-class _ClockedCell:
-    """The cell as the executor sees it: every device as is, the clock the recording one."""
-
-    def __init__(self, cell: Cell, clock: RecordingClock) -> None:
-        self._cell = cell
-        self.clock = clock
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._cell, name)
-
-
 def behaviour_file(root: Path, sequence: str) -> Path:
     """The behaviour file of ``sequence``: a ``.yaml`` path as given, else the example of that
     name in ``root/behaviours`` (where sub-behaviours are looked up either way)."""
@@ -145,7 +135,7 @@ def run_recorded(tree: Behaviour, cell: Cell, store: SkillStore, *,
         The behaviour or its parameters are not valid (nothing moved).
     """
     clock = RecordingClock(cell.clock, sample)
-    result = Executor(tree, cell=cast(Cell, _ClockedCell(cell, clock)), store=store,
+    result = Executor(tree, cell=ClockedCell(cell, clock), store=store,
                       options=RunOptions(autonomy="full", params=dict(params))).run()
     reason = "" if result.ok else failure_reason(store, result, cell)
     return RecordedRun(bool(result.ok), reason, clock.t[-1] - clock.t[0],

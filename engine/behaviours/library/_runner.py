@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from typing import Any, cast
+from typing import Any
 
+from ...clocked_cell import ClockedCell
 from ...ports import Cell, Clock
 
 #: Seconds within which a requested sleep counts as elapsed (float round-off of tick sums).
@@ -59,17 +60,6 @@ class _YieldingClock:
                 return
 
 
-class _CellView:
-    """The cell as the program sees it: every device as is, the clock replaced."""
-
-    def __init__(self, cell: Cell, clock: _YieldingClock) -> None:
-        self._cell = cell
-        self.clock = clock
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._cell, name)
-
-
 class ProgramRunner:
     """A blocking program ``program(cell) -> result`` advanced by :meth:`step`.
 
@@ -86,7 +76,7 @@ class ProgramRunner:
     def __init__(self, program: Callable[[Cell], Any], cell: Cell, name: str = "program"
                  ) -> None:
         self._program = program
-        self._view = cast(Cell, _CellView(cell, _YieldingClock(self, cell.clock)))
+        self._view = ClockedCell(cell, _YieldingClock(self, cell.clock))
         self._name = name
         self._to_worker = threading.Semaphore(0)
         self._to_state = threading.Semaphore(0)

@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from skills import DMP, CartesianDMP
 
-from .errors import DeviceError
+from .errors import BadInput, DeviceError
 from .events import DeviceEvent, WristEvent, WristInput
 
 FloatArray = NDArray[np.float64]
@@ -490,6 +490,34 @@ class ComponentFrames(Protocol):
     def set(self, name: str, pose: ArrayLike) -> None:
         """Store a calibrated pose (7,)."""
         ...
+
+
+def check_frame_pose(pose: ArrayLike, name: str) -> FloatArray:
+    """A pose (7,) that :meth:`ComponentFrames.set` accepts, its quaternion normalised.
+
+    Every implementation of the port and every caller that stores a frame checks with this;
+    :class:`~engine.errors.BadInput` names what came.
+
+    Parameters
+    ----------
+    pose : array-like, shape (7,)
+        ``[x, y, z, qw, qx, qy, qz]`` [m], quaternion norm within 1e-3 of 1.
+    name : str
+        Component, for the message.
+    """
+    try:
+        p = np.array(pose, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise BadInput(f"frame {name!r}: expected a pose [x, y, z, qw, qx, qy, qz], got "
+                       f"{pose!r}") from None
+    if p.shape != (7,) or not np.all(np.isfinite(p)):
+        raise BadInput(f"frame {name!r}: expected a pose [x, y, z, qw, qx, qy, qz] (7 finite "
+                       f"numbers), got shape {p.shape}")
+    n = float(np.linalg.norm(p[3:]))
+    if abs(n - 1.0) > 1e-3:
+        raise BadInput(f"frame {name!r}: expected a unit quaternion, got norm {n:.4f}")
+    p[3:] /= n
+    return p
 
 
 ComponentKind = Literal["tool", "rack_slot", "rail_anchor", "table_handle", "hexapod",

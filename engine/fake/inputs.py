@@ -7,7 +7,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import BadInput, NotFound
 from ..events import WristEventQueue
-from ..ports import Clock
+from ..ports import Clock, check_frame_pose
 
 FloatArray = NDArray[np.float64]
 
@@ -26,21 +26,6 @@ class FakeWrist(WristEventQueue):
 
     def __init__(self, clock: Clock) -> None:
         super().__init__(clock.now)
-
-
-def check_pose(pose: ArrayLike, name: str) -> FloatArray:
-    """A finite (7,) pose with a unit quaternion (normalised within 1e-3), else BadInput."""
-    try:
-        p = np.asarray(pose, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise BadInput(f"Expected {name} as 7 numbers [x, y, z, qw, qx, qy, qz]") from err
-    if p.shape != (7,) or not np.all(np.isfinite(p)):
-        raise BadInput(f"Expected {name} as 7 finite numbers [x, y, z, qw, qx, qy, qz], got "
-                       f"shape {p.shape}")
-    n = float(np.linalg.norm(p[3:]))
-    if abs(n - 1.0) > 1e-3:
-        raise BadInput(f"Expected a unit quaternion in {name}[3:], got norm {n:.4f}")
-    return np.concatenate([p[:3], p[3:] / n])
 
 
 class FakeFrames:
@@ -63,4 +48,4 @@ class FakeFrames:
         """Store a calibrated pose (7,)."""
         if not name:
             raise BadInput("Expected a non-empty frame name")
-        self._frames[name] = check_pose(pose, f"frame {name!r}")
+        self._frames[name] = check_frame_pose(pose, name)

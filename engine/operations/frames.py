@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import BadInput, Conflict, NotFound
-from ..ports import Cell, ComponentFrames
+from ..ports import Cell, ComponentFrames, check_frame_pose
 from ..programs import calibrate_component
 from ..programs.report import ProgramReport
 from ..provenance import write_stamp
@@ -46,31 +46,6 @@ METHODS: tuple[str, ...] = get_args(Method)
 FRAMES_TABLE = "frames"
 #: Largest distance [m] and angle [rad] at which the cell's frame counts as the stored one.
 SYNC_TOLERANCE = 1e-6
-
-
-def check_pose(pose: ArrayLike, name: str) -> FloatArray:
-    """A frame pose (7,) with its quaternion normalised; BadInput names what came.
-
-    Parameters
-    ----------
-    pose : array-like, shape (7,)
-        ``[x, y, z, qw, qx, qy, qz]`` [m], quaternion norm within 1e-3 of 1.
-    name : str
-        Component, for the message.
-    """
-    try:
-        p = np.array(pose, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise BadInput(f"frame {name!r}: expected a pose [x, y, z, qw, qx, qy, qz], got "
-                       f"{pose!r}") from None
-    if p.shape != (7,) or not np.all(np.isfinite(p)):
-        raise BadInput(f"frame {name!r}: expected a pose [x, y, z, qw, qx, qy, qz] (7 finite "
-                       f"numbers), got shape {p.shape}")
-    n = float(np.linalg.norm(p[3:]))
-    if abs(n - 1.0) > 1e-3:
-        raise BadInput(f"frame {name!r}: expected a unit quaternion, got norm {n:.4f}")
-    p[3:] /= n
-    return p
 
 
 @dataclass(frozen=True)
@@ -204,7 +179,7 @@ class CalibratedFrames:
             raise BadInput(f"Expected a component name, got {name!r}")
         if method not in METHODS:
             raise BadInput(f"Expected a calibration method in {list(METHODS)}, got {method!r}")
-        p = check_pose(pose, name)
+        p = check_frame_pose(pose, name)
         rec = self._table.put(name, {"pose": p.tolist(), "method": method},
                               expected_version=expected_version)
         return _frame(rec)

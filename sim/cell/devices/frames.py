@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from engine.errors import BadInput, NotFound
+from engine.ports import check_frame_pose
 
 FloatArray = NDArray[np.float64]
 
@@ -38,18 +39,6 @@ def write_json_atomic(path: Path, data: object) -> None:
         raise
 
 
-def _pose(value: ArrayLike, name: str) -> FloatArray:
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != (7,) or not np.all(np.isfinite(arr)):
-        raise BadInput(f"frame {name!r}: expected a pose [x, y, z, qw, qx, qy, qz] (7 finite "
-                       f"numbers), got shape {arr.shape}")
-    n = float(np.linalg.norm(arr[3:]))
-    if abs(n - 1.0) > 1e-3:
-        raise BadInput(f"frame {name!r}: expected a unit quaternion, got norm {n:.4f}")
-    arr[3:] /= n
-    return arr
-
-
 class SimFrames:
     """See :class:`engine.ports.ComponentFrames` and the module docstring."""
 
@@ -61,7 +50,7 @@ class SimFrames:
             try:
                 stored = json.loads(path.read_text(encoding="utf-8"))["frames"]
                 for k, v in stored.items():
-                    self._frames[str(k)] = _pose(v, str(k))
+                    self._frames[str(k)] = check_frame_pose(v, str(k))
                     self.calibrated.add(str(k))
             except (OSError, ValueError, KeyError, TypeError) as exc:
                 raise BadInput(f"{path}: not a frames file ({exc}); delete it to start from "
@@ -82,7 +71,7 @@ class SimFrames:
         """Store a calibrated pose (7,) (and persist it)."""
         if not isinstance(name, str) or not name:
             raise BadInput(f"Expected a frame name, got {name!r}")
-        self._frames[name] = _pose(pose, name)
+        self._frames[name] = check_frame_pose(pose, name)
         self.calibrated.add(name)
         if self.path is not None:
             write_json_atomic(self.path, {"frames": {k: self._frames[k].tolist()

@@ -44,13 +44,15 @@ Rules (numbered as in :mod:`engine.ports`)
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from .errors import InterlockError
+from .events import Level
 from .ports import ArmState, GripperState, TableState, ToolChangerState
 
 #: Device names the messages and events use (the ports' own device names).
@@ -427,3 +429,20 @@ def check_fingertip_exchange(gripper: str, state: GripperState, station: Offset)
     if state.holding:
         raise InterlockError(f"{refused}: the gripper must be empty, and it holds "
                              f"{state.holding}; put it down first", device=gripper)
+
+
+@contextmanager
+def recorded_refusals(emit: Callable[[str, str, str, Level], None]) -> Iterator[None]:
+    """Record an interlock refusal raised inside the block as a device event, then re-raise.
+
+    Every adapter records its refusals the same way, so an operator sees them in the device
+    journal whichever cell refused: ``emit(device, "interlock", message, "warning")``.
+
+    >>> with recorded_refusals(world.emit):                    # doctest: +SKIP
+    ...     check_release(...)
+    """
+    try:
+        yield
+    except InterlockError as err:
+        emit(err.device, "interlock", str(err), "warning")
+        raise

@@ -11,15 +11,15 @@ deterministic) and with :class:`~engine.clock.WallClock` alike.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import DeviceError, DeviceFault, InterlockError, ProtectiveStop
+from ..errors import DeviceError, DeviceFault, ProtectiveStop
 from ..events import DeviceEvent, Level
 from ..interlocks import (
     ARM,
@@ -31,6 +31,7 @@ from ..interlocks import (
     hexapod_part,
     index_at,
     rail_part,
+    recorded_refusals,
     table_part,
 )
 from ..ports import ArmState, Clock, Component, ComponentKind, MotionStatus, ToolChangerState
@@ -238,14 +239,9 @@ class FakeWorld:
              **data: Any) -> None:
         self.events.append(DeviceEvent(self.clock.now(), device, kind, message, level, data))
 
-    @contextmanager
-    def refusals(self) -> Iterator[None]:
+    def refusals(self) -> AbstractContextManager[None]:
         """Record an interlock refusal raised inside the block as a device event, re-raise."""
-        try:
-            yield
-        except InterlockError as err:
-            self.emit(err.device, "interlock", str(err), "warning")
-            raise
+        return recorded_refusals(self.emit)
 
     def take_fault(self, kind: str, device: str) -> bool:
         for f in self.faults:

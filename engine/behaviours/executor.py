@@ -5,14 +5,20 @@
 >>> result.status, result.outcome                                      # doctest: +SKIP
 ('finished', 'finished')
 
-One run at a time per cell, across processes (:mod:`engine.behaviours.control`). Supervision
-commands arrive through the store from any process and are polled every tick: ``pause``
-(hold before the next state is entered; the active state is never interrupted), ``resume``,
-``preempt`` (stop now: the active state's ``preempt`` and ``on_exit``; if the cell is then not
-safe — a brake or plunger released, the arm moving — ``cell.safe_stop()``), ``abort`` (stop
-now: ``preempt``, always ``cell.safe_stop()``, ``on_exit``), ``force OUTCOME`` (the active
-state is preempted and OUTCOME taken as if reported, without autonomy gating), ``autonomy
-LEVEL`` and ``confirm`` / ``decline`` (answers to operator requests).
+:class:`Executor` is the public face: it validates (:meth:`Executor.prepare`) and makes one
+:class:`Run` per :meth:`Executor.run`, which holds that run's state and goes through the phases
+below. One run at a time per cell, across processes (:mod:`engine.behaviours.control`).
+
+Supervision commands arrive through the store from any process and are polled every pass
+(:class:`~engine.behaviours.supervision.Supervision`); :data:`COMMAND_HANDLERS` says what each
+means: ``pause`` (hold before the next state is entered; the active state is never
+interrupted), ``resume``, ``preempt`` (stop now: the active state's ``preempt`` and
+``on_exit``; if the cell is then not safe — a brake or plunger released, the arm moving —
+``cell.safe_stop()``), ``abort`` (stop now: ``preempt``, always ``cell.safe_stop()``,
+``on_exit``), ``force OUTCOME`` (the active state is preempted and OUTCOME taken as if
+reported, without autonomy gating), ``autonomy LEVEL`` and ``confirm`` / ``decline`` (answers
+to operator requests). Of several flow commands (force, preempt, abort) in one poll the first
+counts; the others are answered ``ignored``.
 
 Autonomy (FlexBE): an outcome whose required level exceeds the run's waits for the operator
 (:mod:`engine.behaviours.operator`); raising the run's autonomy releases it; ``decline`` ends
@@ -24,47 +30,57 @@ Order of calls and what an exception does
 (The transitions README's "Callback execution order" table is the model; ``S`` is the active
 state, ``T`` the next one.)
 
-==  ===============================================  ======  ===================================
-#   step                                             state   exception raised here
-==  ===============================================  ======  ===================================
-1   parameters (relative ``file`` paths from the     —       refused: nothing moved, no lock
-    behaviour file's folder), :func:`validate`               taken (BehaviourError / BadInput)
-    (tree, skills, devices, components, files)
-2   run lock (:func:`control.acquire`)               —       refused: ``cell busy ...``
-3   ``State.__init__`` of every leaf, then           —       refused (``failed``); lock released,
-    ``State.setup(ctx)`` of every leaf                       nothing moved
-4   poll supervision commands (every tick)           S       store errors: run ``failed``, safe
-                                                             stop
-5   (entering S) resolve ``$userdata`` args,         S       bug: run ``failed``, ``preempt``,
-    journal ``state_entered``, retry limit                   ``safe_stop``, ``on_exit``
-6   ``S.on_enter`` (first tick), ``S.update``        S       DeviceError -> outcome ``failed``
-    (every tick; via ``State.tick``)                         (journal ``state_failed``); other
-                                                             -> run ``failed`` + safe stop
-7   outcome gate: autonomy, operator request         S       no operator: run ``failed``
-8   ``S.on_exit``                                    S       recorded (``error``); the
-                                                             transition still happens
-9   ``machine.fire``: transitions' prepare_event,    S -> T  run ``failed`` + safe stop; the
-    before_state_change, STATE CHANGE,                       state change persists, no rollback
-    after_state_change (journal ``transition``),             (as in transitions)
-    finalize_event; repeated for every included
-    behaviour that ends
-10  T is an outcome of the behaviour: run            —       —
+==  ================================================  ======  ==================================
+#   step (method)                                     state   exception raised here
+==  ================================================  ======  ==================================
+1   :meth:`Executor.prepare`: parameters (relative    —       refused: nothing moved, no lock
+    ``file`` paths from the behaviour file's                  taken (BehaviourError / BadInput)
+    folder), :func:`validate` (tree, skills,
+    devices, components, files)
+2   :meth:`Run.acquire`: run lock                     —       refused: ``cell busy ...``
+    (:func:`control.acquire`)
+3   :meth:`Run.set_up_states`: ``State.__init__``     —       refused (``failed``); lock
+    of every leaf, then ``State.setup(ctx)`` of               released, nothing moved
+    every leaf
+4   :meth:`Run.supervise` (every pass): poll the      S       store errors: run ``failed``,
+    commands, answer each by its handler, then do             safe stop
+    the flow action asked for
+5   :meth:`Run.enter` (entering S): resolve           S       bug: run ``failed``, ``preempt``,
+    ``$userdata`` args, journal ``state_entered``,            ``safe_stop``, ``on_exit``
+    retry limit
+6   :meth:`Run.tick`: ``S.on_enter`` (first tick),    S       DeviceError -> outcome ``failed``
+    ``S.update`` (every tick; via ``State.tick``)             (journal ``state_failed``); other
+                                                              -> run ``failed`` + safe stop
+7   :meth:`Run.gate_outcome` (autonomy, operator      S       no operator: run ``failed``
+    request), :meth:`Run.await_operator`
+8   :meth:`Run.exit`: ``S.on_exit``                   S       recorded (``error``); the
+                                                              transition still happens
+9   :meth:`Run.take`: ``machine.fire``:               S -> T  run ``failed`` + safe stop; the
+    transitions' prepare_event, before_state_change,          state change persists, no
+    STATE CHANGE, on_final (an included behaviour             rollback (as in transitions)
+    ends: its outcome is queued in the parent),
+    after_state_change (:meth:`Run.transitioned`
+    journals ``transition``), finalize_event; then
+    the queued outcome, the same way
+10  T is an outcome of the behaviour: run             —       —
     ``finished`` with that outcome
-11  ``cell.drain_events()`` (every 10 ticks and      T       recorded, ignored
+11  ``cell.drain_events()`` (every 10 passes and      T       recorded, ignored
     after each transition), ``cell.clock.sleep``
-12  end (any way): journal ``run_ended``, index      —       recorded; the lock expires by
-    entry, lock released (``control.release``)               itself if release fails
-==  ===============================================  ======  ===================================
+12  :meth:`Run.end` (any way): journal                —       recorded; the lock expires by
+    ``run_ended``, index entry, lock released                 itself if release fails
+    (``control.release``)
+==  ================================================  ======  ==================================
 
 Preempt and abort run ``S.preempt`` -> (abort: ``cell.safe_stop``) -> ``S.on_exit``; an
-exception in one is recorded and the next still runs; ``safe_stop`` never raises.
+exception in one is recorded and the next still runs; ``safe_stop`` never raises
+(:meth:`Supervision.stop_state`).
 """
 
 from __future__ import annotations
 
-import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from ..errors import BadInput, EngineError
@@ -72,21 +88,32 @@ from ..ports import Cell
 from ..store import SkillStore
 from . import control
 from .journal import RunJournal, StoreSkills
-from .machine import BehaviourMachine, Leaf
-from .operator import OperatorUnavailable, RunOperator, make_operator
-from .runs import RunOptions, RunResult, Stop, control_summary, resolve, unsafe_reasons
+from .machine import BehaviourMachine, Hop
+from .operator import OperatorUnavailable, make_operator
+from .runs import (
+    RunOptions,
+    RunResult,
+    Stop,
+    control_summary,
+    initial_userdata,
+    resolve,
+    scope_params,
+    unsafe_reasons,
+)
 from .schema import Autonomy, Behaviour, autonomy_rank, check_autonomy
 from .state import Context, State
-from .supervision import Supervision
+from .supervision import Command, Reply, Supervision
 from .validate import Registry, default_registry, missing_parameters, validate
 from .values import resolve_file_params
 
-__all__ = ["Executor", "RunOptions", "RunResult", "resolve", "unsafe_reasons"]
-#: Wall-clock pause [s] per tick while a run waits for a person.
+__all__ = ["COMMAND_HANDLERS", "Executor", "Run", "RunOptions", "RunResult", "resolve",
+           "unsafe_reasons"]
+#: Wall-clock pause [s] per pass while a run waits for a person.
 IDLE_WALL_SLEEP = 0.002
 
-class Executor(Supervision):
-    """Runs one behaviour tree once (see the module docstring).
+
+class Executor:
+    """Runs one behaviour tree once per :meth:`run` (see the module docstring).
 
     Parameters
     ----------
@@ -108,17 +135,13 @@ class Executor(Supervision):
         self.tree = tree
         self.cell = cell
         self.store = store
-        self.db = store.db
         self.registry = default_registry() if registry is None else registry
         self.options = options or RunOptions()
         self.listener = listener
         self.autonomy: Autonomy = check_autonomy(self.options.autonomy)
+        #: Id of the latest run ("" before the first).
         self.run_id = ""
-        self.paused = False
-        self._status: dict[str, Any] = {}
-        self._lost_lock = False
 
-    # -- public ---------------------------------------------------------------------------
     def prepare(self) -> tuple[dict[str, Any], BehaviourMachine]:
         """Parameters of the run and its machine, after validation (step 1; raises)."""
         params = resolve_file_params(self.tree, {**self.tree.defaults(), **self.options.params})
@@ -144,251 +167,392 @@ class Executor(Supervision):
             Another run holds the cell.
         """
         params, machine = self.prepare()
-        lease = self.options.lease or control.lease_seconds()
         self.run_id = control.new_run_id()
-        summary = {"file": str(self.tree.path), "params": params,
-                   "autonomy": self.autonomy, "start_at": self.options.start_at or ""}
-        control.acquire(self.db, self.cell.name, self.run_id, self.tree.name,
-                        control_summary(summary), lease)
-        wall0, t0 = time.monotonic(), self.cell.clock.now()
-        journal = RunJournal(self.db, self.run_id, self.cell.clock.now)
-        if self.listener is not None:
-            journal.listener = self.listener
-        self.journal = journal
-        self.operator: RunOperator = make_operator(self.options.operator, self._on_request)
-        stop = threading.Event()
-        beat = threading.Thread(target=self._heartbeat, args=(stop,), daemon=True,
-                                name=f"heartbeat-{self.run_id}")
-        self._machine = machine
-        self._last_leaf = machine.state
-        self._transitions = 0
-        status, error, outcome = "failed", "", ""
+        run = Run(self.tree, machine, params, run_id=self.run_id, cell=self.cell,
+                  store=self.store, registry=self.registry, options=self.options,
+                  autonomy=self.autonomy, listener=self.listener)
+        run.acquire()
         try:
-            journal.record("run_started", behaviour=self.tree.name, file=str(self.tree.path),
-                           parameters=params, userdata=self.options.userdata,
-                           autonomy=self.autonomy, start_at=self.options.start_at or "",
-                           cell=self.cell.name, operator=self.operator.mode)
-            beat.start()
-            status, error = self._run(params, machine)
-            outcome = machine.finished() or ""
+            run.execute()
         except BaseException as exc:  # KeyboardInterrupt / SIGTERM: leave the cell safe
-            error = f"{type(exc).__name__}: {exc}"
-            status = "aborted" if isinstance(exc, KeyboardInterrupt) else "failed"
-            self._safe_stop()
-            self._drain()
-            journal.record("error", where="executor", error=error, error_type=type(exc).__name__)
+            run.crashed(exc)
             if not isinstance(exc, KeyboardInterrupt | EngineError):
                 raise
         finally:
-            stop.set()
-            if beat.is_alive():
-                beat.join(timeout=5.0)
-            last = self._last_leaf if machine.finished() else self._machine.state
-            journal.record("run_ended", status=status, outcome=outcome, last_state=last,
-                           error=error)
-            try:
-                journal.flush()
-            finally:
-                control.release(self.db, self.cell.name, self.run_id,
-                                {"status": status, "outcome": outcome, "last_state": last,
-                                 "error": error, "transitions": self._transitions})
-        ok = status == "finished" and bool(self.tree.outcomes) and \
-            outcome == self.tree.outcomes[0]
-        return RunResult(self.run_id, self.tree.name, status, outcome, last, error,
-                         self._transitions, self.cell.clock.now() - t0,
-                         time.monotonic() - wall0, ok)
+            run.end()
+        return run.result()
 
-    # -- the loop -------------------------------------------------------------------------
-    def _run(self, params: dict[str, Any], machine: BehaviourMachine) -> tuple[str, str]:
-        userdata: dict[str, Any] = {}
-        todo = [self.tree]
-        while todo:  # declared userdata of every behaviour; outer declarations win
-            b = todo.pop(0)
-            for k, v in b.userdata.items():
-                userdata.setdefault(k, v)
-            todo.extend(b.subs.values())
-        userdata.update(self.options.userdata)
-        skills = StoreSkills(self.store, self.journal, lambda: machine.state)
-        ctx = Context(cell=self.cell, skills=skills, journal=self.journal,
-                      operator=self.operator, userdata=userdata, params=params)
-        self.ctx = ctx
-        states: dict[str, State] = {}
+
+@dataclass(frozen=True)
+class Gate:
+    """An outcome held back until the operator answers request ``request``."""
+
+    outcome: str
+    request: str
+
+
+class Run:
+    """One run of a behaviour: its machine, states, context, journal, operator, supervision,
+    and where it is (made by :meth:`Executor.run`; the phases are in the module docstring).
+
+    Parameters
+    ----------
+    tree : Behaviour
+    machine : BehaviourMachine
+        From :meth:`Executor.prepare` (at the start state).
+    params : dict
+        The run's parameters (defaults filled in, ``file`` paths resolved).
+    run_id : str
+    cell, store, registry, options, listener
+        As given to :class:`Executor`.
+    autonomy : {"off", "low", "high", "full"}
+        Granted autonomy at the start (the ``autonomy`` command changes it).
+    """
+
+    def __init__(self, tree: Behaviour, machine: BehaviourMachine, params: dict[str, Any], *,
+                 run_id: str, cell: Cell, store: SkillStore, registry: Registry,
+                 options: RunOptions, autonomy: Autonomy,
+                 listener: Callable[[dict[str, Any]], None] | None) -> None:
+        self.tree = tree
+        self.machine = machine
+        self.params = params
+        self.run_id = run_id
+        self.cell = cell
+        self.store = store
+        self.registry = registry
+        self.options = options
+        self.autonomy = autonomy
+        self.journal = RunJournal(store.db, run_id, cell.clock.now)
+        self.journal.listener = listener
+        self.operator = make_operator(options.operator, self._requested)
+        #: Live status published by the heartbeat (with the open operator requests).
+        self.live: dict[str, Any] = {"state": machine.state, "progress": None,
+                                     "last_outcome": "", "paused": False,
+                                     "autonomy": autonomy}
+        self.supervision = Supervision(cell, store.db, self.journal, run_id,
+                                       flush_interval=options.flush_interval,
+                                       live=self._live_status)
+        self.ctx = Context(cell=cell, skills=StoreSkills(store, self.journal,
+                                                         lambda: machine.state),
+                           journal=self.journal, operator=self.operator,
+                           userdata=initial_userdata(tree, options.userdata),
+                           params=params)
+        self.states: dict[str, State] = {}
+        #: Entries per state path (retry limits).
+        self.entries: dict[str, int] = {}
+        self.leaf = machine.state        # the active leaf
+        self.first = True                # the active leaf has not been ticked yet
+        self.previous = ""               # the leaf entered before it
+        self.last_leaf = machine.state   # the leaf the last transition left
+        self.gate: Gate | None = None
+        self.paused = False
+        self.passes = 0
+        self.transitions = 0
+        self.status, self.outcome, self.error, self.last_state = "failed", "", "", ""
+        self.t0, self.wall0 = cell.clock.now(), time.monotonic()
+        machine.after_change = self.transitioned
+
+    def _live_status(self) -> dict[str, Any]:
+        return {**self.live, "requests": self.operator.pending()}
+
+    def _requested(self, rid: str, message: str) -> None:
+        self.journal.record("operator_request", id=rid, message=message,
+                            state=self.machine.state)
+
+    # -- start and end (steps 2, 3, 12) ---------------------------------------------------
+    def acquire(self) -> None:
+        """Take the cell's run lock (step 2; raises CellBusy)."""
+        summary = {"file": str(self.tree.path), "params": self.params,
+                   "autonomy": self.autonomy, "start_at": self.options.start_at or ""}
+        control.acquire(self.store.db, self.cell.name, self.run_id, self.tree.name,
+                        control_summary(summary), self.options.lease or control.lease_seconds())
+        self.t0, self.wall0 = self.cell.clock.now(), time.monotonic()
+
+    def execute(self) -> None:
+        """Journal the start, set up the states and pass through the loop until it stops."""
+        o = self.options
+        self.journal.record("run_started", behaviour=self.tree.name, file=str(self.tree.path),
+                            parameters=self.params, userdata=o.userdata,
+                            autonomy=self.autonomy, start_at=o.start_at or "",
+                            cell=self.cell.name, operator=self.operator.mode)
+        self.supervision.start()
         try:
-            for path, leaf in machine.leaves.items():
-                scope = self._scope_params(machine, leaf, params, userdata)
-                args = {k: resolve(v, scope, userdata) for k, v in leaf.spec.args.items()}
-                states[path] = self.registry[leaf.spec.type](path, args)
-            for st in states.values():
-                st.setup(ctx)
+            self.set_up_states()
+            while True:
+                self.step()
+        except Stop as stop:
+            self.status, self.error = stop.status, stop.error
+        self.outcome = self.machine.finished() or ""
+
+    def set_up_states(self) -> None:
+        """Make every leaf's state and call its ``setup`` (step 3; refuses with Stop)."""
+        try:
+            for path, leaf in self.machine.leaves.items():
+                scope = scope_params(self.machine, leaf, self.params, self.ctx.userdata)
+                args = {k: resolve(v, scope, self.ctx.userdata) for k, v in leaf.spec.args.items()}
+                self.states[path] = self.registry[leaf.spec.type](path, args)
+            for st in self.states.values():
+                st.setup(self.ctx)
         except EngineError as exc:
             self.journal.record("error", where="setup", error=str(exc),
                                 error_type=type(exc).__name__)
-            return "failed", f"refused before anything moved: {exc}"
+            raise Stop("failed", f"refused before anything moved: {exc}") from None
+
+    def crashed(self, exc: BaseException) -> None:
+        """An exception escaped the loop (a bug, KeyboardInterrupt): stop the cell safely."""
+        self.error = f"{type(exc).__name__}: {exc}"
+        self.status = "aborted" if isinstance(exc, KeyboardInterrupt) else "failed"
+        self.supervision.safe_stop()
+        self.supervision.drain()
+        self.journal.record("error", where="executor", error=self.error,
+                            error_type=type(exc).__name__)
+
+    def end(self) -> None:
+        """Stop the heartbeat, journal ``run_ended``, write the index and release the lock
+        (step 12)."""
+        self.supervision.stop()
+        self.last_state = self.last_leaf if self.machine.finished() else self.machine.state
+        self.journal.record("run_ended", status=self.status, outcome=self.outcome,
+                            last_state=self.last_state, error=self.error)
         try:
-            return self._loop(machine, states, params, ctx)
-        except Stop as stop:
-            return stop.status, stop.error
+            self.journal.flush()
+        finally:
+            control.release(self.store.db, self.cell.name, self.run_id,
+                            {"status": self.status, "outcome": self.outcome,
+                             "last_state": self.last_state, "error": self.error,
+                             "transitions": self.transitions})
 
-    def _scope_params(self, machine: BehaviourMachine, leaf: Leaf, params: dict[str, Any],
-                      userdata: Mapping[str, Any]) -> dict[str, Any]:
-        if not leaf.scope:
-            return params
-        chain = []
-        scope = leaf.scope
-        while scope:
-            chain.append(scope)
-            scope = scope.rpartition(".")[0]
-        values = params
-        owner = self.tree
-        for path in reversed(chain):  # file paths: defaults from the sub's file, args from ours
-            sub, spec = machine.scopes[path]
-            given = {k: resolve(v, values, userdata) for k, v in spec.args.items()}
-            values = {**resolve_file_params(sub, sub.defaults()),
-                      **resolve_file_params(sub, given, owner.path)}
-            owner = sub
-        return values
+    def result(self) -> RunResult:
+        """How the run ended."""
+        ok = self.status == "finished" and bool(self.tree.outcomes) and \
+            self.outcome == self.tree.outcomes[0]
+        return RunResult(self.run_id, self.tree.name, self.status, self.outcome,
+                         self.last_state, self.error, self.transitions,
+                         self.cell.clock.now() - self.t0, time.monotonic() - self.wall0, ok)
 
-    def _loop(self, machine: BehaviourMachine, states: dict[str, State],
-              params: dict[str, Any], ctx: Context) -> tuple[str, str]:
-        tick = self.options.tick
-        entries: dict[str, int] = {}
-        leaf = machine.state
-        first = True
-        gate: tuple[str, str] | None = None     # (outcome, request id) awaiting the operator
-        n = 0
-        self._status = {"state": leaf, "progress": None, "last_outcome": "", "paused": False,
-                        "autonomy": self.autonomy}
-        prev = ""
-        while True:
-            n += 1
-            command = self._poll()
-            st = states[leaf]
-            if command is not None:
-                kind, arg = command
-                if kind in ("preempt", "abort"):
-                    self._stop_now(st, ctx, active=not first, abort=kind == "abort")
-                    raise Stop("aborted" if kind == "abort" else "preempted",
-                                f"{kind} by the operator in state {leaf!r}")
-                if kind == "force":
-                    if not first:
-                        self._call(st.preempt, ctx, leaf, "preempt")
-                        self._call(st.on_exit, ctx, leaf, "on_exit")
-                    leaf, first = self._take(machine, states, leaf, arg, True)
-                    gate = None
-                    continue
-            if self._lost_lock:
-                self._stop_now(st, ctx, active=not first, abort=True)
-                raise Stop("failed", "lost the cell's run lock (heartbeat too late); the "
-                                      "cell was stopped")
-            if first and self.paused:
-                self._status.update(paused=True)
-                self._idle(tick)
-                continue
-            if gate is not None:
-                outcome, rid = gate
-                answer = self.operator.answer(rid)
-                if answer is None and autonomy_rank(machine.required_autonomy(leaf, outcome)) \
-                        > autonomy_rank(self.autonomy):
-                    self._idle(tick)
-                    continue
-                self.operator.close(rid)
-                gate = None
-                if answer is False:
-                    self._call(st.on_exit, ctx, leaf, "on_exit")
-                    raise Stop("preempted", f"the operator declined outcome {outcome!r} of "
-                                             f"state {leaf!r}")
-                self._call(st.on_exit, ctx, leaf, "on_exit")
-                leaf, first = self._take(machine, states, leaf, outcome, False)
-                continue
-            if first:
-                self._count_entries(entries, prev, leaf, machine)
-                prev = leaf
-                self._status.update(state=leaf, paused=False, progress=None)
-                scope = self._scope_params(machine, machine.leaves[leaf], params, ctx.userdata)
-                try:
-                    st.args = {k: resolve(v, scope, ctx.userdata)
-                               for k, v in machine.leaves[leaf].spec.args.items()}
-                except BadInput as exc:
-                    raise Stop("failed", f"state {leaf!r}: {exc}") from None
-            try:
-                result = st.tick(ctx, first)
-            except Exception as exc:
-                self.journal.record("error", where=leaf, error=str(exc),
-                                    error_type=type(exc).__name__)
-                self._stop_now(st, ctx, active=True, abort=True)
-                raise Stop("failed", f"bug in state {leaf!r} ({type(st).__name__}): "
-                                      f"{type(exc).__name__}: {exc}") from None
-            first = False
-            if n % 10 == 0:
-                self._drain()
-                prog = st.progress()
-                self._status["progress"] = None if prog is None else round(float(prog), 3)
-            if result is None:
-                self.cell.clock.sleep(tick)
-                continue
-            outcome = result
-            need = machine.required_autonomy(leaf, outcome)
-            if autonomy_rank(need) > autonomy_rank(self.autonomy):
-                message = (f"state {leaf!r} reports {outcome!r}, which needs autonomy "
-                           f"{need!r}; the run has {self.autonomy!r}. Take it?")
-                try:
-                    rid = self.operator.request_confirmation(message)
-                except OperatorUnavailable:
-                    self._call(st.on_exit, ctx, leaf, "on_exit")
-                    raise Stop("failed", f"outcome {outcome!r} of state {leaf!r} needs "
-                                f"autonomy {need!r} but the run has {self.autonomy!r} and no "
-                                f"operator can confirm it; rerun with --autonomy {need}, or "
-                                "from a terminal, or with --operator store and confirm with "
-                                "`cell runs confirm`") from None
-                gate = (outcome, rid)
-                continue
-            self._call(st.on_exit, ctx, leaf, "on_exit")
-            leaf, first = self._take(machine, states, leaf, outcome, False)
+    # -- the loop (steps 4-11) ------------------------------------------------------------
+    def step(self) -> None:
+        """One pass: supervise, then hold, wait for the operator, or tick the active state
+        and take its outcome (raises Stop when the run ends)."""
+        self.passes += 1
+        action = self.supervise()
+        if action is not None:
+            action()
+        elif self.supervision.lost_lock:
+            self._lost_lock()
+        elif self.first and self.paused:
+            self.live["paused"] = True
+            self.idle()
+        elif self.gate is not None:
+            self.await_operator(self.gate)
+        else:
+            if self.first:
+                self.enter()
+            outcome = self.tick()
+            if outcome is not None and not self.gate_outcome(outcome):
+                self.exit()
+                self.take(outcome, forced=False)
 
-    def _idle(self, tick: float) -> None:
+    def supervise(self) -> Callable[[], None] | None:
+        """Answer every pending command by :data:`COMMAND_HANDLERS` (step 4); returns the flow
+        action of the first that asked for one."""
+        action: Callable[[], None] | None = None
+        first = ""
+        for command in self.supervision.commands():
+            if action is not None:
+                reply = Reply(False, f"ignored: {first} came first")
+            else:
+                handler = COMMAND_HANDLERS.get(command.name, Run._unknown)
+                reply = handler(self, command)
+                action, first = reply.action, command.name
+            self.supervision.reply(command, reply)
+        return action
+
+    def enter(self) -> None:
+        """The active leaf is entered: journal it, check retry limits, resolve its arguments
+        (step 5)."""
+        self._count_entries()
+        self.previous = self.leaf
+        self.live.update(state=self.leaf, paused=False, progress=None)
+        leaf = self.machine.leaves[self.leaf]
+        scope = scope_params(self.machine, leaf, self.params, self.ctx.userdata)
+        try:
+            self.states[self.leaf].args = {k: resolve(v, scope, self.ctx.userdata)
+                                           for k, v in leaf.spec.args.items()}
+        except BadInput as exc:
+            raise Stop("failed", f"state {self.leaf!r}: {exc}") from None
+
+    def tick(self) -> str | None:
+        """Tick the active state (step 6); returns its outcome, or None (after the tick's
+        sleep) while it runs."""
+        st = self.states[self.leaf]
+        try:
+            outcome = st.tick(self.ctx, self.first)
+        except Exception as exc:
+            self.journal.record("error", where=self.leaf, error=str(exc),
+                                error_type=type(exc).__name__)
+            self.supervision.stop_state(st, self.ctx, active=True, abort=True)
+            raise Stop("failed", f"bug in state {self.leaf!r} ({type(st).__name__}): "
+                                 f"{type(exc).__name__}: {exc}") from None
+        self.first = False
+        if self.passes % 10 == 0:
+            self.supervision.drain()
+            prog = st.progress()
+            self.live["progress"] = None if prog is None else round(float(prog), 3)
+        if outcome is None:
+            self.cell.clock.sleep(self.options.tick)
+        return outcome
+
+    def gate_outcome(self, outcome: str) -> bool:
+        """Hold ``outcome`` for the operator when it needs more autonomy than the run has
+        (step 7); returns whether it is held."""
+        need = self.machine.required_autonomy(self.leaf, outcome)
+        if autonomy_rank(need) <= autonomy_rank(self.autonomy):
+            return False
+        message = (f"state {self.leaf!r} reports {outcome!r}, which needs autonomy {need!r}; "
+                   f"the run has {self.autonomy!r}. Take it?")
+        try:
+            rid = self.operator.request_confirmation(message)
+        except OperatorUnavailable:
+            self.exit()
+            raise Stop("failed", f"outcome {outcome!r} of state {self.leaf!r} needs autonomy "
+                                 f"{need!r} but the run has {self.autonomy!r} and no operator "
+                                 f"can confirm it; rerun with --autonomy {need}, or from a "
+                                 "terminal, or with --operator store and confirm with `cell "
+                                 "runs confirm`") from None
+        self.gate = Gate(outcome, rid)
+        return True
+
+    def await_operator(self, gate: Gate) -> None:
+        """A held outcome: wait, or take it once confirmed (or the autonomy was raised); end
+        the run as preempted when declined (step 7)."""
+        answer = self.operator.answer(gate.request)
+        if answer is None and autonomy_rank(self.machine.required_autonomy(
+                self.leaf, gate.outcome)) > autonomy_rank(self.autonomy):
+            self.idle()
+            return
+        self.operator.close(gate.request)
+        self.gate = None
+        self.exit()
+        if answer is False:
+            raise Stop("preempted", f"the operator declined outcome {gate.outcome!r} of state "
+                                    f"{self.leaf!r}")
+        self.take(gate.outcome, forced=False)
+
+    def exit(self) -> None:
+        """``on_exit`` of the active state (step 8)."""
+        self.supervision.call(self.states[self.leaf].on_exit, self.ctx, self.leaf, "on_exit")
+
+    def take(self, outcome: str, *, forced: bool) -> None:
+        """Follow ``outcome`` of the active leaf to the next leaf (step 9); raises Stop at an
+        outcome of the behaviour (step 10)."""
+        if outcome not in self.machine.leaves[self.leaf].spec.transitions:
+            raise Stop("failed", f"state {self.leaf!r} has no outcome {outcome!r}")
+        try:
+            self.machine.fire(outcome, forced=forced)
+        except Exception as exc:
+            self.supervision.safe_stop()
+            raise Stop("failed", f"transition {self.leaf!r} --{outcome}--> failed: "
+                                 f"{exc}") from None
+        self.last_leaf, self.leaf, self.first = self.leaf, self.machine.state, True
+        self.live.update(last_outcome=outcome, state=self.leaf)
+        self.supervision.drain()
+        if self.machine.finished() is not None:
+            raise Stop("finished")
+
+    def transitioned(self, hop: Hop) -> None:
+        """The machine's ``after_state_change``: journal the ``transition``."""
+        self.transitions += 1
+        self.journal.record("transition", state=hop.source, outcome=hop.outcome, to=hop.dest,
+                            forced=hop.forced)
+
+    def idle(self) -> None:
         """Wait for a person (paused, or an operator request): cell time passes, and a little
         wall time too so that a manual clock does not spin a core."""
-        self.cell.clock.sleep(tick)
+        self.cell.clock.sleep(self.options.tick)
         time.sleep(IDLE_WALL_SLEEP)
 
-    def _take(self, machine: BehaviourMachine, states: dict[str, State], leaf: str,
-              outcome: str, forced: bool) -> tuple[str, bool]:
-        """Follow ``outcome``; returns the new leaf (raises _Stop at a behaviour outcome)."""
-        spec = machine.leaves[leaf].spec
-        if outcome not in spec.transitions:
-            raise Stop("failed", f"state {leaf!r} has no outcome {outcome!r}")
+    # -- command handlers (COMMAND_HANDLERS) ----------------------------------------------
+    def _pause(self, command: Command) -> Reply:
+        self.paused = True
+        return Reply(result="pausing: the run holds before the next state")
+
+    def _resume(self, command: Command) -> Reply:
+        self.paused = False
+        return Reply()
+
+    def _set_autonomy(self, command: Command) -> Reply:
         try:
-            hops = machine.fire(outcome)
-        except Exception as exc:
-            self._safe_stop()
-            raise Stop("failed", f"transition {leaf!r} --{outcome}--> failed: {exc}") from None
-        self._last_leaf = leaf
-        for hop in hops:
-            self._transitions += 1
-            self.journal.record("transition", state=hop.source, outcome=hop.outcome,
-                                to=hop.dest, forced=forced)
-        self._status.update(last_outcome=outcome, state=machine.state)
-        self._drain()
-        done = machine.finished()
-        if done is not None:
-            raise Stop("finished")
-        return machine.state, True
+            self.autonomy = check_autonomy(command.arg)
+        except BadInput as exc:
+            return Reply(False, str(exc))
+        self.live["autonomy"] = self.autonomy
+        return Reply()
 
-    def _count_entries(self, entries: dict[str, int], old: str, new: str,
-                       machine: BehaviourMachine) -> None:
-        parts = new.split(".")
-        old_prefixes = {".".join(old.split(".")[:i + 1]) for i in range(len(old.split(".")))}
-        for i in range(len(parts)):
-            path = ".".join(parts[:i + 1])
-            if path in old_prefixes and path != new:
-                continue
-            entries[path] = entries.get(path, 0) + 1
-            spec = machine.leaves[path].spec if path in machine.leaves else \
-                machine.scopes[path][1] if path in machine.scopes else None
-            limit = spec.retry_limit if spec is not None else None
-            self.journal.record("state_entered", state=path, entry=entries[path])
-            if limit is not None and entries[path] > limit + 1:
-                raise Stop("failed", f"state {path!r} was entered {entries[path]} times; its "
-                                      f"retry_limit is {limit}")
+    def _confirm(self, command: Command) -> Reply:
+        return self._deliver(True, command.arg)
 
-    # -- supervision ----------------------------------------------------------------------
+    def _decline(self, command: Command) -> Reply:
+        return self._deliver(False, command.arg)
+
+    def _deliver(self, answer: bool, request: str) -> Reply:
+        try:
+            return Reply(result="answered " + self.operator.deliver(answer, request))
+        except KeyError:
+            return Reply(False, "no open operator request to answer")
+
+    def _force(self, command: Command) -> Reply:
+        outcomes = list(self.machine.leaves[self.leaf].spec.transitions)
+        if command.arg not in outcomes:
+            return Reply(False, f"state {self.leaf!r} has no outcome {command.arg!r}; its "
+                                f"outcomes are {outcomes}")
+
+        def force() -> None:
+            if not self.first:
+                st = self.states[self.leaf]
+                self.supervision.call(st.preempt, self.ctx, self.leaf, "preempt")
+                self.exit()
+            self.gate = None
+            self.take(command.arg, forced=True)
+
+        return Reply(action=force)
+
+    def _preempt(self, command: Command) -> Reply:
+        return Reply(action=lambda: self._stop_by_operator(command.name, abort=False))
+
+    def _abort(self, command: Command) -> Reply:
+        return Reply(action=lambda: self._stop_by_operator(command.name, abort=True))
+
+    def _unknown(self, command: Command) -> Reply:
+        return Reply(False, f"unknown command {command.name!r}; expected one of "
+                            f"{list(COMMAND_HANDLERS)}")
+
+    def _stop_by_operator(self, name: str, *, abort: bool) -> None:
+        self.supervision.stop_state(self.states[self.leaf], self.ctx, active=not self.first,
+                                    abort=abort)
+        raise Stop("aborted" if abort else "preempted",
+                   f"{name} by the operator in state {self.leaf!r}")
+
+    def _lost_lock(self) -> None:
+        self.supervision.stop_state(self.states[self.leaf], self.ctx, active=not self.first,
+                                    abort=True)
+        raise Stop("failed", "lost the cell's run lock (heartbeat too late); the cell was "
+                             "stopped")
+
+    def _count_entries(self) -> None:
+        """Journal ``state_entered`` for the active leaf and every including state entered
+        since the previous leaf; Stop past a retry limit."""
+        for path in self.machine.entered(self.previous, self.leaf):
+            n = self.entries[path] = self.entries.get(path, 0) + 1
+            limit = self.machine.spec(path).retry_limit
+            self.journal.record("state_entered", state=path, entry=n)
+            if limit is not None and n > limit + 1:
+                raise Stop("failed", f"state {path!r} was entered {n} times; its retry_limit "
+                                     f"is {limit}")
+
+
+#: Supervision command -> its handler; one entry per command of :data:`control.COMMANDS`.
+COMMAND_HANDLERS: dict[str, Callable[[Run, Command], Reply]] = {
+    "pause": Run._pause, "resume": Run._resume, "autonomy": Run._set_autonomy,
+    "confirm": Run._confirm, "decline": Run._decline, "force": Run._force,
+    "preempt": Run._preempt, "abort": Run._abort}

@@ -5,24 +5,28 @@
   of that behaviour. The behaviour's own outcomes are final top-level states.
 * Every mapped outcome is one transition with trigger ``outcome:<name>`` from the state to its
   target. There are no auto transitions (``to_<state>``), events are queued, invalid triggers
-  raise, and no callback is a string: the only callback is a callable passed in.
+  raise, and no callback is a string: every callback is a callable bound here.
 * State paths use ``.`` as separator (``pick.approach``), so names may contain ``_``.
 
-The executor ticks the active *leaf* state; :meth:`BehaviourMachine.fire` takes an outcome,
-follows it, and keeps following the outcome of every included behaviour that just finished,
-until a leaf or a top-level outcome is reached.
+The executor ticks the active *leaf* state; :meth:`BehaviourMachine.fire` triggers an outcome.
+The machine's own callbacks do the rest: the ``on_final`` callback of an included behaviour's
+final state triggers that outcome in the including behaviour (queued, so it runs after the
+transition that reached it has finished), until a leaf or a top-level outcome is reached; the
+``after_state_change`` callback reports every state change as a :class:`Hop` to
+:attr:`BehaviourMachine.after_change` (the executor journals it).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 from transitions.extensions.nesting import HierarchicalMachine, NestedState
 
 from ..errors import BadInput
-from .schema import SUB_BEHAVIOUR, Behaviour, StateSpec
+from .schema import AUTONOMY_LEVELS, SUB_BEHAVIOUR, Behaviour, StateSpec
 
 SEPARATOR = "."
 TRIGGER_PREFIX = "outcome:"
@@ -65,11 +69,13 @@ class Leaf:
 
 @dataclass(frozen=True)
 class Hop:
-    """One transition taken: ``source --outcome--> dest``."""
+    """One transition taken: ``source --outcome--> dest``; ``forced`` when the operator chose
+    the outcome (``force``) instead of the state."""
 
     source: str
     outcome: str
     dest: str
+    forced: bool
 
 
 def _join(prefix: str, name: str) -> str:
@@ -84,19 +90,20 @@ class BehaviourMachine:
     tree : Behaviour
         From :func:`~engine.behaviours.format.load_tree`, validated.
     after_change : callable, optional
-        Called as ``after_change(source, trigger, dest)`` after every state change (the
-        machine's ``after_state_change`` callback).
+        Called as ``after_change(hop)`` after every state change (the machine's
+        ``after_state_change`` callback), an included behaviour's outcome included. May also be
+        set later through the attribute of that name (the executor sets it when a run starts).
     """
 
     def __init__(self, tree: Behaviour,
-                 after_change: Callable[[str, str, str], None] | None = None) -> None:
+                 after_change: Callable[[Hop], None] | None = None) -> None:
         self.tree = tree
         self.leaves: dict[str, Leaf] = {}
         #: Final state path -> (path of the including state or "", outcome).
         self.finals: dict[str, tuple[str, str]] = {}
         #: Compound state path -> (included behaviour, its state spec in the parent).
         self.scopes: dict[str, tuple[Behaviour, StateSpec]] = {}
-        self._after = after_change
+        self.after_change = after_change
         transitions: list[dict[str, Any]] = []
         states = self._states(tree, "", transitions)
         self.model = _Model()
@@ -124,18 +131,40 @@ class BehaviourMachine:
             out.append(entry)
         for outcome in b.outcomes:
             self.finals[_join(prefix, outcome)] = (prefix, outcome)
-            out.append({"name": outcome, "final": True})
+            final: dict[str, Any] = {"name": outcome, "final": True}
+            if prefix:  # an included behaviour ends: its state in the parent reports outcome
+                final["on_final"] = [partial(self._included_ended, outcome)]
+            out.append(final)
         return out
 
+    def _included_ended(self, outcome: str, event: Any) -> None:
+        self.model.trigger(TRIGGER_PREFIX + outcome, **event.kwargs)  # type: ignore[attr-defined]
+
     def _changed(self, event: Any) -> None:
-        if self._after is not None:
-            source = event.transition.source if event.transition is not None else ""
-            self._after(source, event.event.name, self.model.state)
+        if self.after_change is not None:
+            self.after_change(Hop(event.transition.source,
+                                  event.event.name[len(TRIGGER_PREFIX):], self.model.state,
+                                  bool(event.kwargs.get("forced", False))))
 
     @property
     def state(self) -> str:
         """Path of the current state (a leaf, or a top-level outcome when done)."""
         return str(self.model.state)
+
+    def spec(self, path: str) -> StateSpec:
+        """The declaration of the leaf or including state at ``path``."""
+        leaf = self.leaves.get(path)
+        return leaf.spec if leaf is not None else self.scopes[path][1]
+
+    @staticmethod
+    def entered(old: str, new: str) -> list[str]:
+        """Paths entered going from leaf ``old`` ("" at the start) to leaf ``new``, outermost
+        first: ``new`` and every including state of it that does not include ``old``."""
+        old_parts = old.split(SEPARATOR)
+        outer = {SEPARATOR.join(old_parts[:i + 1]) for i in range(len(old_parts))}
+        parts = new.split(SEPARATOR)
+        paths = (SEPARATOR.join(parts[:i + 1]) for i in range(len(parts)))
+        return [p for p in paths if p == new or p not in outer]
 
     def initial_leaf(self, path: str) -> str:
         """The leaf entered when ``path`` ("" for the top) is entered."""
@@ -161,24 +190,23 @@ class BehaviourMachine:
         self.machine.set_state(leaf, self.model)
         return leaf
 
-    def fire(self, outcome: str) -> list[Hop]:
+    def fire(self, outcome: str, *, forced: bool = False) -> None:
         """Take ``outcome`` of the current leaf, then the outcome of every included behaviour
-        that ends by it; returns the hops taken (the last ``dest`` is the new state)."""
-        hops: list[Hop] = []
-        trigger, source = outcome, self.state
-        while True:
-            self.model.trigger(TRIGGER_PREFIX + trigger)  # type: ignore[attr-defined]
-            dest = self.state
-            hops.append(Hop(source, trigger, dest))
-            final = self.finals.get(dest)
-            if final is None or final[0] == "":
-                return hops
-            source, trigger = final
+        that ends by it; each state change is reported to :attr:`after_change`.
+
+        Raises
+        ------
+        transitions.MachineError, AttributeError
+            The current state has no such outcome (another state has it; no state has it).
+        Exception
+            Whatever ``after_change`` raised; state changes already made persist (as in
+            `transitions`: no rollback).
+        """
+        self.model.trigger(TRIGGER_PREFIX + outcome, forced=forced)  # type: ignore[attr-defined]
 
     def required_autonomy(self, leaf: str, outcome: str) -> str:
         """Highest autonomy needed along ``outcome`` of ``leaf`` and the outcomes of every
         included behaviour it ends (FlexBE: container outcomes carry autonomy too)."""
-        from .schema import AUTONOMY_LEVELS
         info = self.leaves[leaf]
         spec, owner, scope = info.spec, info.owner, info.scope
         need = 0

@@ -1,4 +1,5 @@
-"""Values of a run: options, result, argument resolution and the cell's safety check."""
+"""Values of a run: options, result, userdata, argument resolution and the cell's safety
+check."""
 
 from __future__ import annotations
 
@@ -9,8 +10,10 @@ from typing import Any
 from ..errors import BadInput, DeviceError
 from ..ports import Cell
 from .journal import _plain
+from .machine import SEPARATOR, BehaviourMachine, Leaf
 from .operator import OperatorMode
-from .schema import Autonomy, Ref
+from .schema import Autonomy, Behaviour, Ref
+from .values import resolve_file_params
 
 
 @dataclass
@@ -89,6 +92,42 @@ def resolve(value: Any, params: Mapping[str, Any], userdata: Mapping[str, Any]) 
             raise BadInput(f"{value} has no value in this run")
         return source[value.key]
     return value
+
+
+def initial_userdata(tree: Behaviour, given: Mapping[str, Any]) -> dict[str, Any]:
+    """Userdata at the start of a run: the declared values of every behaviour in ``tree``
+    (outer declarations win), then ``given`` (:attr:`RunOptions.userdata`)."""
+    userdata: dict[str, Any] = {}
+    todo = [tree]
+    while todo:
+        b = todo.pop(0)
+        for k, v in b.userdata.items():
+            userdata.setdefault(k, v)
+        todo.extend(b.subs.values())
+    userdata.update(given)
+    return userdata
+
+
+def scope_params(machine: BehaviourMachine, leaf: Leaf, params: dict[str, Any],
+                 userdata: Mapping[str, Any]) -> dict[str, Any]:
+    """Parameter values in the scope of ``leaf``: the run's ``params`` at the top level, else
+    the arguments its including states pass (``file`` paths: defaults from the included
+    file's folder, arguments from the including file's)."""
+    if not leaf.scope:
+        return params
+    chain = []
+    scope = leaf.scope
+    while scope:
+        chain.append(scope)
+        scope = scope.rpartition(SEPARATOR)[0]
+    values, owner = params, machine.tree
+    for path in reversed(chain):
+        sub, spec = machine.scopes[path]
+        given = {k: resolve(v, values, userdata) for k, v in spec.args.items()}
+        values = {**resolve_file_params(sub, sub.defaults()),
+                  **resolve_file_params(sub, given, owner.path)}
+        owner = sub
+    return values
 
 
 def control_summary(summary: Mapping[str, Any]) -> dict[str, Any]:

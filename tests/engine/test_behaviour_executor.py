@@ -13,10 +13,11 @@ import pytest
 from _behaviour_states import kinds, registry, tree
 
 from engine.behaviours import control
-from engine.behaviours.executor import Executor, RunOptions, RunResult
+from engine.behaviours.executor import COMMAND_HANDLERS, Executor, RunOptions, RunResult
 from engine.behaviours.graph import mermaid
 from engine.behaviours.journal import list_runs, read_journal, show_run
 from engine.behaviours.schema import Behaviour, BehaviourError
+from engine.clock import ManualClock
 from engine.errors import BadInput, CellBusy
 from engine.fake import FakeCell, default_fake_cell
 from engine.store import Skill, SkillStore
@@ -163,7 +164,10 @@ def _brakes_and_changer(cell: FakeCell) -> tuple[bool, bool, str]:
 @pytest.mark.parametrize(("command", "careless"), [("preempt", False), ("preempt", True),
                                                    ("abort", True)])
 def test_preempt_and_abort_stop_motion_and_leave_the_cell_safe(
-        tmp_path: Path, cell: FakeCell, store: SkillStore, command: str, careless: bool) -> None:
+        tmp_path: Path, store: SkillStore, command: str, careless: bool) -> None:
+    # wall time passes alongside cell time, so the push (10 s of cell time) is still running
+    # when the command arrives: 0.5 ms of wall time per 10 ms tick
+    cell = default_fake_cell(PacedClock())
     flag = str(careless).lower()
     b = _b(tmp_path, f"  move:\n    type: reconfigure\n    args: {{careless: {flag}}}\n"
            "    transitions: {done: finished, failed: failed}\n")
@@ -177,11 +181,7 @@ def test_preempt_and_abort_stop_motion_and_leave_the_cell_safe(
             time.sleep(0.005)
 
     threading.Thread(target=stop_midway, daemon=True).start()
-    # a wall-clock-ish tick so the push (10 s of cell time) is still running when the command
-    # arrives: 0.5 ms of wall time per 10 ms tick
-    slow = _SlowClockExecutor(b, cell=cell, store=store, registry=registry(store.db),
-                              options=RunOptions(flush_interval=0.02))
-    r = slow.run()
+    r = _run(b, cell, store, flush_interval=0.02)
     assert r.status == ("aborted" if command == "abort" else "preempted")
     assert _brakes_and_changer(cell) == (True, True, "H1")
     assert not cell.arm.state().moving
@@ -191,21 +191,33 @@ def test_preempt_and_abort_stop_motion_and_leave_the_cell_safe(
         assert "safe_stop" in events
 
 
-class _SlowClockExecutor(Executor):
-    """The real executor with wall time passing alongside cell time (like hardware)."""
+class PacedClock(ManualClock):
+    """A manual clock with wall time passing alongside cell time (like hardware)."""
 
-    def _loop(self, *args: Any) -> Any:
-        sleep = self.cell.clock.sleep
+    def sleep(self, seconds: float) -> None:
+        time.sleep(0.0005)
+        super().sleep(seconds)
 
-        def slow(dt: float) -> None:
-            time.sleep(0.0005)
-            sleep(dt)
 
-        self.cell.clock.sleep = slow  # type: ignore[method-assign,assignment]
-        try:
-            return super()._loop(*args)
-        finally:
-            self.cell.clock.sleep = sleep  # type: ignore[method-assign]
+def test_every_supervision_command_has_a_handler() -> None:
+    assert set(COMMAND_HANDLERS) == set(control.COMMANDS)
+
+
+def test_of_two_flow_commands_the_first_counts_and_the_state_is_never_entered(
+        tmp_path: Path, cell: FakeCell, store: SkillStore) -> None:
+    b = _b(tmp_path, "  a: {type: step, transitions: {done: finished, failed: failed}}\n")
+    for command in ("autonomy", "preempt", "abort", "resume"):
+        control.send_command(store.db, cell.name, "", command, "full" * (command == "autonomy"))
+    r = _run(b, cell, store)
+    assert (r.status, r.last_state) == ("preempted", "a")
+    assert r.error == "preempt by the operator in state 'a'"
+    entries = _journal(store, r)
+    ops = [(e["action"], e["ok"], e["result"]) for e in entries if e["kind"] == "operator"]
+    assert ops == [("autonomy", True, "done"), ("preempt", True, "done"),
+                   ("abort", False, "ignored: preempt came first"),
+                   ("resume", False, "ignored: preempt came first")]
+    assert not [e for e in entries if e["kind"] in ("state_entered", "transition")]
+    assert control.pending_commands(store.db, cell.name, r.run) == []  # all answered
 
 
 def test_force_takes_an_outcome_of_the_active_state(tmp_path: Path, cell: FakeCell,

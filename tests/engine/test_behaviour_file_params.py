@@ -16,22 +16,22 @@ import pytest
 from engine.behaviours.examples import PLANS_FILE, install_examples
 from engine.behaviours.executor import Executor, RunOptions
 from engine.behaviours.format import load_tree
-from engine.behaviours.journal import StoreSkills
+from engine.behaviours.journal import StoreSkills, read_journal
 from engine.behaviours.schema import BehaviourError
 from engine.behaviours.state import ArgSpec, Context, State
 from engine.behaviours.validate import check
 from engine.behaviours.values import resolve_file_param, resolve_file_params
-from engine.fake_cell import FakeCell, default_fake_cell
+from engine.fake import FakeCell, default_fake_cell
 from engine.store import SkillStore
 
 
 class ReadText(State):
-    """Reads the file named by argument ``path`` into userdata ``seen`` (list of texts)."""
+    """Reads the file named by argument ``path`` and journals its text (``read_text``)."""
 
     ARGS: ClassVar[dict[str, ArgSpec]] = {"path": ArgSpec("text")}
 
     def update(self, ctx: Context) -> str | None:
-        ctx.userdata.setdefault("seen", []).append(Path(self.args["path"]).read_text())
+        ctx.journal.record("read_text", text=Path(self.args["path"]).read_text())
         return "done"
 
 
@@ -57,10 +57,15 @@ READER = """\
 
 def _run_reader(path: Path, tmp_path: Path, **params: Any) -> tuple[str, list[str]]:
     tree = load_tree(path)
-    ex = Executor(tree, cell=default_fake_cell(), store=SkillStore(tmp_path / "store"),
-                  registry=REGISTRY, options=RunOptions(autonomy="full", params=params))
-    res = ex.run()
-    return res.status, list(ex.ctx.userdata["seen"])
+    store = SkillStore(tmp_path / "store")
+    res = Executor(tree, cell=default_fake_cell(), store=store, registry=REGISTRY,
+                   options=RunOptions(autonomy="full", params=params)).run()
+    return res.status, _seen(store, res.run)
+
+
+def _seen(store: SkillStore, run: str) -> list[str]:
+    """Texts the run's ``read_text`` states read, in order."""
+    return [e["text"] for e in read_journal(store.db, run) if e["kind"] == "read_text"]
 
 
 def test_resolve_file_param_relative_absolute_and_home(tmp_path: Path) -> None:
@@ -149,10 +154,11 @@ def test_sub_behaviour_defaults_and_literal_args_use_their_own_files(tmp_path: P
     _write(top.parent / "mine.txt", "top param")
     tree = load_tree(top, subs)
     assert check(tree, registry=REGISTRY) == []
-    ex = Executor(tree, cell=default_fake_cell(), store=SkillStore(tmp_path / "store"),
-                  registry=REGISTRY, options=RunOptions(autonomy="full"))
-    assert ex.run().status == "finished"
-    assert ex.ctx.userdata["seen"] == ["sub default", "top literal", "top param"]
+    store = SkillStore(tmp_path / "store")
+    res = Executor(tree, cell=default_fake_cell(), store=store, registry=REGISTRY,
+                   options=RunOptions(autonomy="full")).run()
+    assert res.status == "finished"
+    assert _seen(store, res.run) == ["sub default", "top literal", "top param"]
     (top.parent / "local.txt").unlink()
     problems = [str(p) for p in check(tree, registry=REGISTRY)]
     assert len(problems) == 1 and "top.yaml:7: " in problems[0], problems
@@ -185,10 +191,12 @@ def test_copied_examples_validate_and_run_on_the_fake_cell(copied_examples: tupl
     folder, store, cell = copied_examples
     tree = load_tree(folder / "headlight_x82.yaml", folder)
     assert check(tree, skills=StoreSkills(store), cell=cell) == []
-    ex = Executor(tree, cell=cell, store=store, options=RunOptions(autonomy="full", tick=0.05))
-    res = ex.run()
+    res = Executor(tree, cell=cell, store=store,
+                   options=RunOptions(autonomy="full", tick=0.05)).run()
     assert (res.status, res.outcome) == ("finished", "finished"), res.error
-    assert ex.ctx.params["plans"] == str(folder / PLANS_FILE)
+    started = read_journal(store.db, res.run)[0]
+    assert started["kind"] == "run_started"
+    assert started["parameters"]["plans"] == str(folder / PLANS_FILE)
 
 
 def test_examples_with_an_absolute_plans_file(copied_examples: tuple, tmp_path: Path) -> None:

@@ -4,7 +4,8 @@ A payload is plain JSON (objects, lists, text, finite numbers, true/false/null):
 For the primitive kinds it is exactly ``obj.to_dict()`` of the ``skills`` class, and
 :func:`object_from_payload` returns ``Class.from_dict(payload)``, which round-trips exactly.
 Every write checks the payload structurally here (required keys, array shapes, finite numbers,
-size) and, when the class is importable, by building the object once.
+size) and then by building the object once with its class (:data:`CLASSES`), so whatever the
+class refuses is refused at write time too.
 
 Payloads by kind (arrays are nested lists of numbers; ``d`` = degrees of freedom):
 
@@ -39,7 +40,6 @@ Payloads may carry ``"kind"``; when they do it must equal the entry's kind.
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 from collections.abc import Callable, Mapping
@@ -48,19 +48,19 @@ from typing import Any, Literal, get_args
 import numpy as np
 
 from engine.errors import InvalidSkill, SchemaError
+from skills import ALDMP, DMP, CartesianDMP, SkillFamily
 
 Kind = Literal["joint_pose", "cartesian_pose", "ptp", "dmp", "cartesian_dmp", "aldmp", "family"]
 #: Every skill kind.
 KINDS: tuple[str, ...] = get_args(Kind)
 #: Largest encoded payload (and demonstration) accepted, in bytes (32 MiB).
 MAX_PAYLOAD_BYTES = 32 * 1024 * 1024
-#: Classes that own a kind's payload: kind -> (module, class).
-CLASSES: dict[str, tuple[str, str]] = {
-    "dmp": ("skills.dmp", "DMP"),
-    "cartesian_dmp": ("skills.cartesian_dmp", "CartesianDMP"),
-    "aldmp": ("skills.aldmp", "ALDMP"),
-    "family": ("skills.family", "SkillFamily"),
-}
+
+#: A ``skills`` class that owns a kind's payload (``Class.from_dict(obj.to_dict())``).
+PayloadClass = type[DMP] | type[CartesianDMP] | type[ALDMP] | type[SkillFamily]
+#: The class that owns each primitive kind's payload (the other kinds have none).
+CLASSES: dict[str, PayloadClass] = {"dmp": DMP, "cartesian_dmp": CartesianDMP, "aldmp": ALDMP,
+                                    "family": SkillFamily}
 _SCALINGS = ("none", "amplitude")
 _QUAT_TOL = 1e-6
 
@@ -285,17 +285,6 @@ _CHECKS: dict[str, Callable[[Mapping[str, Any], str], None]] = {
 }
 
 
-def skill_class(kind: str) -> Any | None:
-    """The ``skills`` class owning ``kind``'s payload, or None (pose kinds, or not importable)."""
-    spec = CLASSES.get(kind)
-    if spec is None:
-        return None
-    try:
-        return getattr(importlib.import_module(spec[0]), spec[1])
-    except (ImportError, AttributeError):
-        return None
-
-
 def check_payload(kind: str, payload: Any, where: str = "payload", *, build: bool = True
                   ) -> None:
     """Check a payload of ``kind`` (see the module docstring).
@@ -309,7 +298,8 @@ def check_payload(kind: str, payload: Any, where: str = "payload", *, build: boo
     where : str
         Name used in messages.
     build : bool
-        Also build the object with the class's ``from_dict`` (when importable).
+        Also build the object with its class's ``from_dict`` (kinds of :data:`CLASSES`;
+        False only where the caller builds it anyway, as a family builds its primitives).
 
     Raises
     ------
@@ -334,7 +324,7 @@ def object_from_payload(kind: str, payload: dict[str, Any]) -> Any:
         return np.asarray(payload["q"], dtype=np.float64)
     if kind == "cartesian_pose":
         return np.asarray(payload["pose"], dtype=np.float64)
-    cls = skill_class(kind)
+    cls = CLASSES.get(kind)
     if cls is None:
         return dict(payload)
     data = dict(payload)

@@ -23,7 +23,7 @@ from engine.store import (
     new_doc,
     remove_doc,
 )
-from engine.store.kinds import check_payload
+from engine.store.kinds import CLASSES, check_payload
 from skills.aldmp import ALDMP
 from skills.cartesian_dmp import CartesianDMP
 from skills.dmp import DMP
@@ -238,6 +238,39 @@ def test_class_rejects_inconsistent_payload(store: SkillStore,
     payload["length"] = -1.0
     with pytest.raises(SchemaError, match="length"):
         check_payload("aldmp", payload)
+
+
+def _malformed(kind: str, payload: dict[str, object]) -> tuple[dict[str, object], str]:
+    """A malformed copy of a good ``payload`` of ``kind`` and what the refusal names. For aldmp
+    and family it passes the structural check: only their class refuses it."""
+    bad = dict(payload)
+    if kind == "dmp":
+        bad["scaling"] = "log"
+        return bad, "scaling"
+    if kind == "cartesian_dmp":
+        bad["weights"] = [row[:5] for row in payload["weights"]]  # type: ignore[attr-defined]
+        return bad, "6 columns"
+    if kind == "aldmp":
+        del bad["duration"]  # optional structurally; ALDMP.from_dict needs it
+        return bad, "not accepted by ALDMP.*duration"
+    bad["method"] = "cubic"  # family: only SkillFamily knows its methods
+    return bad, "not accepted by SkillFamily.*method"
+
+
+@pytest.mark.parametrize("kind", sorted(CLASSES))
+def test_a_malformed_payload_of_every_primitive_kind_is_refused(
+        store: SkillStore, objects: dict[str, object], kind: str) -> None:
+    assert CLASSES[kind] is type(objects[kind])
+    bad, match = _malformed(kind, objects[kind].to_dict())  # type: ignore[attr-defined]
+    with pytest.raises(SchemaError, match=match):
+        check_payload(kind, bad)
+    with pytest.raises(SchemaError, match=match):
+        store.put(Skill(f"bad_{kind}", kind, bad))  # type: ignore[arg-type]
+    assert f"bad_{kind}" not in store.names()
+
+
+def test_every_primitive_kind_has_its_class() -> None:
+    assert set(CLASSES) == set(KINDS) - {"joint_pose", "cartesian_pose", "ptp"}
 
 
 def test_huge_payload_rejected(tmp_path: Path) -> None:

@@ -15,19 +15,6 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
-def phase_from_progress(u: FloatArray | float, alpha_x: float) -> FloatArray:
-    """Phase ``x = exp(-alpha_x u)`` for normalised progress ``u`` (A.40 solved, 3.33).
-
-    Parameters
-    ----------
-    u : array-like
-        Normalised time ``t / tau`` or arc length ``s / L``; 0 at the start, 1 at the end.
-    alpha_x : float
-        Decay constant of the canonical system.
-    """
-    return np.exp(-alpha_x * np.asarray(u, dtype=np.float64))
-
-
 def basis_centres(n_basis: int, alpha_x: float) -> FloatArray:
     """Centres ``c_i`` of ``n_basis`` Gaussians in phase (3.46), shape (n_basis,)."""
     if n_basis == 1:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 import json
 import os
-import sys
 from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
@@ -54,11 +53,6 @@ def show_error(message: str, kind: str, exit_code: int, as_json: bool) -> None:
                    err=True)
     else:
         click.echo(f"error: {message}", err=True)
-
-
-def json_mode_requested(argv: list[str] | None = None) -> bool:
-    """Whether ``--json`` is on the command line (used for errors before a command runs)."""
-    return "--json" in (sys.argv[1:] if argv is None else argv)
 
 
 def error_from_exception(exc: BaseException, as_json: bool) -> CommandError:

@@ -25,6 +25,7 @@ reader re-parse only the shard another process replaced (TinyDB rewrites whole f
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 from tinydb.table import Document, Table
@@ -283,7 +284,7 @@ class VersionedTable:
             self._trash(tx).insert({**cur.to_doc(), "key": key, "deleted_by": by,
                                     "deleted_at": at})
             remove_doc(self._current(tx, key), key)
-            return Record(**{**cur.__dict__, "deleted_by": by, "deleted_at": at})
+            return replace(cur, deleted_by=by, deleted_at=at)
 
     def rename(self, old: str, new: str, *, expected_version: int | None = None) -> Record:
         """Give the current entry ``old`` the key ``new`` (which must not exist) in one

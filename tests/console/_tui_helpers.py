@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from console.tui.app import CellConsole, make_app
-from engine.fake_cell import default_fake_cell
+from engine.fake import default_fake_cell
 from engine.workspace import open_workspace
 
 

@@ -17,7 +17,7 @@ from console.tui.teaching import (
 )
 from engine.errors import BadInput
 from engine.events import WristEvent, WristInput
-from engine.fake_cell import default_fake_cell
+from engine.fake import default_fake_cell
 from engine.ports import Cell
 from skills.arclength import find_pauses
 

@@ -13,7 +13,7 @@ from typing import Any
 
 from engine.behaviours.state import Context, State
 from engine.errors import NotFound
-from engine.fake_cell import FakeCell, default_fake_cell
+from engine.fake import FakeCell, default_fake_cell
 from engine.store import Skill, SkillStore
 
 

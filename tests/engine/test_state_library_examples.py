@@ -19,7 +19,7 @@ from engine.behaviours.examples import (
 from engine.behaviours.executor import Executor, RunOptions
 from engine.behaviours.format import load_tree
 from engine.behaviours.validate import check
-from engine.fake_cell import FakeCell, default_fake_cell
+from engine.fake import FakeCell, default_fake_cell
 from engine.kpi import run_at_rate, run_samples
 from engine.store import SkillStore
 

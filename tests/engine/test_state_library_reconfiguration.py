@@ -19,7 +19,7 @@ from engine.behaviours.library import (
     check_plan,
 )
 from engine.errors import BadInput, DeviceFault, NotFound
-from engine.fake_cell import default_fake_cell
+from engine.fake import default_fake_cell
 from skills.ptp import minimum_jerk
 
 

@@ -43,7 +43,7 @@ state, ``T`` the next one.)
     of every leaf, then ``State.setup(ctx)`` of               released, nothing moved
     every leaf
 4   :meth:`Run.supervise` (every pass): poll the      S       store errors: run ``failed``,
-    commands, answer each by its handler, then do             safe stop
+    commands, answer each by its handler, then do             stopped as by ``abort``
     the flow action asked for
 5   :meth:`Run.enter` (entering S): resolve           S       bug: run ``failed``, ``preempt``,
     ``$userdata`` args, journal ``state_entered``,            ``safe_stop``, ``on_exit``
@@ -356,9 +356,15 @@ class Run:
     def supervise(self) -> Callable[[], None] | None:
         """Answer every pending command by :data:`COMMAND_HANDLERS` (step 4); returns the flow
         action of the first that asked for one."""
+        try:
+            commands = self.supervision.commands()
+        except EngineError as exc:
+            self.supervision.stop_state(self.states[self.leaf], self.ctx, active=not self.first,
+                                        abort=True)
+            raise Stop("failed", f"cannot read supervision commands: {exc}") from None
         action: Callable[[], None] | None = None
         first = ""
-        for command in self.supervision.commands():
+        for command in commands:
             if action is not None:
                 reply = Reply(False, f"ignored: {first} came first")
             else:

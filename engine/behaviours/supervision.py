@@ -20,7 +20,7 @@ from ..ports import Cell
 from ..store import Database
 from . import control
 from .journal import RunJournal
-from .runs import Stop, unsafe_reasons
+from .runs import unsafe_reasons
 from .state import Context, State
 
 
@@ -106,13 +106,10 @@ class Supervision:
 
         Raises
         ------
-        Stop
-            The store cannot be read (the run fails).
+        EngineError
+            The store cannot be read.
         """
-        try:
-            pending = control.pending_commands(self.db, self.cell.name, self.run_id)
-        except EngineError as exc:
-            raise Stop("failed", f"cannot read supervision commands: {exc}") from None
+        pending = control.pending_commands(self.db, self.cell.name, self.run_id)
         if not pending:
             return []
         return [Command(cid, str(doc["command"]), str(doc.get("arg", "")),

@@ -17,6 +17,7 @@ from engine.behaviours.executor import COMMAND_HANDLERS, Executor, RunOptions, R
 from engine.behaviours.graph import mermaid
 from engine.behaviours.journal import list_runs, read_journal, show_run
 from engine.behaviours.schema import Behaviour, BehaviourError
+from engine.behaviours.state import Context, State
 from engine.clock import ManualClock
 from engine.errors import BadInput, CellBusy
 from engine.fake import FakeCell, default_fake_cell
@@ -218,6 +219,39 @@ def test_of_two_flow_commands_the_first_counts_and_the_state_is_never_entered(
                    ("resume", False, "ignored: preempt came first")]
     assert not [e for e in entries if e["kind"] in ("state_entered", "transition")]
     assert control.pending_commands(store.db, cell.name, r.run) == []  # all answered
+
+
+class _BreaksTheCommandFile(State):
+    """Starts a 10 s arm motion, then damages the cell's command file (restored on exit, so
+    the run can still end cleanly); never finishes by itself."""
+
+    def on_enter(self, ctx: Context) -> None:
+        q0 = ctx.cell.arm.state().q
+        t = np.linspace(0.0, 10.0, 11)
+        ctx.cell.arm.follow_joint_trajectory(t, q0 + 0.05 * t[:, None])
+        self.path = Path(ctx.params["store"]) / f"{control.commands_file(ctx.cell.name)}.json"
+        self.text = self.path.read_text()
+        self.path.write_text("{not json")
+
+    def update(self, ctx: Context) -> str | None:
+        return None
+
+    def on_exit(self, ctx: Context) -> None:
+        self.path.write_text(self.text)
+
+
+def test_unreadable_commands_fail_the_run_and_stop_the_cell_as_an_abort(
+        tmp_path: Path, cell: FakeCell, store: SkillStore) -> None:
+    control.send_command(store.db, cell.name, "other-run", "pause")  # the file exists
+    b = tree(tmp_path / "behaviours", "b", "parameters:\n  store: {type: text}\n"
+             "outcomes: [finished, failed]\nstates:\n  a: {type: breaks, transitions: "
+             "{done: finished, failed: failed}}\n")
+    r = Executor(b, cell=cell, store=store, registry={"breaks": _BreaksTheCommandFile},
+                 options=RunOptions(params={"store": str(store.db.root)})).run()
+    assert r.status == "failed" and "cannot read supervision commands" in r.error
+    assert not cell.arm.state().moving
+    events = [e.get("event") for e in _journal(store, r) if e["kind"] == "device_event"]
+    assert "safe_stop" in events
 
 
 def test_force_takes_an_outcome_of_the_active_state(tmp_path: Path, cell: FakeCell,

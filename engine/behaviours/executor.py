@@ -17,8 +17,8 @@ interrupted), ``resume``, ``preempt`` (stop now: the active state's ``preempt`` 
 ``cell.safe_stop()``), ``abort`` (stop now: ``preempt``, always ``cell.safe_stop()``,
 ``on_exit``), ``force OUTCOME`` (the active state is preempted and OUTCOME taken as if
 reported, without autonomy gating), ``autonomy LEVEL`` and ``confirm`` / ``decline`` (answers
-to operator requests). Of several flow commands (force, preempt, abort) in one poll the first
-counts; the others are answered ``ignored``.
+to operator requests). After the first flow command of a poll (force, preempt, abort) the
+later commands of that poll are answered ``ignored``.
 
 Autonomy (FlexBE): an outcome whose required level exceeds the run's waits for the operator
 (:mod:`engine.behaviours.operator`); raising the run's autonomy releases it; ``decline`` ends

@@ -16,9 +16,9 @@ hook               when                                         what belongs the
                                                                 ``None`` (still running); must
                                                                 never block
 ``on_exit(ctx)``   when the state ends (outcome or preemption)  clean-up
-``preempt(ctx)``   when the run is paused, preempted or aborted stop motion safely (the
-                   while this state is active                   executor then calls
-                                                                ``ctx.cell.safe_stop()`` on
+``preempt(ctx)``   when the run is preempted, aborted or        stop motion safely (the
+                   forced to another outcome while this state   executor then calls
+                   is active (a pause never interrupts one)     ``ctx.cell.safe_stop()`` on
                                                                 abort)
 =================  ===========================================  =============================
 
@@ -169,7 +169,8 @@ class State:
         """The state ended (with an outcome, or because the run was preempted)."""
 
     def preempt(self, ctx: Context) -> None:
-        """Stop motion safely; called before ``on_exit`` when the run is paused or aborted."""
+        """Stop motion safely; called before ``on_exit`` when the run is preempted, aborted or
+        forced to another outcome while this state is active."""
 
     def progress(self) -> float | None:
         """Fraction of the state's work done in [0, 1] for the live status (None: unknown).

@@ -4,8 +4,8 @@ A payload is plain JSON (objects, lists, text, finite numbers, true/false/null):
 For the primitive kinds it is exactly ``obj.to_dict()`` of the ``skills`` class, and
 :func:`object_from_payload` returns ``Class.from_dict(payload)``, which round-trips exactly.
 Every write checks the payload structurally here (required keys, array shapes, finite numbers,
-size) and then by building the object once with its class (:data:`CLASSES`), so whatever the
-class refuses is refused at write time too.
+size) and then by building the object once with its class (:func:`payload_classes`), so
+whatever the class refuses is refused at write time too.
 
 Payloads by kind (arrays are nested lists of numbers; ``d`` = degrees of freedom):
 
@@ -40,29 +40,44 @@ Payloads may carry ``"kind"``; when they do it must equal the entry's kind.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from collections.abc import Callable, Mapping
-from typing import Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 
 from engine.errors import InvalidSkill, SchemaError
-from skills import ALDMP, DMP, CartesianDMP, SkillFamily
+
+if TYPE_CHECKING:
+    from skills import ALDMP, DMP, CartesianDMP, SkillFamily
+
+    #: A ``skills`` class that owns a kind's payload (``Class.from_dict(obj.to_dict())``).
+    PayloadClass = type[DMP] | type[CartesianDMP] | type[ALDMP] | type[SkillFamily]
 
 Kind = Literal["joint_pose", "cartesian_pose", "ptp", "dmp", "cartesian_dmp", "aldmp", "family"]
 #: Every skill kind.
 KINDS: tuple[str, ...] = get_args(Kind)
 #: Largest encoded payload (and demonstration) accepted, in bytes (32 MiB).
 MAX_PAYLOAD_BYTES = 32 * 1024 * 1024
-
-#: A ``skills`` class that owns a kind's payload (``Class.from_dict(obj.to_dict())``).
-PayloadClass = type[DMP] | type[CartesianDMP] | type[ALDMP] | type[SkillFamily]
-#: The class that owns each primitive kind's payload (the other kinds have none).
-CLASSES: dict[str, PayloadClass] = {"dmp": DMP, "cartesian_dmp": CartesianDMP, "aldmp": ALDMP,
-                                    "family": SkillFamily}
+#: The primitive kinds: each has a ``skills`` class that owns its payload.
+PRIMITIVE_KINDS: tuple[str, ...] = ("dmp", "cartesian_dmp", "aldmp", "family")
 _SCALINGS = ("none", "amplitude")
 _QUAT_TOL = 1e-6
+
+
+@functools.cache
+def payload_classes() -> dict[str, PayloadClass]:
+    """The class that owns each primitive kind's payload (the other kinds have none).
+
+    The classes are imported on the first call, not with this module, so that a process that
+    opens the store or stores poses only does not load scipy with the motion primitives (it
+    doubles the start-up time of such a process). An ImportError is raised, never ignored.
+    """
+    from skills import ALDMP, DMP, CartesianDMP, SkillFamily
+
+    return {"dmp": DMP, "cartesian_dmp": CartesianDMP, "aldmp": ALDMP, "family": SkillFamily}
 
 
 def check_kind(kind: object) -> str:
@@ -298,7 +313,7 @@ def check_payload(kind: str, payload: Any, where: str = "payload", *, build: boo
     where : str
         Name used in messages.
     build : bool
-        Also build the object with its class's ``from_dict`` (kinds of :data:`CLASSES`;
+        Also build the object with its class's ``from_dict`` (:data:`PRIMITIVE_KINDS`;
         False only where the caller builds it anyway, as a family builds its primitives).
 
     Raises
@@ -324,9 +339,9 @@ def object_from_payload(kind: str, payload: dict[str, Any]) -> Any:
         return np.asarray(payload["q"], dtype=np.float64)
     if kind == "cartesian_pose":
         return np.asarray(payload["pose"], dtype=np.float64)
-    cls = CLASSES.get(kind)
-    if cls is None:
+    if kind not in PRIMITIVE_KINDS:
         return dict(payload)
+    cls = payload_classes()[kind]
     data = dict(payload)
     data.setdefault("kind", kind)
     try:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -23,7 +25,7 @@ from engine.store import (
     new_doc,
     remove_doc,
 )
-from engine.store.kinds import CLASSES, check_payload
+from engine.store.kinds import PRIMITIVE_KINDS, check_payload, payload_classes
 from skills.aldmp import ALDMP
 from skills.cartesian_dmp import CartesianDMP
 from skills.dmp import DMP
@@ -257,10 +259,10 @@ def _malformed(kind: str, payload: dict[str, object]) -> tuple[dict[str, object]
     return bad, "not accepted by SkillFamily.*method"
 
 
-@pytest.mark.parametrize("kind", sorted(CLASSES))
+@pytest.mark.parametrize("kind", PRIMITIVE_KINDS)
 def test_a_malformed_payload_of_every_primitive_kind_is_refused(
         store: SkillStore, objects: dict[str, object], kind: str) -> None:
-    assert CLASSES[kind] is type(objects[kind])
+    assert payload_classes()[kind] is type(objects[kind])
     bad, match = _malformed(kind, objects[kind].to_dict())  # type: ignore[attr-defined]
     with pytest.raises(SchemaError, match=match):
         check_payload(kind, bad)
@@ -270,7 +272,20 @@ def test_a_malformed_payload_of_every_primitive_kind_is_refused(
 
 
 def test_every_primitive_kind_has_its_class() -> None:
-    assert set(CLASSES) == set(KINDS) - {"joint_pose", "cartesian_pose", "ptp"}
+    assert set(payload_classes()) == set(PRIMITIVE_KINDS)
+    assert set(PRIMITIVE_KINDS) == set(KINDS) - {"joint_pose", "cartesian_pose", "ptp"}
+
+
+def test_storing_poses_does_not_load_the_motion_primitives(tmp_path: Path) -> None:
+    """Regression: importing the classes with engine.store doubled the start-up of every
+    store-only process (scipy comes with them); they are loaded on first use instead."""
+    code = ("import sys; from engine.store import Skill, SkillStore; "
+            f"SkillStore({str(tmp_path / 'store')!r}).put(Skill('home', 'joint_pose', "
+            "{'q': [0.0, 1.0]})); print(sorted(m for m in ('scipy', 'skills') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_huge_payload_rejected(tmp_path: Path) -> None:

@@ -160,6 +160,8 @@ class BehaviourMachine:
     def entered(old: str, new: str) -> list[str]:
         """Paths entered going from leaf ``old`` ("" at the start) to leaf ``new``, outermost
         first: ``new`` and every including state of it that does not include ``old``."""
+        if SEPARATOR not in new:
+            return [new]
         old_parts = old.split(SEPARATOR)
         outer = {SEPARATOR.join(old_parts[:i + 1]) for i in range(len(old_parts))}
         parts = new.split(SEPARATOR)

@@ -27,6 +27,7 @@ from typing import Literal, TextIO
 from ..errors import DeviceError
 
 OperatorMode = Literal["none", "terminal", "store"]
+OPERATOR_MODES: tuple[OperatorMode, ...] = ("none", "terminal", "store")
 
 
 class OperatorUnavailable(DeviceError):

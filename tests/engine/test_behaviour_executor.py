@@ -13,10 +13,12 @@ import pytest
 from _behaviour_states import kinds, registry, tree
 
 from engine.behaviours import control
-from engine.behaviours.executor import Executor, RunOptions, RunResult
+from engine.behaviours.executor import COMMAND_HANDLERS, Executor, RunOptions, RunResult
 from engine.behaviours.graph import mermaid
 from engine.behaviours.journal import list_runs, read_journal, show_run
 from engine.behaviours.schema import Behaviour, BehaviourError
+from engine.behaviours.state import Context, State
+from engine.clock import ManualClock
 from engine.errors import BadInput, CellBusy
 from engine.fake import FakeCell, default_fake_cell
 from engine.store import Skill, SkillStore
@@ -163,7 +165,10 @@ def _brakes_and_changer(cell: FakeCell) -> tuple[bool, bool, str]:
 @pytest.mark.parametrize(("command", "careless"), [("preempt", False), ("preempt", True),
                                                    ("abort", True)])
 def test_preempt_and_abort_stop_motion_and_leave_the_cell_safe(
-        tmp_path: Path, cell: FakeCell, store: SkillStore, command: str, careless: bool) -> None:
+        tmp_path: Path, store: SkillStore, command: str, careless: bool) -> None:
+    # wall time passes alongside cell time, so the push (10 s of cell time) is still running
+    # when the command arrives: 0.5 ms of wall time per 10 ms tick
+    cell = default_fake_cell(PacedClock())
     flag = str(careless).lower()
     b = _b(tmp_path, f"  move:\n    type: reconfigure\n    args: {{careless: {flag}}}\n"
            "    transitions: {done: finished, failed: failed}\n")
@@ -177,11 +182,7 @@ def test_preempt_and_abort_stop_motion_and_leave_the_cell_safe(
             time.sleep(0.005)
 
     threading.Thread(target=stop_midway, daemon=True).start()
-    # a wall-clock-ish tick so the push (10 s of cell time) is still running when the command
-    # arrives: 0.5 ms of wall time per 10 ms tick
-    slow = _SlowClockExecutor(b, cell=cell, store=store, registry=registry(store.db),
-                              options=RunOptions(flush_interval=0.02))
-    r = slow.run()
+    r = _run(b, cell, store, flush_interval=0.02)
     assert r.status == ("aborted" if command == "abort" else "preempted")
     assert _brakes_and_changer(cell) == (True, True, "H1")
     assert not cell.arm.state().moving
@@ -191,21 +192,66 @@ def test_preempt_and_abort_stop_motion_and_leave_the_cell_safe(
         assert "safe_stop" in events
 
 
-class _SlowClockExecutor(Executor):
-    """The real executor with wall time passing alongside cell time (like hardware)."""
+class PacedClock(ManualClock):
+    """A manual clock with wall time passing alongside cell time (like hardware)."""
 
-    def _loop(self, *args: Any) -> Any:
-        sleep = self.cell.clock.sleep
+    def sleep(self, seconds: float) -> None:
+        time.sleep(0.0005)
+        super().sleep(seconds)
 
-        def slow(dt: float) -> None:
-            time.sleep(0.0005)
-            sleep(dt)
 
-        self.cell.clock.sleep = slow  # type: ignore[method-assign,assignment]
-        try:
-            return super()._loop(*args)
-        finally:
-            self.cell.clock.sleep = sleep  # type: ignore[method-assign]
+def test_every_supervision_command_has_a_handler() -> None:
+    assert set(COMMAND_HANDLERS) == set(control.COMMANDS)
+
+
+def test_of_two_flow_commands_the_first_counts_and_the_state_is_never_entered(
+        tmp_path: Path, cell: FakeCell, store: SkillStore) -> None:
+    b = _b(tmp_path, "  a: {type: step, transitions: {done: finished, failed: failed}}\n")
+    for command in ("autonomy", "preempt", "abort", "resume"):
+        control.send_command(store.db, cell.name, "", command, "full" * (command == "autonomy"))
+    r = _run(b, cell, store)
+    assert (r.status, r.last_state) == ("preempted", "a")
+    assert r.error == "preempt by the operator in state 'a'"
+    entries = _journal(store, r)
+    ops = [(e["action"], e["ok"], e["result"]) for e in entries if e["kind"] == "operator"]
+    assert ops == [("autonomy", True, "done"), ("preempt", True, "done"),
+                   ("abort", False, "ignored: preempt came first"),
+                   ("resume", False, "ignored: preempt came first")]
+    assert not [e for e in entries if e["kind"] in ("state_entered", "transition")]
+    assert control.pending_commands(store.db, cell.name, r.run) == []  # all answered
+
+
+class _BreaksTheCommandFile(State):
+    """Starts a 10 s arm motion, then damages the cell's command file (restored on exit, so
+    the run can still end cleanly); never finishes by itself."""
+
+    def on_enter(self, ctx: Context) -> None:
+        q0 = ctx.cell.arm.state().q
+        t = np.linspace(0.0, 10.0, 11)
+        ctx.cell.arm.follow_joint_trajectory(t, q0 + 0.05 * t[:, None])
+        self.path = Path(ctx.params["store"]) / f"{control.commands_file(ctx.cell.name)}.json"
+        self.text = self.path.read_text()
+        self.path.write_text("{not json")
+
+    def update(self, ctx: Context) -> str | None:
+        return None
+
+    def on_exit(self, ctx: Context) -> None:
+        self.path.write_text(self.text)
+
+
+def test_unreadable_commands_fail_the_run_and_stop_the_cell_as_an_abort(
+        tmp_path: Path, cell: FakeCell, store: SkillStore) -> None:
+    control.send_command(store.db, cell.name, "other-run", "pause")  # the file exists
+    b = tree(tmp_path / "behaviours", "b", "parameters:\n  store: {type: text}\n"
+             "outcomes: [finished, failed]\nstates:\n  a: {type: breaks, transitions: "
+             "{done: finished, failed: failed}}\n")
+    r = Executor(b, cell=cell, store=store, registry={"breaks": _BreaksTheCommandFile},
+                 options=RunOptions(params={"store": str(store.db.root)})).run()
+    assert r.status == "failed" and "cannot read supervision commands" in r.error
+    assert not cell.arm.state().moving
+    events = [e.get("event") for e in _journal(store, r) if e["kind"] == "device_event"]
+    assert "safe_stop" in events
 
 
 def test_force_takes_an_outcome_of_the_active_state(tmp_path: Path, cell: FakeCell,

@@ -20,7 +20,7 @@ from engine.behaviours.library import (
 )
 from engine.capabilities import FaultInjector
 from engine.errors import BadInput, DeviceFault, NotFound
-from engine.fake_cell import default_fake_cell
+from engine.fake import default_fake_cell
 from skills.ptp import minimum_jerk
 
 

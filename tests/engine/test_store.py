@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -23,7 +25,7 @@ from engine.store import (
     new_doc,
     remove_doc,
 )
-from engine.store.kinds import check_payload
+from engine.store.kinds import PRIMITIVE_KINDS, check_payload, payload_classes
 from skills.aldmp import ALDMP
 from skills.cartesian_dmp import CartesianDMP
 from skills.dmp import DMP
@@ -238,6 +240,52 @@ def test_class_rejects_inconsistent_payload(store: SkillStore,
     payload["length"] = -1.0
     with pytest.raises(SchemaError, match="length"):
         check_payload("aldmp", payload)
+
+
+def _malformed(kind: str, payload: dict[str, object]) -> tuple[dict[str, object], str]:
+    """A malformed copy of a good ``payload`` of ``kind`` and what the refusal names. For aldmp
+    and family it passes the structural check: only their class refuses it."""
+    bad = dict(payload)
+    if kind == "dmp":
+        bad["scaling"] = "log"
+        return bad, "scaling"
+    if kind == "cartesian_dmp":
+        bad["weights"] = [row[:5] for row in payload["weights"]]  # type: ignore[attr-defined]
+        return bad, "6 columns"
+    if kind == "aldmp":
+        del bad["duration"]  # optional structurally; ALDMP.from_dict needs it
+        return bad, "not accepted by ALDMP.*duration"
+    bad["method"] = "cubic"  # family: only SkillFamily knows its methods
+    return bad, "not accepted by SkillFamily.*method"
+
+
+@pytest.mark.parametrize("kind", PRIMITIVE_KINDS)
+def test_a_malformed_payload_of_every_primitive_kind_is_refused(
+        store: SkillStore, objects: dict[str, object], kind: str) -> None:
+    assert payload_classes()[kind] is type(objects[kind])
+    bad, match = _malformed(kind, objects[kind].to_dict())  # type: ignore[attr-defined]
+    with pytest.raises(SchemaError, match=match):
+        check_payload(kind, bad)
+    with pytest.raises(SchemaError, match=match):
+        store.put(Skill(f"bad_{kind}", kind, bad))  # type: ignore[arg-type]
+    assert f"bad_{kind}" not in store.names()
+
+
+def test_every_primitive_kind_has_its_class() -> None:
+    assert set(payload_classes()) == set(PRIMITIVE_KINDS)
+    assert set(PRIMITIVE_KINDS) == set(KINDS) - {"joint_pose", "cartesian_pose", "ptp"}
+
+
+def test_storing_poses_does_not_load_the_motion_primitives(tmp_path: Path) -> None:
+    """Regression: importing the classes with engine.store doubled the start-up of every
+    store-only process (scipy comes with them); they are loaded on first use instead."""
+    code = ("import sys; from engine.store import Skill, SkillStore; "
+            f"SkillStore({str(tmp_path / 'store')!r}).put(Skill('home', 'joint_pose', "
+            "{'q': [0.0, 1.0]})); print(sorted(m for m in ('scipy', 'skills') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_huge_payload_rejected(tmp_path: Path) -> None:

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from ..errors import NotFound
@@ -84,7 +84,6 @@ class RunJournal:
         self._lock = threading.Lock()
         self._pending: list[dict[str, Any]] = []
         self._seq = 0
-        self.entries: list[dict[str, Any]] = []
         #: Called with every entry as it is recorded (progress display); must not raise.
         self.listener: Callable[[dict[str, Any]], None] | None = None
 
@@ -97,7 +96,6 @@ class RunJournal:
             entry = {"seq": self._seq, "kind": kind, "t": round(float(self._now()), 6),
                      "wall": utc_now(), **fields}
             self._pending.append(entry)
-            self.entries.append(entry)
         if self.listener is not None:
             self.listener(entry)
 
@@ -246,8 +244,7 @@ def show_run(db: Database, run: str) -> tuple[RunSummary, list[dict[str, Any]]]:
     if summary.status == "interrupted" and not summary.last_state:
         entered = [e for e in entries if e.get("kind") == "state_entered"]
         if entered:
-            summary = RunSummary(**{**summary.__dict__,
-                                    "last_state": str(entered[-1].get("state", ""))})
+            summary = replace(summary, last_state=str(entered[-1].get("state", "")))
     return summary, entries
 
 

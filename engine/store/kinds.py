@@ -352,11 +352,9 @@ def object_from_payload(kind: str, payload: dict[str, Any]) -> Any:
 
 
 def payload_from_object(obj: Any) -> tuple[str, dict[str, Any]]:
-    """``(kind, payload)`` of a ``skills`` object with ``to_dict()`` (its ``"kind"`` key)."""
-    to_dict = getattr(obj, "to_dict", None)
-    if to_dict is None:
-        raise InvalidSkill(f"cannot store a {type(obj).__name__}: it has no to_dict(); pass a "
-                           "kind and a payload instead")
-    payload = to_dict()
-    kind = payload.get("kind") if isinstance(payload, dict) else None
-    return check_kind(kind), payload
+    """``(kind, payload)`` of a ``skills`` primitive (one of :func:`payload_classes`)."""
+    for kind, cls in payload_classes().items():
+        if isinstance(obj, cls):
+            return kind, obj.to_dict()
+    raise InvalidSkill(f"cannot store a {type(obj).__name__}: it is none of the primitive kinds "
+                       f"{list(PRIMITIVE_KINDS)}; pass a kind and a payload instead")

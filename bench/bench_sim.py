@@ -53,7 +53,7 @@ from engine.programs import (  # noqa: E402
 )
 from sim.cell import SimCell, make_sim_cell  # noqa: E402
 from sim.conventions import pose7_from_transform, transform_from_pose7  # noqa: E402
-from sim.layout.paths import plan_reconfiguration  # noqa: E402
+from sim.robot.params import panda_params  # noqa: E402
 from skills.ptp import minimum_jerk_pose  # noqa: E402
 
 RTF_GOAL = 50.0
@@ -98,7 +98,7 @@ def free_space(cell: SimCell) -> dict[str, Any]:
     t, poses = _line(cell, goal, 3.0)
     line = _timed(cell, t, poses)
     q0 = cell.arm.state().q
-    q1 = cell.core.model.home
+    q1 = cell.ready_configuration
     tt = np.linspace(0.0, 3.0, 151)
     u = (tt / 3.0)[:, None]
     joint = _timed(cell, tt, q=q0 + u ** 3 * (10 - 15 * u + 6 * u * u) * (q1 - q0))
@@ -114,7 +114,7 @@ def rail_push(cell: SimCell) -> dict[str, Any]:
     goal[0] += 0.2                      # flange -> +x relative to the base: base 0.2 m to -x
     t, poses = _line(cell, goal, 3.0)
     tel = cell.record(True)
-    steps0 = cell.core.world.n_steps
+    steps0 = cell.physics_steps
     r = _timed(cell, t, poses)
     r["position_after_push"] = cell.rail.state().position
     t, poses = _line(cell, cell.arm.state().tool_pose - (goal - anchor), 3.0)
@@ -126,8 +126,8 @@ def rail_push(cell: SimCell) -> dict[str, Any]:
         r[k] += back[k]
     r["exec_rtf"] = 2.0 / (1.0 / r["exec_rtf"] + 1.0 / back["exec_rtf"])
     r["total_rtf"] = 2.0 / (1.0 / r["total_rtf"] + 1.0 / back["total_rtf"])
-    r["steps"] = cell.core.world.n_steps - steps0
-    r["peak_tau_ratio"] = float(np.max(np.abs(np.asarray(tel.tau)) / cell.core.effort))
+    r["steps"] = cell.physics_steps - steps0
+    r["peak_tau_ratio"] = float(np.max(np.abs(np.asarray(tel.tau)) / panda_params().effort))
     cell.rail.engage_brakes()
     cell.tool_changer.unlock()
     withdraw(cell, 0.08)
@@ -138,12 +138,11 @@ def table_turn(cell: SimCell) -> dict[str, Any]:
     cell.go_ready()
     _latch(cell, "table_handle")
     cell.table.retract_plungers()
-    core = cell.core
-    a0 = core.table_angle()
+    a0 = cell.table.state().angle
     n = 151
     u = np.linspace(0.0, 1.0, n)
     angles = a0 + (np.pi / 2) * u ** 3 * (10 - 15 * u + 6 * u * u)
-    poses = np.array([pose7_from_transform(T) for T in core.rotate_handle_path(angles)])
+    poses = np.array([pose7_from_transform(T) for T in cell.parts.table.handle_path(angles)])
     poses[0] = cell.arm.state().tool_pose
     r = _timed(cell, 3.0 * u, poses)
     cell.table.engage_plungers()
@@ -152,31 +151,23 @@ def table_turn(cell: SimCell) -> dict[str, Any]:
     return r
 
 
-def _hexapod_plan(cell: SimCell, a: str, b: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    sc = cell.core.scene
-    rp = plan_reconfiguration(sc.problem, sc.solution, a, b)
-    out = {}
-    for hp in rp.hexapods:
-        if hp.chosen is None:
-            raise RuntimeError(f"no route for {hp.hexapod}")
-        out[hp.hexapod] = (hp.chosen.times, np.array([
-            pose7_from_transform(sc.layout2world @ transform_from_pose7(p))
-            for p in hp.poses_world()]))
-    return out
+def _hexapod_plan(cell: SimCell, goal: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    return dict(cell.plan_hexapods(goal).plan)
 
 
 def hexapod_carry(cell: SimCell) -> dict[str, Any]:
     cell.go_ready()
-    t, top = _hexapod_plan(cell, cell.core.workpiece, "X82")["H1"]
+    t, top = _hexapod_plan(cell, "X82")["H1"]
     _latch(cell, "hexapod", "H1")
     cell.hexapods["H1"].release_brakes()
-    c2p = cell.core.hexapods["H1"].bodies.coupling2plate
+    h1 = cell.parts.hexapods["H1"]
+    c2p = h1.coupling2plate
     poses = np.array([pose7_from_transform(transform_from_pose7(p) @ c2p) for p in top])
     poses[0] = cell.arm.state().tool_pose
-    checks0 = cell.core.hexapods["H1"].n_full_checks
+    checks0 = h1.n_full_checks
     r = _timed(cell, t, poses)
-    r["full_leg_checks"] = cell.core.hexapods["H1"].n_full_checks - checks0
-    r["steps"] = int(round(r["sim_s"] / cell.core.world.time_step))
+    r["full_leg_checks"] = h1.n_full_checks - checks0
+    r["steps"] = int(round(r["sim_s"] / cell.config.physics.time_step))
     cell.hexapods["H1"].engage_brakes()
     cell.tool_changer.unlock()
     withdraw(cell, 0.08)
@@ -192,10 +183,10 @@ def sequence(cell: SimCell) -> dict[str, Any]:
     cell.go_ready()
     turn_table(cell, 1)
     cell.go_ready()
-    reconfigure_hexapods(cell, _hexapod_plan(cell, cell.core.workpiece, "X82"))
+    reconfigure_hexapods(cell, _hexapod_plan(cell, "X82"))
     sim, wall = cell.clock.now() - s0, time.perf_counter() - w0
     return {"sim_s": sim, "wall_s": wall, "total_rtf": sim / wall,
-            "dynamic_steps": cell.core.world.n_steps}
+            "dynamic_steps": cell.physics_steps}
 
 
 def snapshot(cell: SimCell, n: int) -> dict[str, Any]:

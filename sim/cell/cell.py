@@ -24,23 +24,25 @@ from numpy.typing import ArrayLike, NDArray
 from engine.capabilities import HexapodRoutes, MotionTelemetry
 from engine.errors import BadInput, DeviceError
 from engine.events import DeviceEvent
+from engine.interlocks import CHANGER
 from engine.ports import Component, ComponentKind, FaultKind, MotionStatus, wait
 from sim.conventions import pose7_from_transform, transform_from_pose7
 
 from . import planning, reach
 from .clock import SimClock
 from .config import CellConfig, load_config, parse_config
-from .core import CHANGER, RAIL_ANCHOR, TABLE_HANDLE, CellCore
+from .core import CellCore
 from .devices.arm import SimArm
 from .devices.frames import SimFrames
 from .devices.passive import SimHexapod, SimRail, SimTable
 from .devices.tool_changer import SimToolChanger
 from .devices.tools import SimGripper, SimScrewdriver
 from .devices.wrist import SimWrist
+from .parts import PartRegistry
 from .poses import transform_from_euler, translation
-from .recording import motion_telemetry
+from .recording import Telemetry, motion_telemetry
 from .snapshot import Camera, write_png
-from .state import Telemetry
+from .stepper import Stepper
 
 #: Peak joint speed of :meth:`SimCell.go_ready` [rad/s].
 READY_SPEED = 0.8
@@ -70,27 +72,21 @@ class SimCell:
         self._on_close: list[Callable[[], None]] = []
         self.core = CellCore(config, seed)
         c = self.core
-        self.clock = SimClock(lambda: c.time, c.advance)
+        self._stepper = Stepper(c)
+        self.clock = SimClock(lambda: c.time, self._stepper.advance)
         self.arm = SimArm(c)
         self.tool_changer = SimToolChanger(c)
         self.gripper = SimGripper(c)
         self.screwdriver = SimScrewdriver(c)
-        self.hexapods = {name: SimHexapod(c, name) for name in c.hexapods}
+        self.hexapods = {name: SimHexapod(c, name) for name in c.parts.hexapods}
         self.rail = SimRail(c)
         self.table = SimTable(c)
         self.wrist = SimWrist(self.clock.now)
-        self._coupling2plate = {n: pose7_from_transform(h.bodies.coupling2plate)
-                                for n, h in c.hexapods.items()}
         station = transform_from_euler(config.section("fingertip_station")["pose"])
-        self._static_kinds: list[tuple[str, ComponentKind]] = (
-            [(f"slot_{n}", "rack_slot") for n in c.slot2world] + [("fingertip_station",
-                                                                  "fingertip_station")]
-            + [(t.name, "trolley") for t in config.trolleys])
-        self._static = {"rail_anchor": pose7_from_transform(c.anchor2world),
-                        "fingertip_station": pose7_from_transform(station),
-                        **{f"slot_{n}": pose7_from_transform(T) for n, T in c.slot2world.items()},
-                        **{t.name: pose7_from_transform(c.trolley_coupling(t.name))
-                           for t in config.trolleys}}
+        #: The places the robot visits that are not parts: rack slots, fingertip station.
+        self._places: list[tuple[str, ComponentKind, NDArray[np.float64]]] = (
+            [(n, "rack_slot", pose7_from_transform(T)) for n, T in c.rack.slots().items()]
+            + [("fingertip_station", "fingertip_station", pose7_from_transform(station))])
         noise = float(config.section("calibration")["pose_noise"])
         nominal = {}
         rng = np.random.default_rng(seed)
@@ -123,16 +119,12 @@ class SimCell:
     # ------------------------------------------------------------ the port
     def components(self) -> list[Component]:
         """Everything the robot can couple to or visit, with its current coupling pose."""
-        c = self.core
-        w = c.world
-        out = [Component(RAIL_ANCHOR, "rail_anchor", self._static["rail_anchor"].copy()),
-               Component(TABLE_HANDLE, "table_handle",
-                         w.link_pose(c.scene.table, c.scene.table_handle_link))]
-        out += [Component(n, "hexapod", w.compose(w.base_pose(h.bodies.plate),
-                                                  self._coupling2plate[n]))
-                for n, h in c.hexapods.items()]
-        out += [Component(n, "tool", w.base_pose(c.scene.tools[n])) for n in c.tool_kind]
-        out += [Component(n, kind, self._static[n].copy()) for n, kind in self._static_kinds]
+        parts = self.core.parts
+        out = [parts.rail.component(), parts.table.component()]
+        out += [h.component() for h in parts.hexapods.values()]
+        out += [t.component() for t in parts.rack.tools.values()]
+        out += [Component(n, kind, pose.copy()) for n, kind, pose in self._places]
+        out += [t.component() for t in parts.trolleys.values()]
         return out
 
     def drain_events(self) -> list[DeviceEvent]:
@@ -144,7 +136,7 @@ class SimCell:
         """Stop the arm, engage every brake and plunger that can be engaged; never raises."""
         with contextlib.suppress(DeviceError):
             self.arm.stop()
-        self.core.engage_latched_brakes()
+        self.core.engage_all_brakes()
         self.core.emit("cell", "safe_stop", "cell: safe stop (arm holding, brakes engaged)")
 
     def inject_fault(self, kind: FaultKind, device: str = "", *, count: int = 1) -> None:
@@ -157,6 +149,7 @@ class SimCell:
     def status(self) -> dict[str, Any]:
         """JSON-serialisable snapshot of every device."""
         c = self.core
+        rack = c.rack
         arm = self.arm.state()
         tc = self.tool_changer.state()
         rail = self.rail.state()
@@ -177,19 +170,19 @@ class SimCell:
                     "protective_stop": arm.protective_stop},
             "tool_changer": {"locked": tc.locked, "air": tc.air, "attached": tc.attached},
             "rail": {"position": rail.position, "brakes_engaged": rail.brakes_engaged,
-                     "range": [RAIL_END_CLEARANCE, c.rail_length - RAIL_END_CLEARANCE],
+                     "range": [RAIL_END_CLEARANCE, c.parts.rail.length - RAIL_END_CLEARANCE],
                      "axis": c.scene.rail2world[:3, 0].tolist()},
             "table": {"angle": table.angle, "index": table.index,
                       "plungers_engaged": table.plungers_engaged,
-                      "index_angles": list(c.indices),
+                      "index_angles": list(c.parts.table.indices),
                       "centre": c.scene.table_centre2world[:3, 3].tolist(),
                       "axis": c.scene.table_centre2world[:3, 2].tolist()},
-            "hexapods": hexa, "workpiece": c.workpiece,
+            "hexapods": hexa, "workpiece": c.housings.workpiece,
             "gripper": {"width": g.width, "holding": g.holding, "fingertips": g.fingertips},
             "screwdriver": {"running": sd.running, "torque": sd.torque, "angle": sd.angle},
-            "tools": {n: {"slot": f"slot_{n}", "docked": n != c.tool_on_flange,
-                          "kind": k} for n, k in c.tool_kind.items()},
-            "tool_mounted": c.tool_on_flange, "faults_pending": c.faults.pending(),
+            "tools": {n: {"slot": f"slot_{n}", "docked": t.docked, "kind": t.tool_kind}
+                      for n, t in rack.tools.items()},
+            "tool_mounted": rack.mounted_name, "faults_pending": c.faults.pending(),
         }
 
     # ------------------------------------------------------ sim extras
@@ -201,7 +194,7 @@ class SimCell:
         limits, with the wrist free to turn either way.
         """
         q0 = self.arm.state().q
-        q1 = self.core.model.home
+        q1 = self.ready_configuration
         if float(np.max(np.abs(q1 - q0))) < 1e-3:
             return 0.0
         duration = max(1.0, 1.875 * float(np.max(np.abs(q1 - q0))) / speed)
@@ -217,11 +210,11 @@ class SimCell:
 
     def record(self, on: bool = True) -> Telemetry | None:
         """Start (a fresh) or stop recording dynamic-step telemetry; returns the record."""
-        c = self.core
+        stepper = self._stepper
         if on:
-            c.telemetry = Telemetry()
-            return c.telemetry
-        tel, c.telemetry = c.telemetry, None
+            stepper.telemetry = Telemetry()
+            return stepper.telemetry
+        tel, stepper.telemetry = stepper.telemetry, None
         return tel
 
     def start_recording(self) -> None:
@@ -231,7 +224,8 @@ class SimCell:
     def stop_recording(self) -> MotionTelemetry | None:
         """Stop recording; the samples with the torque and leg-length limits."""
         tel = self.record(False)
-        return None if tel is None else motion_telemetry(tel, self.core)
+        return None if tel is None else motion_telemetry(tel, self.core.effort,
+                                                         self.core.parts.hexapods.values())
 
     def reachable(self, poses: ArrayLike) -> NDArray[np.bool_]:
         """Whether the arm reaches each tool-frame pose (K, 7), world frame, from where its
@@ -241,100 +235,108 @@ class SimCell:
     @property
     def workpiece(self) -> str:
         """The workpiece of the installed layout the hexapods' top plates are set for."""
-        return self.core.workpiece
+        return self.core.housings.workpiece
 
     def set_workpiece(self, name: str) -> None:
         """Record that the plates hold ``name`` now and put its housing on them."""
-        names = self.core.scene.solution.workpiece_names
-        if name not in names:
-            raise BadInput(f"workpiece: expected one of {names}, got {name!r}")
-        self.core.workpiece = name
-        self.core.place_housings()
+        self.core.housings.set_workpiece(name)
 
     def plan_hexapods(self, goal: str, solution: Path | None = None) -> HexapodRoutes:
         """Routes of every top plate from the current workpiece to ``goal`` (3.23), see
         :func:`sim.cell.planning.plan_hexapods`."""
-        return planning.plan_hexapods(self.core.scene, self.core.workpiece, goal, solution)
+        return planning.plan_hexapods(self.core.scene, self.core.housings.workpiece, goal,
+                                      solution)
 
     def plan_document(self, start: str, goal: str) -> dict[str, Any]:
         """The installed layout's plan ``start`` -> ``goal`` as plain JSON, see
         :func:`sim.cell.planning.plan_document`."""
         return planning.plan_document(self.core.scene, start, goal)
 
+    @property
+    def parts(self) -> PartRegistry:
+        """The part models by coupling name (:mod:`sim.cell.parts`): rail, table, hexapods,
+        tools, trolleys, with the latch and the rack (for tests, benchmarks and tools that
+        study the simulation; the ports are the way to drive the cell)."""
+        return self.core.parts
+
+    @property
+    def ready_configuration(self) -> NDArray[np.float64]:
+        """The arm's ready configuration q (7,) [rad] (``RobotModel.home``, :meth:`go_ready`)."""
+        return self.core.model.home.copy()
+
+    def joint_positions(self) -> NDArray[np.float64]:
+        """The arm's joint positions q (7,) [rad], read straight from the simulation (cheaper
+        than ``arm.state()``, which also computes torques and the tool pose)."""
+        return self.core.robot.joint_positions()
+
+    @property
+    def physics_steps(self) -> int:
+        """Physics steps taken so far (0 while only the kinematic fast path ran)."""
+        return self._stepper.n_steps
+
     def snapshot(self, path: str | Path, width: int = 320, height: int = 240,
                  camera: Camera | None = None) -> dict[str, float]:
         """Render the cell to a PNG (TinyRenderer); returns timings in ms."""
-        self.core.update_legs()
+        for h in self.core.parts.hexapods.values():
+            h.update_legs()
         return write_png(self.core.cid, path, width, height, camera)
 
     def sim_state(self) -> dict[str, Any]:
         """The mechanical state as plain JSON types (module docstring)."""
         c = self.core
+        parts = c.parts
         q, _ = c.robot.joint_states()
         return {
             "version": STATE_VERSION, "time": c.time,
-            "rail": {"position": c.carriage_position(), "brakes_engaged": c.rail_brakes},
-            "table": {"angle": c.table_angle(), "plungers_engaged": c.table_plungers},
-            "hexapods": {n: {"top2base": pose7_from_transform(c.top2base(n)).tolist(),
-                             "brakes_engaged": h.brakes} for n, h in c.hexapods.items()},
+            "rail": parts.rail.to_state(),
+            "table": parts.table.to_state(),
+            "hexapods": {n: h.to_state() for n, h in parts.hexapods.items()},
             "arm": {"q": q.tolist()},
-            "tool_changer": {"locked": c.locked, "air": c.air, "attached": c.attached},
-            "tool_mounted": c.tool_on_flange,
-            "gripper": {"width": self.gripper.width, "holding": c.gripper_holding,
+            "tool_changer": c.latch.to_state(),
+            "tool_mounted": c.rack.mounted_name,
+            "gripper": {"width": self.gripper.width, "holding": c.rack.holding,
                         "fingertips": self.gripper.fingertips},
-            "parts": {n: c.world.base_pose(b).tolist() for n, b in c.scene.parts.items()},
-            "workpiece": c.workpiece,
+            "parts": c.rack.part_poses(),
+            "workpiece": c.housings.workpiece,
         }
 
     def restore(self, state: dict[str, Any]) -> None:
         """Put this (fresh) cell into a :meth:`sim_state` (raises BadInput if malformed)."""
         c = self.core
+        parts = c.parts
         if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
             raise BadInput(f"sim state: expected version {STATE_VERSION}, got "
                            f"{state.get('version') if isinstance(state, dict) else state!r}; "
                            f"delete sim_state.json to start from cell.yaml")
         try:
             c.time = float(state["time"])
-            c.set_rail(float(state["rail"]["position"]))
-            c.rail_hold = float(state["rail"]["position"])
-            c.rail_brakes = bool(state["rail"]["brakes_engaged"])
-            c.set_table(float(state["table"]["angle"]))
-            c.table_hold = float(state["table"]["angle"])
-            c.table_plungers = bool(state["table"]["plungers_engaged"])
+            parts.rail.restore_state(state["rail"])
+            parts.table.restore_state(state["table"])
             for n, hs in state["hexapods"].items():
-                h = c.hexapods[n]
-                T = h.bodies.base2world @ transform_from_pose7(hs["top2base"])
-                if h.brake_constraint is not None:
-                    c.world.remove_constraint(h.brake_constraint)
-                    h.brake_constraint = None
-                c.world.set_base_pose(h.bodies.plate, pose7_from_transform(T))
-                if bool(hs["brakes_engaged"]):
-                    c._brake_hexapod(h)
-                else:
-                    h.brakes = False
+                parts.hexapods[n].restore_state(hs)
             c.robot.reset_joints(np.asarray(state["arm"]["q"], dtype=np.float64))
-            for n, pose in state["parts"].items():
-                c.world.set_base_pose(c.scene.parts[n], pose)
-            c.workpiece = str(state["workpiece"])
-            c.air = bool(state["tool_changer"]["air"])
+            c.rack.restore_part_poses(state["parts"])
+            c.housings.workpiece = str(state["workpiece"])
+            c.latch.air = bool(state["tool_changer"]["air"])
             self.gripper.width = float(state["gripper"]["width"])
             self.gripper.fingertips = str(state["gripper"]["fingertips"])
-            c.gripper_holding = str(state["gripper"]["holding"])
+            c.rack.holding = str(state["gripper"]["holding"])
             tc = state["tool_changer"]
         except (KeyError, TypeError, ValueError) as exc:
             raise BadInput(f"sim state: malformed ({exc!r}); delete sim_state.json to start "
                            f"from cell.yaml") from None
-        c.place_housings()
+        c.housings.place()
         if tc["locked"]:
-            was_air = c.air
-            c.air = True
+            was_air = c.latch.air
+            c.latch.air = True
             self.tool_changer.lock()
-            c.air = was_air
+            c.latch.air = was_air
             c.robot.reset_joints(np.asarray(state["arm"]["q"], dtype=np.float64))
             c.follow_attachments()
-            if c.attached != tc["attached"]:
+            if c.latch.attached != tc["attached"]:
                 raise BadInput(f"sim state: expected the tool changer latched onto "
-                               f"{tc['attached'] or 'nothing'}, got {c.attached or 'nothing'}")
+                               f"{tc['attached'] or 'nothing'}, got "
+                               f"{c.latch.attached or 'nothing'}")
         c.events.clear()
         c.emit(CHANGER, "restored", "cell: state restored")
         c.events.clear()

@@ -94,8 +94,7 @@ def joint_sampler(cell: Cell) -> Callable[[], FloatArray]:
     from sim.cell import SimCell
 
     if isinstance(cell, SimCell):
-        robot = cell.core.robot
-        return lambda: np.array(robot.joint_states()[0])
+        return cell.joint_positions
     arm = cell.arm
     return lambda: np.asarray(arm.state().q, dtype=np.float64)
 

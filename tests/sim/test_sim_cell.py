@@ -17,6 +17,7 @@ from engine.programs import approach, latch, move_linear, withdraw
 from sim.cell import make_sim_cell, parse_config
 from sim.cell.devices.frames import SimFrames
 from sim.cell.snapshot import png_bytes
+from sim.robot.params import panda_params
 
 
 def _component(cell, kind: str, name: str = ""):  # type: ignore[no-untyped-def]
@@ -52,7 +53,7 @@ def test_sleep_advances_exactly_and_free_space_is_kinematic(cell) -> None:  # ty
     t0 = cell.clock.now()
     cell.clock.sleep(0.37)
     assert cell.clock.now() == pytest.approx(t0 + 0.37)
-    assert cell.core.world.n_steps == 0          # nothing passive free: no physics step
+    assert cell.physics_steps == 0               # nothing passive free: no physics step
     with pytest.raises(BadInput):
         cell.clock.sleep(-1.0)
 
@@ -63,19 +64,19 @@ def test_rail_push_moves_the_carriage_physically_and_records_torques(cell) -> No
     _latch(cell, "rail_anchor")
     cell.rail.release_brakes()
     assert cell.status()["mode"] == "dynamic"
-    tel = cell.record(True)
+    cell.start_recording()
     start = cell.rail.state().position
     goal = cell.arm.state().tool_pose
     goal[0] -= 0.1
     move_linear(cell, goal, "push", speed=0.1)
-    cell.record(False)
+    tel = cell.stop_recording()
     assert cell.rail.state().position == pytest.approx(start + 0.1, abs=1e-3)
     anchor = _component(cell, "rail_anchor").coupling
     assert np.linalg.norm(cell.arm.state().tool_pose[:3] - anchor[:3]) < 1e-3
-    tau = np.abs(np.asarray(tel.tau))
-    assert tel.t and np.all(tau.max(axis=0) < cell.core.effort)
+    tau = np.abs(tel.tau)
+    assert len(tel.t) and np.all(tau.max(axis=0) < panda_params().effort)
     assert tau.max() > 1.0                       # the arm really pushed
-    assert cell.core.world.n_steps > 0
+    assert cell.physics_steps > 0
 
 
 def test_engaging_brakes_while_pushing_is_a_protective_stop(cell) -> None:  # type: ignore[no-untyped-def]
@@ -106,10 +107,9 @@ def test_motion_latched_to_a_braked_part_is_refused_before_it_starts(cell) -> No
 
 def test_table_turns_only_with_plungers_retracted_and_engages_only_at_an_index(cell) -> None:  # type: ignore[no-untyped-def]
     _latch(cell, "table_handle")
-    core = cell.core
     cell.table.retract_plungers()
     start = cell.arm.state().tool_pose
-    path = core.rotate_handle_path(np.linspace(0.0, 0.3, 51))
+    path = cell.parts.table.handle_path(np.linspace(0.0, 0.3, 51))
     from sim.conventions import pose7_from_transform
 
     poses = np.array([pose7_from_transform(T) for T in path])
@@ -136,7 +136,7 @@ def test_hexapod_leg_limit_stops_within_a_step(cell) -> None:  # type: ignore[no
     hs = cell.hexapods[name].state()
     assert hs.brakes_engaged
     assert -0.005 < hs.min_margin < 0.0
-    assert cell.core.hexapods[name].n_full_checks >= 2
+    assert cell.parts.hexapods[name].n_full_checks >= 2
 
 
 def test_lock_fault_and_brake_fault(cell) -> None:  # type: ignore[no-untyped-def]
@@ -158,22 +158,25 @@ def test_lock_fault_and_brake_fault(cell) -> None:  # type: ignore[no-untyped-de
     cell.tool_changer.unlock()
 
 
-def test_the_per_step_part_fixed_agrees_with_the_interlocks(cell) -> None:  # type: ignore[no-untyped-def]
-    """part_fixed and dynamic (read every physics step, no records built) give the answers of
-    the Attachment the interlocks read, for every component, braked and released."""
-    core = cell.core
-    names = [c.name for c in cell.components() if c.kind not in ("rack_slot",
-                                                                  "fingertip_station")]
+def test_the_per_step_answers_agree_with_the_interlocks(cell) -> None:  # type: ignore[no-untyped-def]
+    """fixed and the latch's dynamic (read every physics step, no records built) give the
+    answers of the Attachment the interlocks read, for every part, braked and released."""
+    parts = cell.parts
+    latch = parts.latch
     for released in (False, True):
-        core.rail_brakes = core.table_plungers = not released
-        for h in core.hexapods.values():
-            h.brakes = not released
-        for name in names:
-            held = core.attachment_of(name)
-            assert core.part_fixed(name) == held.holds_still, name
-            core.locked, core.attached = True, name
-            assert core.dynamic == held.free_passive, name
-        core.locked, core.attached = False, ""
+        for part in parts.braked:
+            part.engaged = not released
+        for name, part in parts.items():
+            held = part.attachment()
+            assert held.name == name
+            assert part.fixed == held.holds_still, name
+            latch.part, latch.locked = part, True
+            assert latch.dynamic == held.free_passive, name
+            assert latch.attachment() == held
+        latch.part, latch.locked = None, False
+    for part in parts.braked:
+        part.engaged = True
+    assert not latch.dynamic and latch.attachment().kind == "nothing"
 
 
 def test_guiding_a_free_passive_part_is_not_simulated(cell) -> None:  # type: ignore[no-untyped-def]
@@ -196,21 +199,24 @@ def test_path_ik_error_carries_its_knot_instead_of_a_parsed_message(cell) -> Non
     import pickle
 
     from sim.cell.pathik import PathIKError, track_path
+    from sim.robot.model import RobotModel
 
-    core = cell.core
-    q0, _ = core.robot.joint_states()
-    T0 = core.tool2world()
+    model = RobotModel("tool_changer")
+    q0 = cell.arm.state().q
+    T0 = model.tool_transform(q0)                # in the robot's base frame
     far = T0.copy()
     far[0, 3] += 3.0
-    targets = np.array([T0, T0, far])
     with pytest.raises(PathIKError) as info:
-        track_path(core.model, np.linalg.inv(core.base2world())[None] @ targets, q0)
+        track_path(model, np.array([T0, T0, far]), q0)
     assert info.value.knot == 2 and "knot 2 of 3" in str(info.value)
     copy = pickle.loads(pickle.dumps(info.value))
     assert copy.knot == 2 and str(copy) == str(info.value)
-    where = np.round(far[:3, 3], 3).tolist()
+    start = cell.arm.state().tool_pose           # the same path in the world, through the port
+    goal = start.copy()
+    goal[0] += 3.0
+    where = np.round(goal[:3], 3).tolist()
     with pytest.raises(DeviceError, match=re.escape(f"leaves the arm's reach at {where} m")):
-        core.ik_path(targets, q0, core.base2world())
+        cell.arm.follow_cartesian_trajectory([0.0, 0.04, 0.08], [start, start, goal])
 
 
 def test_same_seed_same_result() -> None:
@@ -309,13 +315,12 @@ def test_a_stuck_carriage_trips_the_torque_limit() -> None:
 def test_the_per_step_leg_bound_is_conservative() -> None:
     """Seeded random plate moves: every margin changes by at most the bound the per-step check
     relies on (length margins by b, angle margins by pi b / (2 d_min) + theta)."""
-    from sim.cell.state import HexapodModel
-    from sim.cell.stepping import motion_bound
+    from sim.cell.parts import motion_bound
     from sim.hexapod import default_geometry, limit_margins, neutral_top2base
     from skills.rotations import matrix_from_compact_axis_angle
 
     g = default_geometry()
-    h = HexapodModel(bodies=type("B", (), {"geometry": g})())  # type: ignore[arg-type]
+    top_radius = float(np.max(np.linalg.norm(g.top_joints, axis=1)))
     rng = np.random.default_rng(0)
     for _ in range(200):
         T0 = neutral_top2base(g)
@@ -325,7 +330,7 @@ def test_the_per_step_leg_bound_is_conservative() -> None:
         T[:3, 3] += rng.normal(0.0, 0.01, 3)
         T[:3, :3] = matrix_from_compact_axis_angle(rng.normal(0.0, 0.02, 3)) @ T0[:3, :3]
         m0, m1 = limit_margins(g, T0), limit_margins(g, T)
-        bound = motion_bound(T0, T, h)
+        bound = motion_bound(T0, T, top_radius, g.leg_length[0])
         for kind in m0:
             assert abs(float(m1[kind]) - float(m0[kind])) <= bound + 1e-12, kind
 
@@ -340,5 +345,5 @@ def test_kinematic_fast_path_matches_full_dynamics_in_free_space() -> None:
             comp = _component(c, "tool", "gripper")
             approach(c, comp.coupling, 0.08, "approach gripper")
             poses.append(c.arm.state().tool_pose)
-            assert (c.core.world.n_steps == 0) == fast
+            assert (c.physics_steps == 0) == fast
     assert np.linalg.norm(poses[0][:3] - poses[1][:3]) < 1e-3

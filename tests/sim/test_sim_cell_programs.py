@@ -26,8 +26,7 @@ from engine.operations import reconfigure
 from engine.programs import move_rail, reconfigure_hexapods, turn_table
 from sim.cell import make_sim_cell
 from sim.cell.planning import BASE_TOLERANCE
-from sim.conventions import pose7_from_transform, transform_from_pose7
-from sim.layout.paths import plan_reconfiguration
+from sim.robot.params import panda_params
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +52,7 @@ def test_move_rail_push_and_back(cell) -> None:  # type: ignore[no-untyped-def]
     assert isinstance(tel, MotionTelemetry) and cell.stop_recording() is None
     k = len(tel.t)
     assert k > 10 and tel.tau.shape == (k, 7) and tel.rail.shape == (k,)
-    np.testing.assert_allclose(tel.tau_limit, cell.core.effort)
+    np.testing.assert_allclose(tel.tau_limit, panda_params().effort)
     assert np.abs(tel.tau).max() < 87.0
     assert tel.rail[0] == pytest.approx(0.55, abs=2e-3) and tel.rail[-1] == pytest.approx(
         0.35, abs=2e-3)
@@ -68,19 +67,13 @@ def test_turn_table_to_each_index(cell) -> None:  # type: ignore[no-untyped-def]
         report = turn_table(cell, k)
         st = cell.table.state()
         assert report.ok and st.index == k and st.plungers_engaged
-        assert st.angle == pytest.approx(cell.core.indices[k], abs=1e-9)
+        assert st.angle == pytest.approx(cell.status()["table"]["index_angles"][k], abs=1e-9)
 
 
 def test_reconfigure_hexapods_x07_to_x82(cell) -> None:  # type: ignore[no-untyped-def]
-    sc = cell.core.scene
-    rp = plan_reconfiguration(sc.problem, sc.solution, "X07", "X82")
-    assert rp.status == "ok"
-    plan = {}
-    for hp in rp.hexapods:
-        assert hp.chosen is not None
-        plan[hp.hexapod] = (hp.chosen.times, np.array([
-            pose7_from_transform(sc.layout2world @ transform_from_pose7(p))
-            for p in hp.poses_world()]))
+    routes = cell.plan_hexapods("X82")
+    assert (routes.start, routes.goal) == ("X07", "X82")
+    plan = routes.plan
     cell.go_ready()
     tel = cell.record(True)
     report = reconfigure_hexapods(cell, plan)

@@ -38,24 +38,26 @@ def _check_usable(core: CellCore, name: str, action: str) -> None:
     """The tool acts only while mounted and idle (:func:`engine.interlocks.check_tool_usable`)."""
     busy = any(m.device == name and m.running for m in core.timed)
     with core.refusals():
-        check_tool_usable(name, action, core.changer_state(), busy)
+        check_tool_usable(name, action, core.latch.state(), busy)
 
 
 class SimGripper:
-    """See :class:`engine.ports.Gripper`."""
+    """See :class:`engine.ports.Gripper`; what it holds is the rack's
+    (:attr:`sim.cell.parts.ToolRack.holding`)."""
 
     def __init__(self, core: CellCore) -> None:
         self._c = core
-        self.name = next(n for n, k in core.tool_kind.items() if k == "gripper")
+        self._rack = core.rack
+        self.name = next(t.name for t in core.rack.tools.values() if t.tool_kind == "gripper")
         self.width = MAX_WIDTH
         tool = next(t for t in core.cfg.tools if t.name == self.name)
         self.fingertips = tool.fingertips or "standard"
-        self._parts = {pt.name: (transform_from_euler(pt.grasp), pt.width)
-                       for tr in core.cfg.trolleys for pt in tr.parts}
+        #: Width [m] of every part on the trolleys, by name.
+        self._widths = {pt.name: pt.width for tr in core.cfg.trolleys for pt in tr.parts}
 
     def state(self) -> GripperState:
         """Opening, held part and fingertips."""
-        return GripperState(self.width, self._c.gripper_holding, self.fingertips)
+        return GripperState(self.width, self._rack.holding, self.fingertips)
 
     def open(self, width: float | None = None) -> Motion:
         """Open to ``width`` [m] (fully when None); releases a held part where it is."""
@@ -65,12 +67,13 @@ class SimGripper:
         if not 0.0 <= w <= MAX_WIDTH:
             raise DeviceError(f"{self.name}: expected a width in [0, {MAX_WIDTH}] m, got {w}",
                               device=self.name)
-        held = c.gripper_holding
+        rack = self._rack
+        held = rack.holding
 
         def finish() -> DeviceError | None:
             self.width = w
             if held:
-                c.gripper_holding = ""
+                rack.holding = ""
                 c.emit(self.name, "released", f"{self.name}: released {held}", part=held)
             return None
 
@@ -83,26 +86,27 @@ class SimGripper:
         if not 0.0 < float(force) <= 140.0:
             raise DeviceError(f"{self.name}: expected a force in (0, 140] N, got {force}",
                               device=self.name)
+        rack = self._rack
         tool = c.tool2world()
         part = ""
-        for name, (grasp, _) in self._parts.items():
-            d, a = alignment_error(tool, self._part_pose(name, grasp))
-            if d <= GRASP_TOLERANCE[0] and a <= GRASP_TOLERANCE[1] and name != c.gripper_holding:
+        for name in self._widths:
+            d, a = alignment_error(tool, self._part_pose(name))
+            if d <= GRASP_TOLERANCE[0] and a <= GRASP_TOLERANCE[1] and name != rack.holding:
                 part = name
         slips = c.faults.take("gripper_slips", self.name)
 
         def finish() -> DeviceError | None:
             if slips:
                 self.width = 0.0
-                c.gripper_holding = ""
+                rack.holding = ""
                 c.emit(self.name, "fault", f"{self.name}: the part slipped out of the fingers "
                                            f"(injected gripper_slips)", "error",
                        fault="gripper_slips")
                 return DeviceFault(f"{self.name}: the part slipped; nothing is held: re-grasp",
                                    device=self.name)
             if part:
-                self.width = self._parts[part][1]
-                c.gripper_holding = part
+                self.width = self._widths[part]
+                rack.holding = part
                 c.emit(self.name, "grasped", f"{self.name}: holding {part}", part=part)
             else:
                 self.width = 0.0
@@ -110,10 +114,10 @@ class SimGripper:
 
         return self._start(0.3, finish)
 
-    def _part_pose(self, name: str, grasp: FloatArray) -> FloatArray:
-        """Current grasp pose of part ``name`` (its body frame; ``grasp`` until moved)."""
-        c = self._c
-        return transform_from_pose7(c.world.base_pose(c.scene.parts[name]))
+    def _part_pose(self, name: str) -> FloatArray:
+        """Current grasp pose of part ``name`` (its body frame; its configured grasp until
+        moved)."""
+        return transform_from_pose7(self._c.world.base_pose(self._rack.loose_parts[name]))
 
     def exchange_fingertips(self, fingertips: str) -> Motion:
         """Swap the fingertip set at the fingertip station."""
@@ -149,7 +153,8 @@ class SimScrewdriver:
 
     def __init__(self, core: CellCore) -> None:
         self._c = core
-        self.name = next(n for n, k in core.tool_kind.items() if k == "screwdriver")
+        self.name = next(t.name for t in core.rack.tools.values()
+                         if t.tool_kind == "screwdriver")
         self.stiffness = float(core.cfg.section("screwdriver")["stiffness"])
         self.running = False
         self.torque = 0.0

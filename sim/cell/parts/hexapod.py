@@ -1,0 +1,255 @@
+"""A passive hexapod fixture (thesis 2.1.4.3): its top plate, leg brakes, limits and legs.
+
+The top plate is a free single-link body (:mod:`sim.cell.scene`). Engaged leg brakes are a
+fixed constraint of the plate to the world; released, the legs carry no load, and the plate
+moves only with the arm latched onto it. The leg lengths, joint angles and top rotation
+follow from the plate pose (:mod:`sim.hexapod.kinematics`) and are checked after every
+physics step while the plate is free (:meth:`HexapodModel.check_after_step`); the leg visuals
+are placed from the plate pose before rendering (:meth:`HexapodModel.update_legs`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.interlocks import PassivePart, hexapod_part
+from engine.ports import HexapodState
+from sim.conventions import pose7_from_transform, transform_from_pose7
+from sim.hexapod.kinematics import check_pose, leg_lengths, limit_margins
+
+from ..scene import HexapodBodies
+from ..world import BulletWorld
+from .base import BrakedPart, StepInfo, Stop
+from .latch import Latch
+
+FloatArray = NDArray[np.float64]
+
+#: Force cap of the brake constraint [N].
+BRAKE_FORCE = 1e6
+#: Plate motion bound below which a reported margin is reused (m or rad).
+MARGIN_REUSE = 2e-3
+#: Decimation of the recorded leg lengths (telemetry only; the limit check runs every step).
+LEG_RECORD_EVERY = 5
+
+
+def rotation_angle(T0: FloatArray, T: FloatArray) -> float:
+    """Angle [rad] of the rotation between the orientations of two (4, 4) poses."""
+    cos = (float(np.trace(T0[:3, :3].T @ T[:3, :3])) - 1.0) / 2.0
+    return float(np.arccos(min(max(cos, -1.0), 1.0)))
+
+
+def motion_bound(T0: FloatArray, T: FloatArray, top_radius: float, d_min: float) -> float:
+    """Bound on how much any leg length or joint angle changed from T0 to T (m or rad).
+
+    Parameters
+    ----------
+    T0, T : ndarray, shape (4, 4)
+        Two top-plate poses in the hexapod's base frame.
+    top_radius : float
+        Largest distance of a top joint from the plate centre [m].
+    d_min : float
+        Shortest leg length [m].
+
+    Returns
+    -------
+    float
+        ``max(b, pi b / (2 d_min) + theta)`` with ``b = |t - t0| + top_radius theta`` (see
+        :meth:`HexapodModel.check_after_step`).
+    """
+    theta = rotation_angle(T0, T)
+    b = float(np.linalg.norm(T[:3, 3] - T0[:3, 3])) + top_radius * theta
+    return max(b, 0.5 * np.pi * b / d_min + theta)
+
+
+class HexapodModel(BrakedPart):
+    """One hexapod: its plate, brakes (and brake constraint), limit checks and leg visuals.
+
+    Parameters
+    ----------
+    world : BulletWorld
+    bodies : HexapodBodies
+        Its geometry, base pose, plate and leg bodies (:func:`sim.cell.scene.build_scene`).
+    """
+
+    kind = "hexapod"
+
+    def __init__(self, world: BulletWorld, bodies: HexapodBodies) -> None:
+        super().__init__(bodies.name, bodies.name)
+        self._world = world
+        self.bodies = bodies
+        self.geometry = bodies.geometry
+        self.coupling2plate = bodies.coupling2plate
+        self._coupling2plate_pose = pose7_from_transform(bodies.coupling2plate)
+        #: The fixed constraint of the engaged brakes (None while released).
+        self.brake_constraint: int | None = None
+        #: (top2base, length margin, angle margin) of the last full limit evaluation.
+        self.last_check: tuple[FloatArray, float, float] | None = None
+        #: How many full limit evaluations the per-step check made.
+        self.n_full_checks = 0
+        #: (top2base, leg lengths, min margin) of the last reported state.
+        self.margin_cache: tuple[FloatArray, FloatArray, float] | None = None
+        #: Largest distance of a top joint from the plate centre [m].
+        self.top_radius = float(np.max(np.linalg.norm(self.geometry.top_joints, axis=1)))
+
+    # ------------------------------------------------------------ the plate
+    def plate2world(self) -> FloatArray:
+        """(4, 4) world pose of the top plate."""
+        return self._world.base_transform(self.bodies.plate)
+
+    def top2base(self) -> FloatArray:
+        """(4, 4) top-plate pose in the hexapod's base frame."""
+        return self.bodies.world2base @ self.plate2world()
+
+    def plate_pose(self) -> FloatArray:
+        """World pose (7,) of the top plate."""
+        return self._world.base_pose(self.bodies.plate)
+
+    def margin(self) -> tuple[FloatArray, float]:
+        """Leg lengths (6,) and the smallest limit margin.
+
+        Exact (:func:`~sim.hexapod.kinematics.limit_margins`) whenever the plate moved by more
+        than MARGIN_REUSE since the last evaluation (:func:`motion_bound`); in between, the
+        last exact margin minus that bound: a conservative lower bound at most MARGIN_REUSE
+        below the exact value, so a monitor polling every tick stays cheap (the leg lengths
+        are then the last evaluated ones, within the bound).
+        """
+        g = self.geometry
+        T = self.top2base()
+        cache = self.margin_cache
+        if cache is not None:
+            bound = motion_bound(cache[0], T, self.top_radius, g.leg_length[0])
+            if bound < MARGIN_REUSE:
+                return cache[1], cache[2] - bound
+        margins = limit_margins(g, T)
+        out = (leg_lengths(g, T), min(float(np.min(v)) for v in margins.values()))
+        self.margin_cache = (T, out[0], out[1])
+        return out
+
+    def state(self) -> HexapodState:
+        """Brakes, top-plate pose, leg lengths and the smallest limit margin."""
+        legs, margin = self.margin()
+        return HexapodState(self.name, self.engaged, self.plate_pose(), legs, margin)
+
+    # ------------------------------------------------------------ the coupling
+    def coupling2world(self) -> FloatArray:
+        """(4, 4) world pose of the top-plate coupling."""
+        return self.plate2world() @ self.coupling2plate
+
+    def coupling_pose(self) -> FloatArray:
+        """Pose (7,) of the top-plate coupling (PyBullet's transform arithmetic)."""
+        return self._world.compose(self.plate_pose(), self._coupling2plate_pose)
+
+    def passive_part(self) -> PassivePart:
+        """The leg brakes."""
+        return hexapod_part(self.name, self.engaged)
+
+    def attach(self, latch: Latch, target2world: FloatArray) -> None:
+        """The tool frame is joined to the top plate."""
+        latch.fix((self.bodies.plate, -1), target2world)
+
+    # ------------------------------------------------------------ brakes
+    def engage(self) -> None:
+        """Engage the leg brakes: the plate is fixed to the world where it is."""
+        if self.brake_constraint is None:
+            self.brake_constraint = self._world.fix((self.bodies.plate, -1), None,
+                                                    self.plate2world(), BRAKE_FORCE)
+        self.engaged = True
+
+    def release(self) -> None:
+        """Release the leg brakes (the next step's limit check evaluates in full)."""
+        if self.brake_constraint is not None:
+            self._world.remove_constraint(self.brake_constraint)
+            self.brake_constraint = None
+        self.engaged = False
+        self.last_check = None
+
+    def check_after_step(self, step: StepInfo) -> Stop | None:
+        """Leg-length, joint-angle and top-rotation limits of the released plate, this step.
+
+        Exact and conservative: the full :func:`~sim.hexapod.kinematics.limit_margins` is
+        evaluated whenever the plate may have used up half of the last margins. Since the
+        last evaluation at pose (R0, t0), a leg's length changed by at most
+        ``b = |t - t0| + r_t theta`` (r_t the largest top-joint radius, theta the rotation
+        angle between R and R0), a leg's direction by at most ``arcsin(b / d) <= pi b / (2
+        d_min)`` and so every joint angle and the top rotation by at most
+        ``pi b / (2 d_min) + theta``; if both bounds are below half the margins, no limit can
+        have been crossed and the step passes without the full evaluation.
+        """
+        if self.engaged:
+            return None
+        g = self.geometry
+        T = self.top2base()
+        last = self.last_check
+        if last is not None:
+            T0, m_len, m_ang = last
+            theta = rotation_angle(T0, T)
+            b = float(np.linalg.norm(T[:3, 3] - T0[:3, 3])) + self.top_radius * theta
+            if b < 0.5 * m_len and 0.5 * np.pi * b / g.leg_length[0] + theta < 0.5 * m_ang:
+                self._record_legs(T, step, None)
+                return None
+        margins = limit_margins(g, T)
+        m_len = min(float(margins["leg_min"]), float(margins["leg_max"]))
+        m_ang = min(float(margins["base_angle"]), float(margins["top_angle"]),
+                    float(margins["top_rotation"]))
+        self.last_check = (T, m_len, m_ang)
+        self.n_full_checks += 1
+        worst = min(m_len, m_ang)
+        self._record_legs(T, step, worst)
+        if worst < 0.0:
+            v = check_pose(g, T)[0]
+            return Stop(f"{self.name}: {v.describe()}", self.name, {"margin": worst})
+        return None
+
+    def _record_legs(self, T: FloatArray, step: StepInfo, worst: float | None) -> None:
+        """Leg lengths for the plots: every full check and every LEG_RECORD_EVERY-th step."""
+        tel = step.telemetry
+        if tel is None or (worst is None and step.n_steps % LEG_RECORD_EVERY):
+            return
+        tel.legs.setdefault(self.name, []).append(leg_lengths(self.geometry, T))
+        tel.leg_t.setdefault(self.name, []).append(step.time)
+        if worst is not None:
+            tel.min_margin[self.name] = min(tel.min_margin.get(self.name, np.inf), worst)
+
+    # ------------------------------------------------------------ visuals
+    def update_legs(self) -> None:
+        """Place the telescoping leg visuals from the plate pose (before rendering)."""
+        hb = self.bodies
+        T = self.top2base()
+        g = self.geometry
+        tops = (T[:3, :3] @ g.top_joints.T).T + T[:3, 3]
+        for k, (lower, upper) in enumerate(hb.legs):
+            b = hb.base2world @ np.append(g.base_joints[k], 1.0)
+            t = hb.base2world @ np.append(tops[k], 1.0)
+            d = t[:3] - b[:3]
+            z = d / np.linalg.norm(d)
+            x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1, 0, 0], z)
+            x = x / np.linalg.norm(x)
+            R = np.column_stack([x, np.cross(z, x), z])
+            Tl = np.eye(4)
+            Tl[:3, :3] = R
+            Tl[:3, 3] = b[:3]
+            self._world.set_base_pose(lower, pose7_from_transform(Tl))
+            Tl[:3, 3] = t[:3]
+            self._world.set_base_pose(upper, pose7_from_transform(Tl))
+
+    # ------------------------------------------------------------ persistence
+    def to_state(self) -> dict[str, Any]:
+        """``{"top2base": pose (7,), "brakes_engaged"}`` (:meth:`sim.cell.SimCell.sim_state`)."""
+        return {"top2base": pose7_from_transform(self.top2base()).tolist(),
+                "brakes_engaged": self.engaged}
+
+    def restore_state(self, state: dict[str, Any]) -> None:
+        """Put the plate into a :meth:`to_state` (KeyError, TypeError, ValueError when
+        malformed)."""
+        T = self.bodies.base2world @ transform_from_pose7(state["top2base"])
+        if self.brake_constraint is not None:
+            self._world.remove_constraint(self.brake_constraint)
+            self.brake_constraint = None
+        self._world.set_base_pose(self.bodies.plate, pose7_from_transform(T))
+        if bool(state["brakes_engaged"]):
+            self.engage()
+        else:
+            self.engaged = False

@@ -1,0 +1,153 @@
+"""The passive linear rail (thesis 2.1.4.1): the carriage joint, its brakes and end stops.
+
+The carriage is the prismatic joint ``rail_carriage`` of the robot's own multibody
+(:mod:`sim.cell.scene`), so pushing against the fixed rail anchor with the brakes released
+moves the robot's base. Engaged brakes hold the carriage at :attr:`RailModel.hold` with a
+position motor capped at ``rail.brake_force`` (a stronger push slips and is caught as a drag);
+released brakes leave only friction (a velocity motor with target 0 capped at
+``rail.friction``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pybullet as p
+from numpy.typing import NDArray
+
+from engine.interlocks import RAIL, RAIL_ANCHOR, PassivePart, rail_part
+from sim.bullet_fields import JointState
+from sim.conventions import pose7_from_transform
+
+from .base import BrakedPart, StepInfo, Stop
+from .latch import Latch
+
+FloatArray = NDArray[np.float64]
+
+#: Deviation of the braked carriage from its held position that counts as a drag [m].
+DRAG_POSITION = 1e-3
+#: Distance from a hard rail end at which a push counts as hitting the end stop [m].
+END_STOP = 2e-3
+#: Gain of the brake's position motor (velocity error = kp (x* - x) / h).
+BRAKE_GAIN = 1.0
+
+
+class RailModel(BrakedPart):
+    """The rail carriage, moved through the fixed rail anchor.
+
+    Parameters
+    ----------
+    client_id : int
+        PyBullet client.
+    body, joint : int
+        The robot's body and its carriage joint.
+    length : float
+        Travel [0, length] [m].
+    anchor2world : ndarray, shape (4, 4)
+        The fixed anchor's coupling.
+    brake_force, friction : float
+        Holding force of the brakes and friction of the released carriage [N].
+    position : float
+        Initial carriage position [m] (held by the brakes).
+    """
+
+    kind = "rail_anchor"
+
+    def __init__(self, client_id: int, body: int, joint: int, *, length: float,
+                 anchor2world: FloatArray, brake_force: float, friction: float,
+                 position: float) -> None:
+        super().__init__(RAIL_ANCHOR, RAIL)
+        self._cid = client_id
+        self._body = body
+        self._joint = joint
+        self.length = length
+        self.anchor2world = anchor2world
+        self._anchor_pose = pose7_from_transform(anchor2world)
+        self.brake_force = brake_force
+        self.friction = friction
+        #: Where the engaged brakes hold the carriage [m].
+        self.hold = position
+        #: Carriage position measured after the last physics step [m].
+        self.measured = position
+
+    # ------------------------------------------------------------ the joint
+    def position(self) -> float:
+        """Carriage position along the rail [m]."""
+        raw = p.getJointState(self._body, self._joint, physicsClientId=self._cid)
+        return float(JointState.of(raw).position)
+
+    def set_position(self, position: float) -> None:
+        """Teleport the carriage (kinematic)."""
+        p.resetJointState(self._body, self._joint, float(position), 0.0,
+                          physicsClientId=self._cid)
+
+    def measure(self) -> None:
+        """Read the carriage position into :attr:`measured`."""
+        self.measured = JointState.of(p.getJointState(self._body, self._joint,
+                                                      physicsClientId=self._cid)).position
+
+    # ------------------------------------------------------------ the coupling
+    def coupling2world(self) -> FloatArray:
+        """(4, 4) pose of the rail anchor (fixed in the world)."""
+        return self.anchor2world.copy()
+
+    def coupling_pose(self) -> FloatArray:
+        """Pose (7,) of the rail anchor."""
+        return self._anchor_pose.copy()
+
+    def passive_part(self) -> PassivePart:
+        """The carriage brakes."""
+        return rail_part(self.engaged)
+
+    def attach(self, latch: Latch, target2world: FloatArray) -> None:
+        """The anchor is fixed in the world: the tool frame is held there."""
+        latch.fix(None, target2world)
+
+    # ------------------------------------------------------------ brakes
+    def engage(self) -> None:
+        """Engage the brakes where the carriage is."""
+        self.engaged = True
+        self.hold = self.position()
+
+    def release(self) -> None:
+        """Release the brakes."""
+        self.engaged = False
+
+    def configure_motor(self) -> None:
+        """The brake motor (engaged) or the friction motor (released), module docstring."""
+        if self.engaged:
+            p.setJointMotorControl2(self._body, self._joint, p.POSITION_CONTROL,
+                                    targetPosition=self.hold, targetVelocity=0.0,
+                                    force=self.brake_force, positionGain=BRAKE_GAIN,
+                                    physicsClientId=self._cid)
+        else:
+            p.setJointMotorControl2(self._body, self._joint, p.VELOCITY_CONTROL,
+                                    targetVelocity=0.0, force=self.friction,
+                                    physicsClientId=self._cid)
+
+    def check_after_step(self, step: StepInfo) -> Stop | None:
+        """Braked: dragged more than DRAG_POSITION from the held position; released and
+        pushed: within END_STOP of a hard end."""
+        x = self.measured
+        if self.engaged:
+            if abs(x - self.hold) > DRAG_POSITION:
+                return Stop(f"rail carriage dragged {1000 * (x - self.hold):.1f} mm with its "
+                            f"brakes engaged", RAIL)
+        elif step.moving and (x < END_STOP or x > self.length - END_STOP):
+            return Stop(f"rail end stop reached at {x:.3f} m (travel [0, {self.length}] m)",
+                        RAIL, {"position": x})
+        return None
+
+    # ------------------------------------------------------------ persistence
+    def to_state(self) -> dict[str, Any]:
+        """``{"position", "brakes_engaged"}`` (:meth:`sim.cell.SimCell.sim_state`)."""
+        return {"position": self.position(), "brakes_engaged": self.engaged}
+
+    def restore_state(self, state: dict[str, Any]) -> None:
+        """Put the carriage into a :meth:`to_state` (KeyError, TypeError, ValueError when
+        malformed)."""
+        position = float(state["position"])
+        self.set_position(position)
+        self.hold = position
+        self.engaged = bool(state["brakes_engaged"])

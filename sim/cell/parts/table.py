@@ -1,0 +1,175 @@
+"""The passive rotary table (thesis 2.1.4.2): the table axis, its index plungers and handle.
+
+The robot latches onto the handle (a fixed link of the table top), the plungers retract, the
+arm carries the handle along the circle about the axis and the plungers engage at an index.
+Engaged plungers hold the top at :attr:`TableModel.hold` with a position motor capped at
+``table.plunger_torque``; retracted ones leave only friction (``table.friction``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pybullet as p
+from numpy.typing import NDArray
+
+from engine.interlocks import TABLE, TABLE_HANDLE, PassivePart, index_at, nearest_index, table_part
+from engine.ports import TableState
+from sim.bullet_fields import JointState
+
+from ..poses import rot_z
+from ..world import BulletWorld
+from .base import BrakedPart, StepInfo, Stop
+from .latch import Latch
+
+FloatArray = NDArray[np.float64]
+
+#: Deviation of the plunged top from its held angle that counts as a drag [rad].
+DRAG_ANGLE = 2e-3
+#: Gain of the plungers' position motor.
+PLUNGER_GAIN = 1.0
+
+
+class TableModel(BrakedPart):
+    """The table top, turned through its handle.
+
+    Parameters
+    ----------
+    world : BulletWorld
+    body, joint, handle_link : int
+        The table's body, its axis joint and the handle's link.
+    centre2world : ndarray, shape (4, 4)
+        The table centre (axis along z).
+    handle2top : ndarray, shape (4, 4)
+        The handle coupling in the table-top frame.
+    indices : sequence of float
+        Index angles [rad]; ``index_tolerance`` [rad] says when the top is at one.
+    plunger_torque, friction : float
+        Holding torque of the plungers and friction of the free top [N m].
+    angle : float
+        Initial angle [rad] (held by the plungers).
+    """
+
+    kind = "table_handle"
+
+    def __init__(self, world: BulletWorld, body: int, joint: int, handle_link: int, *,
+                 centre2world: FloatArray, handle2top: FloatArray, indices: list[float],
+                 index_tolerance: float, plunger_torque: float, friction: float,
+                 angle: float) -> None:
+        super().__init__(TABLE_HANDLE, TABLE)
+        self._world = world
+        self._cid = world.client_id
+        self._body = body
+        self._joint = joint
+        self._handle_link = handle_link
+        self.centre2world = centre2world
+        self.handle2top = handle2top
+        self.indices = indices
+        self.index_tolerance = index_tolerance
+        self.plunger_torque = plunger_torque
+        self.friction = friction
+        #: Where the engaged plungers hold the top [rad].
+        self.hold = angle
+        #: Angle measured after the last physics step [rad].
+        self.measured = angle
+
+    # ------------------------------------------------------------ the joint
+    def angle(self) -> float:
+        """Table angle [rad]."""
+        raw = p.getJointState(self._body, self._joint, physicsClientId=self._cid)
+        return float(JointState.of(raw).position)
+
+    def set_angle(self, angle: float) -> None:
+        """Teleport the table top (kinematic)."""
+        p.resetJointState(self._body, self._joint, float(angle), 0.0, physicsClientId=self._cid)
+
+    def measure(self) -> None:
+        """Read the angle into :attr:`measured`."""
+        self.measured = JointState.of(p.getJointState(self._body, self._joint,
+                                                      physicsClientId=self._cid)).position
+
+    def state(self) -> TableState:
+        """The table's port state (the index within ``index_tolerance``)."""
+        angle = self.angle()
+        return TableState(angle, index_at(angle, self.indices, self.index_tolerance),
+                          self.engaged)
+
+    def nearest_index(self, angle: float) -> tuple[int, float]:
+        """Index nearest to ``angle`` and its angular distance [rad]."""
+        return nearest_index(angle, self.indices)
+
+    def handle_path(self, angles: FloatArray) -> FloatArray:
+        """(K, 4, 4) world poses of the handle coupling at table angles ``angles`` (K,) [rad]."""
+        centre = self.centre2world
+        return np.array([centre @ rot_z(float(a)) @ self.handle2top for a in angles])
+
+    # ------------------------------------------------------------ the coupling
+    def coupling2world(self) -> FloatArray:
+        """(4, 4) pose of the handle coupling now."""
+        return self._world.link_frame2world(self._body, self._handle_link)
+
+    def coupling_pose(self) -> FloatArray:
+        """Pose (7,) of the handle coupling now."""
+        return self._world.link_pose(self._body, self._handle_link)
+
+    def passive_part(self) -> PassivePart:
+        """The index plungers."""
+        return table_part(self.engaged)
+
+    def attach(self, latch: Latch, target2world: FloatArray) -> None:
+        """The tool frame is joined to the handle."""
+        latch.fix((self._body, self._handle_link), target2world)
+
+    # ------------------------------------------------------------ plungers
+    def engage(self) -> None:
+        """Engage at the nearest index: the plunger centres the top in the index hole."""
+        angle = self.angle()
+        k, _ = self.nearest_index(angle)
+        target = angle + float(np.angle(np.exp(1j * (self.indices[k] - angle))))
+        self.set_angle(target)
+        self.engaged = True
+        self.hold = target
+
+    def engage_safe(self) -> None:
+        """After a stop: engage where the top is, if that is at an index (no centring)."""
+        if not self.engaged:
+            angle = self.angle()
+            if self.nearest_index(angle)[1] <= self.index_tolerance:
+                self.engaged = True
+                self.hold = angle
+
+    def release(self) -> None:
+        """Retract the plungers."""
+        self.engaged = False
+
+    def configure_motor(self) -> None:
+        """The plunger motor (engaged) or the friction motor (retracted), module docstring."""
+        if self.engaged:
+            p.setJointMotorControl2(self._body, self._joint, p.POSITION_CONTROL,
+                                    targetPosition=self.hold, targetVelocity=0.0,
+                                    force=self.plunger_torque, positionGain=PLUNGER_GAIN,
+                                    physicsClientId=self._cid)
+        else:
+            p.setJointMotorControl2(self._body, self._joint, p.VELOCITY_CONTROL,
+                                    targetVelocity=0.0, force=self.friction,
+                                    physicsClientId=self._cid)
+
+    def check_after_step(self, step: StepInfo) -> Stop | None:
+        """Plunged and turned more than DRAG_ANGLE from the held angle."""
+        if self.engaged and abs(self.measured - self.hold) > DRAG_ANGLE:
+            return Stop("table turned with its plungers engaged", TABLE)
+        return None
+
+    # ------------------------------------------------------------ persistence
+    def to_state(self) -> dict[str, Any]:
+        """``{"angle", "plungers_engaged"}`` (:meth:`sim.cell.SimCell.sim_state`)."""
+        return {"angle": self.angle(), "plungers_engaged": self.engaged}
+
+    def restore_state(self, state: dict[str, Any]) -> None:
+        """Put the top into a :meth:`to_state` (KeyError, TypeError, ValueError when
+        malformed)."""
+        angle = float(state["angle"])
+        self.set_angle(angle)
+        self.hold = angle
+        self.engaged = bool(state["plungers_engaged"])

@@ -327,11 +327,17 @@ class SimCell:
                            f"from cell.yaml") from None
         c.housings.place()
         if tc["locked"]:
-            was_air = c.latch.air
-            c.latch.air = True
-            self.tool_changer.lock()
-            c.latch.air = was_air
-            c.robot.reset_joints(np.asarray(state["arm"]["q"], dtype=np.float64))
+            tool = c.rack.tools.get(str(state.get("tool_mounted", "")))
+            if tool is not None and tc["attached"] == tool.name:
+                # the tool sits on the flange wherever the arm is (sim_state keeps no tool pose)
+                c.latch.couple(tool, c.tool2world())
+                c.latch.close()
+            else:
+                was_air = c.latch.air
+                c.latch.air = True
+                self.tool_changer.lock()
+                c.latch.air = was_air
+                c.robot.reset_joints(np.asarray(state["arm"]["q"], dtype=np.float64))
             c.follow_attachments()
             if c.latch.attached != tc["attached"]:
                 raise BadInput(f"sim state: expected the tool changer latched onto "

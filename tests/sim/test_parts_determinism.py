@@ -2,7 +2,9 @@
 through its public API only (rail push and back, table turn, hexapod reconfiguration X07 ->
 X82, a braked rail dragged, a released plate lifted past its leg limits), reduced to numbers
 and compared with ``parts_reference.json``, recorded with the same scenario on main before the
-part models (commit cfea6f7, where ``CellCore`` held every part's state).
+part models (commit cfea6f7, where ``CellCore`` held every part's state). Likewise states saved
+by main (``sim_states_main.json``: ``sim_state.json`` files as a workspace keeps them) load
+into the same cell and move on alike.
 
 The same seed and the same calls give bit-identical results on one machine; the comparison
 allows a relative 1e-9 so that another CPU's floating-point kernels do not fail it, which is
@@ -21,7 +23,7 @@ import numpy as np
 import pytest
 
 from engine.capabilities import MotionTelemetry
-from engine.errors import DeviceError
+from engine.errors import DeviceError, InterlockError
 from engine.ports import wait
 from engine.programs import (
     approach,
@@ -34,6 +36,7 @@ from engine.programs import (
 from sim.cell import make_sim_cell
 
 REFERENCE = Path(__file__).with_name("parts_reference.json")
+SAVED_STATES = Path(__file__).with_name("sim_states_main.json")
 
 
 def _telemetry(tel: MotionTelemetry | None) -> dict[str, Any]:
@@ -122,6 +125,20 @@ def run_scenario(make_cell: Any) -> dict[str, Any]:
     return out
 
 
+def restored(state: dict[str, Any]) -> dict[str, Any]:
+    """A fresh cell put into a saved ``state``: its status and state, and its state after a
+    short motion when latched onto something that moves (plain JSON types)."""
+    with make_sim_cell(seed=0, state=state) as cell:
+        out = {"status": cell.status(), "sim_state": cell.sim_state()}
+        if state["tool_changer"]["attached"] in ("H1", "gripper"):
+            goal = cell.arm.state().tool_pose
+            goal[2] -= 0.01
+            move_linear(cell, goal, "continue", speed=0.05)
+            out["after_motion"] = cell.sim_state()
+        result: dict[str, Any] = json.loads(json.dumps(out))
+        return result
+
+
 def _differences(a: Any, b: Any, where: str = "") -> list[str]:
     """Where two JSON trees differ (floats within a relative 1e-9, module docstring)."""
     if isinstance(a, dict) and isinstance(b, dict):
@@ -158,3 +175,29 @@ def test_the_comparison_sees_a_changed_number() -> None:
     assert _differences(tree, {"a": [1.0, {"b": 2.0 + 1e-6}], "c": "x"}) == [
         f".a[1].b: 2.0 != {2.0 + 1e-6!r}"]
     assert _differences(tree, {"a": [1.0], "c": "x"}) == [".a: length 2 != 1"]
+
+
+def test_states_saved_before_the_part_models_load_and_move_on_alike() -> None:
+    saved = json.loads(SAVED_STATES.read_text(encoding="utf-8"))
+    assert set(saved["restored"]) == {"after_rail_push", "latched_braked_rail",
+                                      "latched_braked_plate", "plate_released"}
+    for name, expected in saved["restored"].items():
+        assert _differences(restored(saved["states"][name]), expected) == [], name
+    assert saved["restored"]["plate_released"]["status"]["mode"] == "dynamic"
+
+
+def test_a_state_saved_with_a_tool_away_from_its_slot_loads() -> None:
+    """Regression: restoring re-latched by alignment, but a sim_state keeps no tool pose, so a
+    tool on the flange away from its rack slot was not found ("expected the tool changer
+    latched onto gripper, got nothing") and the workspace's cell could not be built."""
+    state = json.loads(SAVED_STATES.read_text(encoding="utf-8"))["states"]["gripper_mounted"]
+    with make_sim_cell(seed=0, state=state) as cell:
+        st = cell.status()
+        assert st["tool_mounted"] == "gripper" and not st["tools"]["gripper"]["docked"]
+        assert st["tool_changer"] == {"locked": True, "air": True, "attached": "gripper"}
+        gripper = next(c for c in cell.components() if c.name == "gripper")
+        np.testing.assert_allclose(gripper.coupling, cell.arm.state().tool_pose, atol=1e-12)
+        np.testing.assert_array_equal(cell.arm.state().q, state["arm"]["q"])
+        with pytest.raises(InterlockError, match="docked in its rack slot"):
+            cell.tool_changer.unlock()
+        assert _differences(cell.sim_state(), state) == []

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 import pybullet as p
+from numpy.typing import NDArray
 
 from engine.interlocks import ARM
 from sim.bullet_fields import JointState
@@ -44,6 +45,8 @@ from .recording import Telemetry
 SETTLE_ERROR = 2e-4
 SETTLE_SPEED = 0.01
 SETTLE_TIMEOUT = 0.5
+
+FloatArray = NDArray[np.float64]
 
 
 class Stepper:
@@ -165,10 +168,11 @@ class Stepper:
                               f"{err:.1e} rad after {t - m.start - m.duration:.2f} s)",
                               duration=m.duration, tracking_error=err)
 
-    def _check(self, qd: np.ndarray, tau: np.ndarray, moving: bool,
+    def _check(self, qd: FloatArray, tau: FloatArray, moving: bool,
                tel: Telemetry | None) -> bool:
-        """The checks after one physics step, in order: the arm's limits, the latched part
-        dragged, each braked part's own; True when a protective stop was raised."""
+        """The checks after one physics step, in order: the arm's limits (velocities ``qd``
+        (7,) [rad/s], torques ``tau`` (7,) [N m]), the latched part dragged, each braked part's
+        own; True when a protective stop was raised."""
         core = self._core
         step = self._step
         step.time = core.time

@@ -70,8 +70,8 @@ class SimCell:
         self.config = config
         self.name = config.name
         self._on_close: list[Callable[[], None]] = []
-        self.core = CellCore(config, seed)
-        c = self.core
+        self._core = CellCore(config, seed)
+        c = self._core
         self._stepper = Stepper(c)
         self.clock = SimClock(lambda: c.time, self._stepper.advance)
         self.arm = SimArm(c)
@@ -100,7 +100,7 @@ class SimCell:
     # ------------------------------------------------------------ lifetime
     def close(self) -> None:
         """Disconnect the physics client (then call the :meth:`on_close` callbacks)."""
-        self.core.world.close()
+        self._core.world.close()
         callbacks, self._on_close = self._on_close, []
         for fn in callbacks:
             fn()
@@ -119,7 +119,7 @@ class SimCell:
     # ------------------------------------------------------------ the port
     def components(self) -> list[Component]:
         """Everything the robot can couple to or visit, with its current coupling pose."""
-        parts = self.core.parts
+        parts = self._core.parts
         out = [parts.rail.component(), parts.table.component()]
         out += [h.component() for h in parts.hexapods.values()]
         out += [t.component() for t in parts.rack.tools.values()]
@@ -129,26 +129,26 @@ class SimCell:
 
     def drain_events(self) -> list[DeviceEvent]:
         """Device events since the last call, oldest first."""
-        out, self.core.events = self.core.events, []
+        out, self._core.events = self._core.events, []
         return out
 
     def safe_stop(self) -> None:
         """Stop the arm, engage every brake and plunger that can be engaged; never raises."""
         with contextlib.suppress(DeviceError):
             self.arm.stop()
-        self.core.engage_all_brakes()
-        self.core.emit("cell", "safe_stop", "cell: safe stop (arm holding, brakes engaged)")
+        self._core.engage_all_brakes()
+        self._core.emit("cell", "safe_stop", "cell: safe stop (arm holding, brakes engaged)")
 
     def inject_fault(self, kind: FaultKind, device: str = "", *, count: int = 1) -> None:
         """Make the next ``count`` matching actions fail."""
-        self.core.faults.inject(kind, device, count)
-        self.core.emit("cell", "fault_injected", f"cell: {kind} armed for {device or 'any'} "
+        self._core.faults.inject(kind, device, count)
+        self._core.emit("cell", "fault_injected", f"cell: {kind} armed for {device or 'any'} "
                                                  f"x{count}", fault=kind, device=device,
                        count=count)
 
     def status(self) -> dict[str, Any]:
         """JSON-serialisable snapshot of every device."""
-        c = self.core
+        c = self._core
         rack = c.rack
         arm = self.arm.state()
         tc = self.tool_changer.state()
@@ -224,50 +224,50 @@ class SimCell:
     def stop_recording(self) -> MotionTelemetry | None:
         """Stop recording; the samples with the torque and leg-length limits."""
         tel = self.record(False)
-        return None if tel is None else motion_telemetry(tel, self.core.effort,
-                                                         self.core.parts.hexapods.values())
+        return None if tel is None else motion_telemetry(tel, self._core.effort,
+                                                         self._core.parts.hexapods.values())
 
     def reachable(self, poses: ArrayLike) -> NDArray[np.bool_]:
         """Whether the arm reaches each tool-frame pose (K, 7), world frame, from where its
         base is (:func:`sim.cell.reach.reachable`)."""
-        return reach.reachable(self.core, poses)
+        return reach.reachable(self._core, poses)
 
     @property
     def workpiece(self) -> str:
         """The workpiece of the installed layout the hexapods' top plates are set for."""
-        return self.core.housings.workpiece
+        return self._core.housings.workpiece
 
     def set_workpiece(self, name: str) -> None:
         """Record that the plates hold ``name`` now and put its housing on them."""
-        self.core.housings.set_workpiece(name)
+        self._core.housings.set_workpiece(name)
 
     def plan_hexapods(self, goal: str, solution: Path | None = None) -> HexapodRoutes:
         """Routes of every top plate from the current workpiece to ``goal`` (3.23), see
         :func:`sim.cell.planning.plan_hexapods`."""
-        return planning.plan_hexapods(self.core.scene, self.core.housings.workpiece, goal,
+        return planning.plan_hexapods(self._core.scene, self._core.housings.workpiece, goal,
                                       solution)
 
     def plan_document(self, start: str, goal: str) -> dict[str, Any]:
         """The installed layout's plan ``start`` -> ``goal`` as plain JSON, see
         :func:`sim.cell.planning.plan_document`."""
-        return planning.plan_document(self.core.scene, start, goal)
+        return planning.plan_document(self._core.scene, start, goal)
 
     @property
     def parts(self) -> PartRegistry:
         """The part models by coupling name (:mod:`sim.cell.parts`): rail, table, hexapods,
         tools, trolleys, with the latch and the rack (for tests, benchmarks and tools that
         study the simulation; the ports are the way to drive the cell)."""
-        return self.core.parts
+        return self._core.parts
 
     @property
     def ready_configuration(self) -> NDArray[np.float64]:
         """The arm's ready configuration q (7,) [rad] (``RobotModel.home``, :meth:`go_ready`)."""
-        return self.core.model.home.copy()
+        return self._core.model.home.copy()
 
     def joint_positions(self) -> NDArray[np.float64]:
         """The arm's joint positions q (7,) [rad], read straight from the simulation (cheaper
         than ``arm.state()``, which also computes torques and the tool pose)."""
-        return self.core.robot.joint_positions()
+        return self._core.robot.joint_positions()
 
     @property
     def physics_steps(self) -> int:
@@ -277,13 +277,13 @@ class SimCell:
     def snapshot(self, path: str | Path, width: int = 320, height: int = 240,
                  camera: Camera | None = None) -> dict[str, float]:
         """Render the cell to a PNG (TinyRenderer); returns timings in ms."""
-        for h in self.core.parts.hexapods.values():
+        for h in self._core.parts.hexapods.values():
             h.update_legs()
-        return write_png(self.core.cid, path, width, height, camera)
+        return write_png(self._core.cid, path, width, height, camera)
 
     def sim_state(self) -> dict[str, Any]:
         """The mechanical state as plain JSON types (module docstring)."""
-        c = self.core
+        c = self._core
         parts = c.parts
         q, _ = c.robot.joint_states()
         return {
@@ -302,7 +302,7 @@ class SimCell:
 
     def restore(self, state: dict[str, Any]) -> None:
         """Put this (fresh) cell into a :meth:`sim_state` (raises BadInput if malformed)."""
-        c = self.core
+        c = self._core
         parts = c.parts
         if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
             raise BadInput(f"sim state: expected version {STATE_VERSION}, got "

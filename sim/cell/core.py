@@ -21,17 +21,16 @@ avoidance (:mod:`sim.cell.pathik`) once, when the motion starts.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from typing import Any
 
 import numpy as np
 import pybullet as p
 from numpy.typing import NDArray
 
-from engine.errors import DeviceError, InterlockError, ProtectiveStop
+from engine.errors import DeviceError, ProtectiveStop
 from engine.events import DeviceEvent, Level
-from engine.interlocks import ARM, Attachment
+from engine.interlocks import ARM, Attachment, recorded_refusals
 from engine.ports import ArmState
 from sim.conventions import pose7_from_transform
 from sim.robot.errors import IKError
@@ -117,14 +116,9 @@ class CellCore:
         """Record a device event."""
         self.events.append(DeviceEvent(self.time, device, kind, message, level, dict(data)))
 
-    @contextmanager
-    def refusals(self) -> Iterator[None]:
+    def refusals(self) -> AbstractContextManager[None]:
         """Record an interlock refusal raised inside the block as a device event, re-raise."""
-        try:
-            yield
-        except InterlockError as err:
-            self.emit(err.device, "interlock", str(err), "warning")
-            raise
+        return recorded_refusals(self.emit)
 
     @property
     def moving(self) -> bool:

@@ -108,7 +108,9 @@ def pty_figures(kind: str, presses: int) -> dict[str, Any]:
             child.expect("Sw1")
             startup = time.perf_counter() - t0
             child.expect("cell")              # title with the cell label
-            time.sleep(2.0 if kind == "sim" else 0.5)      # the cell connects
+            child.expect("in control")        # the control lease is taken: keys act
+            child.expect("braked", timeout=120)  # the cell is connected: the Robot panel shows it
+            time.sleep(0.5)
             _drain(child)
             lat = []
             for n in range(1, presses + 1):

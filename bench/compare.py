@@ -98,9 +98,15 @@ BENCHMARKS: dict[str, tuple[list[str], str, list[Figure]]] = {
 def run_one(tree: Path, name: str, out: Path) -> dict[str, Any]:
     """Run ``bench_<name>.py`` of ``tree`` with that tree's code; its JSON result."""
     args, flag, _ = BENCHMARKS[name]
-    env = {**os.environ, "PYTHONPATH": str(tree), "COLUMNS": "160"}
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
+    env["PYTHONPATH"] = str(tree)
     cmd = [sys.executable, str(tree / "bench" / f"bench_{name}.py"), *args, flag, str(out)]
-    proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, check=False)
+    for _ in range(2):   # a benchmark that times out once (a cold start) gets a second try
+        proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True,
+                              check=False)
+        if proc.returncode == 0 and out.is_file():
+            break
+        print(f"    bench_{name}.py of {tree} failed once; trying again", flush=True)
     if proc.returncode != 0 or not out.is_file():
         tail = (proc.stdout + proc.stderr).strip().splitlines()[-5:]
         raise SystemExit(f"bench_{name}.py of {tree} failed ({proc.returncode}): "

@@ -18,7 +18,8 @@ from textual.widgets import Input, Static
 
 from console.tui.app import CellConsole
 from console.tui.screens.dialogs import ConfirmDialog, PromptDialog
-from console.tui.screens.sequences import SequencesScreen
+from console.tui.screens.sequences import SequencesScreen, journal_line
+from console.tui.widgets.journal_log import device_text
 from console.tui.widgets.launch_list import LaunchList, launch_outcome, launches_text
 from console.tui.widgets.state_graph import StateGraph
 from engine.behaviours import control
@@ -241,7 +242,8 @@ def test_a_launch_refused_because_another_run_holds_the_cell_shows_why(
             journal = screen.query_one("#journal").lines_written
             assert any(f"ask refused: cell busy: run {held} by user" in line
                        for line in journal), journal
-            assert "ask refused: cell b" in screen_text(app)
+            shown = screen_text(app)
+            assert "ask refused" in shown and "cell busy: run" in shown, shown
             assert screen.run_id == held                   # still following the other run
             await pilot.press("x")                         # preempt it, through the store
             await until(pilot, lambda: screen.live.get("status") == "preempted", timeout=20,
@@ -277,7 +279,8 @@ def test_a_launch_with_a_bad_parameter_shows_its_reason(tmp_path: Path) -> None:
                         what="the refusal")
             status = _text(screen, "#run-status")
             assert status == "timed refused: --param secs=fast: expected a number", status
-            assert "timed refused: --p" in screen_text(app)
+            shown = screen_text(app)
+            assert "timed refused" in shown and "--param secs=fast: expected" in shown, shown
             assert any("timed refused: --param secs=fast: expected a number" in line
                        for line in screen.query_one("#journal").lines_written)
             lines = screen_text(app).splitlines()
@@ -332,6 +335,23 @@ def test_launch_outcomes_in_words() -> None:
     assert launch_outcome(_launch("finished", run="R1", outcome="finished")) == "finished"
     assert launch_outcome(_launch("finished", run="R1", outcome="done")) == "finished (done)"
     text = launches_text([_launch("refused", reason="cell busy"), _launch("starting")])
-    assert text.plain.splitlines()[0].endswith("ask refused: cell busy")
-    assert text.plain.splitlines()[1].endswith("ask starting")
+    assert text.plain.splitlines()[0].endswith("ask refused")
+    assert text.plain.splitlines()[1] == "  cell busy"            # the reason, below
+    assert text.plain.splitlines()[2].endswith("ask starting")
     assert launches_text([]).plain == "none yet (s starts a run)"
+
+
+def test_device_events_name_their_device_once() -> None:
+    """Regression: the simulated cell's messages name their device ("arm: cartesian motion
+    ..."), and the logs used to prefix it again ("arm: arm: ..."); markup in a message is
+    shown as text."""
+    sim = {"kind": "device_event", "t": 1.0, "device": "arm",
+           "message": "arm: cartesian motion of 3.00 s"}
+    assert journal_line(sim).count("arm:") == 1
+    changer = {"kind": "device_event", "t": 1.0, "device": "tool_changer",
+               "message": "tool changer: opened (released gripper)"}
+    assert "tool_changer" not in journal_line(changer)
+    fake = {"kind": "device_event", "t": 1.0, "device": "rail",
+            "message": "Rail brakes released"}
+    assert "rail: Rail brakes released" in journal_line(fake)
+    assert device_text("arm", "[red]hot") == "arm: \\[red]hot"

@@ -19,7 +19,7 @@ from engine.ports import Cell
 from ..cell_driver import CellSnapshot
 from ..widgets.device_table import DeviceTable
 from ..widgets.halfblock_image import HalfblockImage
-from ..widgets.journal_log import JournalLog
+from ..widgets.journal_log import JournalLog, device_text
 
 if TYPE_CHECKING:
     from ..app import CellConsole
@@ -68,7 +68,7 @@ class CellScreen(Screen[None]):
         log = self.query_one("#device-events", JournalLog)
         for ev in events:
             colour = {"error": "red", "warning": "yellow"}.get(ev.level, "white")
-            log.add(f"[{colour}]{ev.time:7.2f} {ev.device} {ev.kind}: {ev.message}[/]")
+            log.add(f"[{colour}]{ev.time:7.2f} {device_text(ev.device, ev.message)}[/]")
 
     def action_snapshot(self) -> None:
         if self.console.ctx.renderer is None:

@@ -32,7 +32,7 @@ from engine.operations.runs import pairs_from_items
 from engine.operations.runs_launch import LaunchRequest, LaunchStatus, launch, recent_launches
 from engine.operations.runs_supervise import is_active, live_runs, run_journal, supervise
 
-from ..widgets.journal_log import JournalLog
+from ..widgets.journal_log import JournalLog, device_text
 from ..widgets.launch_list import LaunchList, launch_outcome
 from ..widgets.state_graph import StateGraph
 from .dialogs import ConfirmDialog, PromptDialog
@@ -61,7 +61,7 @@ def journal_line(entry: dict[str, Any]) -> str:
     elif kind == "skill_used":
         body = f"skill {entry.get('name')} v{entry.get('version')}"
     elif kind == "device_event":
-        body = f"[grey62]{entry.get('device')}: {entry.get('message')}[/]"
+        body = f"[grey62]{device_text(str(entry.get('device')), str(entry.get('message')))}[/]"
     else:
         body = kind
     return f"{t:7.2f} {body}"

@@ -36,7 +36,7 @@ from ..cell_driver import CellSnapshot, Recording
 from ..teaching import capture_from_recording, capture_from_snapshot
 from ..widgets.capture_buffer import CaptureBuffer
 from ..widgets.guide_bar import GuideBar
-from ..widgets.journal_log import JournalLog
+from ..widgets.journal_log import JournalLog, device_text
 from ..widgets.robot_state import RobotState
 from ..widgets.wrist_panel import WristPanel
 from .dialogs import ConfirmDialog, OverwriteFrameDialog, PromptDialog, SaveCaptureDialog
@@ -116,7 +116,7 @@ class TeachScreen(Screen[None]):
         log = self.query_one("#presses", JournalLog)
         for ev in events:
             colour = {"error": "red", "warning": "yellow"}.get(ev.level, "grey62")
-            log.add(f"[{colour}]{ev.device}: {ev.message}[/]")
+            log.add(f"[{colour}]{device_text(ev.device, ev.message)}[/]")
         for w in inputs:
             if not self.console.in_control:
                 log.add(f"[grey62]{WRIST_NAMES[w.input]} on the wrist (watching: not applied)[/]")

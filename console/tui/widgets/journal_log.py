@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
+from rich.markup import escape
 from textual.widgets import RichLog
+
+
+def device_text(device: str, message: str) -> str:
+    """``device: message`` for a log line, escaped for Rich markup; a message that already names
+    its device (the simulated cell's do: ``tool changer: opened``) is shown as it is."""
+    named = message.lower().startswith((f"{device.lower()}:",
+                                        f"{device.replace('_', ' ').lower()}:"))
+    return escape(message if named else f"{device}: {message}")
 
 
 class JournalLog(RichLog):

@@ -1,9 +1,9 @@
 """The recent launches of runs, one line each, with what became of them.
 
 A launch (:class:`engine.operations.runs_launch.LaunchStatus`) is ``HH:MM name outcome``:
-``refused: cell busy: ...``, ``failed at start: ...``, ``starting``, or the status of the run
-it started. Lines are cut with an ellipsis; the Sequences screen's journal has every reason in
-full.
+``starting``, or the status of the run it started; a launch refused or failed at start
+(``refused``, ``failed at start``) gives its reason on the lines below, wrapped, so the
+operator reads why (``cell busy: run R by user U since T``) without opening a log.
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ def local_time(iso: str) -> str:
 
 
 def launches_text(launches: list[LaunchStatus]) -> Text:
-    """One line per launch, newest first."""
+    """One line per launch, newest first; a launch refused or failed at start says so on its
+    line and gives its reason, wrapped, below it."""
     if not launches:
         return Text("none yet (s starts a run)", style="grey62")
     out = Text()
@@ -49,7 +50,12 @@ def launches_text(launches: list[LaunchStatus]) -> Text:
             out.append("\n")
         out.append(f"{local_time(status.created)} ")
         out.append(status.behaviour, style="bold")
-        out.append(f" {launch_outcome(status)}", style="red" if status.ended_at_start else "")
+        if status.ended_at_start:
+            word = "refused" if status.status == "refused" else "failed at start"
+            out.append(f" {word}\n", style="red")
+            out.append(f"  {status.reason}", style="red")
+        else:
+            out.append(f" {launch_outcome(status)}")
     return out
 
 
@@ -57,8 +63,7 @@ class LaunchList(Static):
     """Set ``launches`` (newest first)."""
 
     DEFAULT_CSS = """
-    LaunchList { border: round $secondary; height: 6; padding: 0 1;
-                 text-wrap: nowrap; text-overflow: ellipsis; }
+    LaunchList { border: round $secondary; height: 6; padding: 0 1; }
     """
 
     launches: reactive[list[LaunchStatus]] = reactive(list, always_update=True)

@@ -40,7 +40,9 @@ SKILLS_THIRD_PARTY = frozenset({"numpy", "scipy", "sklearn"})
 ENGINE_FOR_SIM = frozenset({"engine.ports", "engine.events", "engine.errors",
                             "engine.capabilities",
                             # the interlock policy both cells call (the `sim` part of issue 12)
-                            "engine.interlocks"})
+                            "engine.interlocks",
+                            # what an arm accepts as a trajectory command, checked once
+                            "engine.trajectories"})
 #: The only package of `console` that may import `sim`.
 COMPOSITION_ROOT = "console.composition"
 #: Third-party modules only `sim` may import (physics), and only `console` (user interface).

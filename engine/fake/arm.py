@@ -19,8 +19,16 @@ from skills import DMP, CartesianDMP
 from ..errors import DeviceError, ProtectiveStop
 from ..interlocks import ARM, check_gravity_compensation_switch, check_guide, check_motion
 from ..ports import ArmState, Motion, MotionStatus
+from ..trajectories import (
+    JointLimits,
+    check_cartesian_trajectory,
+    check_joint_path,
+    check_joint_trajectory,
+)
 from .kinematics import (
     JOINT_NAMES,
+    Q_MAX,
+    Q_MIN,
     QD_MAX,
     limit_violation,
     null_space_offset,
@@ -31,8 +39,8 @@ from .poses import pose_error, qmul, quaternion_from_rotvec
 from .world import ArmJob, FakeWorld
 
 FloatArray = NDArray[np.float64]
-START_TOLERANCE_Q = 1e-3       # rad
-START_TOLERANCE_POSE = (1e-3, 1e-2)   # m, rad
+#: The stand-in's joint limits (those of the Panda, :mod:`engine.fake.kinematics`).
+LIMITS = JointLimits(Q_MIN, Q_MAX, QD_MAX)
 GUIDE_LIMITS = (0.05, 0.2)     # largest nudge [m], [rad] (joint nudges: rad per joint)
 
 
@@ -68,31 +76,8 @@ class FakeArm:
         with w.refusals():
             check_motion(what, w.arm_state(), w.attachment())
 
-    def _times(self, t: ArrayLike) -> FloatArray:
-        times = _float_array(t, "t")
-        if times.ndim != 1 or times.size < 2:
-            raise DeviceError(f"Expected t with shape (K,), K >= 2, got shape {times.shape}",
-                              device=ARM)
-        if times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
-            raise DeviceError("Expected t >= 0 and strictly increasing; nothing moved",
-                              device=ARM)
-        return times
-
     def _start(self, times: FloatArray, qs: FloatArray, what: str) -> FakeMotion:
         w = self._w
-        for k, qk in enumerate(qs):
-            bad = limit_violation(qk)
-            if bad:
-                raise DeviceError(f"{what} sample {k} is outside the joint limits: {bad}; "
-                                  f"nothing moved", device=ARM)
-        speed = np.abs(np.diff(qs, axis=0)) / np.diff(times)[:, None]
-        over = speed / QD_MAX
-        if over.size and over.max() > 1.0:
-            flat = np.unravel_index(int(np.argmax(over)), over.shape)
-            k, j = int(flat[0]), int(flat[1])
-            raise DeviceError(f"{what} is too fast: {JOINT_NAMES[j]} at "
-                              f"{speed[k, j]:.2f} rad/s between samples {k} and {k + 1} exceeds "
-                              f"{QD_MAX[j]:.2f} rad/s; slow it down", device=ARM)
         now = w.clock.now()
         motion = FakeMotion(w.sync, w.clock.now, now, float(times[-1]), self._cancel)
         job = ArmJob(motion, times + now, qs)
@@ -110,43 +95,22 @@ class FakeArm:
     def follow_joint_trajectory(self, t: ArrayLike, q: ArrayLike) -> Motion:
         """Track joint samples ``q`` (K, 7) at times ``t`` (K,) [s] from now."""
         self._check_can_move("follow a joint trajectory")
-        times = self._times(t)
-        qs = _float_array(q, "q")
-        if qs.shape != (times.size, 7):
-            raise DeviceError(f"Expected q with shape ({times.size}, 7) to match t, got "
-                              f"{qs.shape}", device=ARM)
-        dev = float(np.abs(qs[0] - self._w.q).max())
-        if dev > START_TOLERANCE_Q:
-            raise DeviceError(f"The joint trajectory starts {dev:.4f} rad from the current "
-                              f"configuration (tolerance {START_TOLERANCE_Q} rad); start it at "
-                              f"arm.state().q", device=ARM)
+        times, qs = check_joint_trajectory(t, q, self._w.q, LIMITS, ARM)
         return self._start(times, qs, "Joint trajectory")
 
     def follow_cartesian_trajectory(self, t: ArrayLike, poses: ArrayLike) -> Motion:
         """Track flange poses (K, 7) at times ``t`` (K,); see the module docstring."""
         self._check_can_move("follow a Cartesian trajectory")
-        times = self._times(t)
-        p = _float_array(poses, "poses")
-        if p.shape != (times.size, 7):
-            raise DeviceError(f"Expected poses with shape ({times.size}, 7) to match t, got "
-                              f"{p.shape}", device=ARM)
-        norms = np.linalg.norm(p[:, 3:], axis=1)
-        if np.any(np.abs(norms - 1.0) > 1e-3):
-            raise DeviceError("Expected unit quaternions in poses[:, 3:] (|q| = 1 within 1e-3)",
-                              device=ARM)
-        p = np.concatenate([p[:, :3], p[:, 3:] / norms[:, None]], axis=1)
-        d, a = pose_error(p[0], self._w.flange())
-        if d > START_TOLERANCE_POSE[0] or a > START_TOLERANCE_POSE[1]:
-            raise DeviceError(f"The Cartesian trajectory starts {d * 1e3:.1f} mm / {a:.3f} rad "
-                              f"from the flange (tolerance {START_TOLERANCE_POSE[0] * 1e3:.0f} mm,"
-                              f" {START_TOLERANCE_POSE[1]} rad); start it at "
-                              f"arm.state().tool_pose", device=ARM)
+        flange = self._w.flange()
+        times, p = check_cartesian_trajectory(t, poses, lambda pose: pose_error(pose, flange),
+                                              ARM)
         base = self._w.base_position()
         fib = p.copy()
         fib[:, :3] -= base
         null = null_space_offset(self._w.q)
         qs = np.array([q_from_flange_in_base(x) for x in fib]) + null
         qs[0] = self._w.q
+        check_joint_path(times, qs, LIMITS, ARM)
         return self._start(times, qs, "Cartesian trajectory")
 
     def play(self, primitive: DMP | CartesianDMP, dt: float = 0.001) -> Motion:

@@ -16,6 +16,12 @@ from numpy.typing import ArrayLike, NDArray
 from engine.errors import DeviceError
 from engine.interlocks import ARM, check_gravity_compensation_switch, check_guide, check_motion
 from engine.ports import ArmState, Motion
+from engine.trajectories import (
+    JointLimits,
+    check_cartesian_trajectory,
+    check_joint_path,
+    check_joint_trajectory,
+)
 from sim.conventions import pose7_from_transform, transform_from_pose7
 from sim.robot.errors import IKError
 from skills import DMP, CartesianDMP
@@ -27,11 +33,6 @@ from ..poses import alignment_error
 
 FloatArray = NDArray[np.float64]
 
-#: How close q[0] must be to the current configuration [rad].
-START_TOLERANCE = 1e-3
-#: How close the first Cartesian pose must be to the current one [m], [rad].
-CARTESIAN_START_TOLERANCE = (1e-3, 1e-2)
-
 
 class SimArm:
     """The arm of a :class:`~sim.cell.core.CellCore`; see :class:`engine.ports.Arm`."""
@@ -39,6 +40,7 @@ class SimArm:
     def __init__(self, core: CellCore) -> None:
         self._c = core
         self.joint_names: tuple[str, ...] = tuple(core.robot.joint_names)
+        self._limits = JointLimits(core.lower, core.upper, core.vmax)
 
     # ----------------------------------------------------------------- state
     def state(self) -> ArmState:
@@ -63,34 +65,6 @@ class SimArm:
                               f"{held.part.holding} released is not simulated; move it with a "
                               f"trajectory, or engage them and unlatch first", device=ARM)
 
-    def _check_joint_path(self, t: FloatArray, q: FloatArray) -> None:
-        c = self._c
-        bad = np.argwhere((q < c.lower - 1e-9) | (q > c.upper + 1e-9))
-        if len(bad):
-            k, j = (int(v) for v in bad[0])
-            raise DeviceError(f"arm: sample {k} puts joint {j + 1} at {q[k, j]:.4f} rad, "
-                              f"outside [{c.lower[j]:.4f}, {c.upper[j]:.4f}] rad", device=ARM)
-        if len(t) > 1:
-            v = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
-            over = v - c.vmax
-            if np.any(over > 1e-9):
-                k, j = (int(x) for x in np.argwhere(over > 1e-9)[0])
-                raise DeviceError(f"arm: joint {j + 1} would move at {v[k, j]:.3f} rad/s "
-                                  f"between samples {k} and {k + 1}, above its limit "
-                                  f"{c.vmax[j]:.3f} rad/s; slow the trajectory down",
-                                  device=ARM)
-
-    @staticmethod
-    def _times(t: ArrayLike, n: int) -> FloatArray:
-        ta = np.asarray(t, dtype=np.float64)
-        if ta.ndim != 1 or len(ta) != n or len(ta) < 1 or not np.all(np.isfinite(ta)):
-            raise DeviceError(f"arm: expected times of shape ({n},), finite, got shape "
-                              f"{ta.shape}", device=ARM)
-        if ta[0] < 0 or np.any(np.diff(ta) <= 0):
-            raise DeviceError("arm: expected times starting >= 0 s and strictly increasing",
-                              device=ARM)
-        return ta
-
     def _start(self, t: FloatArray, q: FloatArray, kind: str) -> Motion:
         c = self._c
         c.emit(ARM, "motion_started", f"arm: {kind} motion of {t[-1]:.2f} s", motion=kind,
@@ -110,35 +84,17 @@ class SimArm:
     def follow_joint_trajectory(self, t: ArrayLike, q: ArrayLike) -> Motion:
         """Track joint positions ``q`` (K, 7) at times ``t`` (K,) [s] from now."""
         self._may_move("follow a joint trajectory")
-        qa = np.asarray(q, dtype=np.float64)
-        if qa.ndim != 2 or qa.shape[1] != 7 or not np.all(np.isfinite(qa)):
-            raise DeviceError(f"arm: expected q of shape (K, 7), finite, got shape {qa.shape}",
-                              device=ARM)
-        ta = self._times(t, len(qa))
         q_now, _ = self._c.robot.joint_states()
-        err = float(np.max(np.abs(qa[0] - q_now)))
-        if err > START_TOLERANCE:
-            raise DeviceError(f"arm: q[0] is {err:.4f} rad from the current configuration "
-                              f"(tolerance {START_TOLERANCE} rad); start the trajectory where "
-                              f"the arm is", device=ARM)
-        self._check_joint_path(ta, qa)
+        ta, qa = check_joint_trajectory(t, q, q_now, self._limits, ARM)
         return self._start(ta, qa, "joint")
 
     def follow_cartesian_trajectory(self, t: ArrayLike, poses: ArrayLike) -> Motion:
         """Track tool-frame poses (K, 7) at times ``t`` (K,); see the module docstring."""
         c = self._c
         self._may_move("follow a Cartesian trajectory")
-        pa = np.asarray(poses, dtype=np.float64)
-        if pa.ndim != 2 or pa.shape[1] != 7 or not np.all(np.isfinite(pa)):
-            raise DeviceError(f"arm: expected poses of shape (K, 7), finite, got shape "
-                              f"{pa.shape}", device=ARM)
-        ta = self._times(t, len(pa))
-        d, a = alignment_error(transform_from_pose7(pa[0]), c.tool2world())
-        if d > CARTESIAN_START_TOLERANCE[0] or a > CARTESIAN_START_TOLERANCE[1]:
-            raise DeviceError(f"arm: the first pose is {1000 * d:.1f} mm / {a:.3f} rad from "
-                              f"the current tool pose (tolerance "
-                              f"{1000 * CARTESIAN_START_TOLERANCE[0]:.0f} mm, "
-                              f"{CARTESIAN_START_TOLERANCE[1]} rad)", device=ARM)
+        flange = c.tool2world()
+        ta, pa = check_cartesian_trajectory(
+            t, poses, lambda pose: alignment_error(transform_from_pose7(pose), flange), ARM)
         knots = self._knots(ta)
         P = np.array([self._interp_pose(ta, pa, tk) for tk in knots])
         T = np.zeros((len(P), 4, 4))
@@ -148,7 +104,7 @@ class SimArm:
         q_now, _ = c.robot.joint_states()
         qk = c.ik_path(T, q_now, c.base2world())
         qk[0] = q_now
-        self._check_joint_path(knots, qk)
+        check_joint_path(knots, qk, self._limits, ARM)
         return self._start(knots, qk, "cartesian")
 
     @staticmethod

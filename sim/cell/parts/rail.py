@@ -13,14 +13,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import pybullet as p
 from numpy.typing import NDArray
 
 from engine.interlocks import RAIL, RAIL_ANCHOR, PassivePart, rail_part
-from sim.bullet_fields import JointState
 from sim.conventions import pose7_from_transform
 
 from .base import BrakedPart, StepInfo, Stop
+from .joint import HeldJoint
 from .latch import Latch
 
 FloatArray = NDArray[np.float64]
@@ -29,8 +28,6 @@ FloatArray = NDArray[np.float64]
 DRAG_POSITION = 1e-3
 #: Distance from a hard rail end at which a push counts as hitting the end stop [m].
 END_STOP = 2e-3
-#: Gain of the brake's position motor (velocity error = kp (x* - x) / h).
-BRAKE_GAIN = 1.0
 
 
 class RailModel(BrakedPart):
@@ -58,14 +55,13 @@ class RailModel(BrakedPart):
                  anchor2world: FloatArray, brake_force: float, friction: float,
                  position: float) -> None:
         super().__init__(RAIL_ANCHOR, RAIL)
-        self._cid = client_id
-        self._body = body
-        self._joint = joint
+        self._joint = HeldJoint(client_id, body, joint, hold_force=brake_force,
+                                friction=friction)
+        #: Holding force of the engaged brakes [N].
+        self.brake_force = brake_force
         self.length = length
         self.anchor2world = anchor2world
         self._anchor_pose = pose7_from_transform(anchor2world)
-        self.brake_force = brake_force
-        self.friction = friction
         #: Where the engaged brakes hold the carriage [m].
         self.hold = position
         #: Carriage position measured after the last physics step [m].
@@ -74,18 +70,15 @@ class RailModel(BrakedPart):
     # ------------------------------------------------------------ the joint
     def position(self) -> float:
         """Carriage position along the rail [m]."""
-        raw = p.getJointState(self._body, self._joint, physicsClientId=self._cid)
-        return float(JointState.of(raw).position)
+        return self._joint.read()
 
     def set_position(self, position: float) -> None:
         """Teleport the carriage (kinematic)."""
-        p.resetJointState(self._body, self._joint, float(position), 0.0,
-                          physicsClientId=self._cid)
+        self._joint.teleport(position)
 
     def measure(self) -> None:
         """Read the carriage position into :attr:`measured`."""
-        self.measured = JointState.of(p.getJointState(self._body, self._joint,
-                                                      physicsClientId=self._cid)).position
+        self.measured = self._joint.read()
 
     # ------------------------------------------------------------ the coupling
     def coupling2world(self) -> FloatArray:
@@ -116,15 +109,7 @@ class RailModel(BrakedPart):
 
     def configure_motor(self) -> None:
         """The brake motor (engaged) or the friction motor (released), module docstring."""
-        if self.engaged:
-            p.setJointMotorControl2(self._body, self._joint, p.POSITION_CONTROL,
-                                    targetPosition=self.hold, targetVelocity=0.0,
-                                    force=self.brake_force, positionGain=BRAKE_GAIN,
-                                    physicsClientId=self._cid)
-        else:
-            p.setJointMotorControl2(self._body, self._joint, p.VELOCITY_CONTROL,
-                                    targetVelocity=0.0, force=self.friction,
-                                    physicsClientId=self._cid)
+        self._joint.configure_motor(self.engaged, self.hold)
 
     def check_after_step(self, step: StepInfo) -> Stop | None:
         """Braked: dragged more than DRAG_POSITION from the held position; released and

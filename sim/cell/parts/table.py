@@ -11,24 +11,21 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import pybullet as p
 from numpy.typing import NDArray
 
 from engine.interlocks import TABLE, TABLE_HANDLE, PassivePart, index_at, nearest_index, table_part
 from engine.ports import TableState
-from sim.bullet_fields import JointState
 
 from ..poses import rot_z
 from ..world import BulletWorld
 from .base import BrakedPart, StepInfo, Stop
+from .joint import HeldJoint
 from .latch import Latch
 
 FloatArray = NDArray[np.float64]
 
 #: Deviation of the plunged top from its held angle that counts as a drag [rad].
 DRAG_ANGLE = 2e-3
-#: Gain of the plungers' position motor.
-PLUNGER_GAIN = 1.0
 
 
 class TableModel(BrakedPart):
@@ -59,16 +56,14 @@ class TableModel(BrakedPart):
                  angle: float) -> None:
         super().__init__(TABLE_HANDLE, TABLE)
         self._world = world
-        self._cid = world.client_id
         self._body = body
-        self._joint = joint
+        self._joint = HeldJoint(world.client_id, body, joint, hold_force=plunger_torque,
+                                friction=friction)
         self._handle_link = handle_link
         self.centre2world = centre2world
         self.handle2top = handle2top
         self.indices = indices
         self.index_tolerance = index_tolerance
-        self.plunger_torque = plunger_torque
-        self.friction = friction
         #: Where the engaged plungers hold the top [rad].
         self.hold = angle
         #: Angle measured after the last physics step [rad].
@@ -77,17 +72,15 @@ class TableModel(BrakedPart):
     # ------------------------------------------------------------ the joint
     def angle(self) -> float:
         """Table angle [rad]."""
-        raw = p.getJointState(self._body, self._joint, physicsClientId=self._cid)
-        return float(JointState.of(raw).position)
+        return self._joint.read()
 
     def set_angle(self, angle: float) -> None:
         """Teleport the table top (kinematic)."""
-        p.resetJointState(self._body, self._joint, float(angle), 0.0, physicsClientId=self._cid)
+        self._joint.teleport(angle)
 
     def measure(self) -> None:
         """Read the angle into :attr:`measured`."""
-        self.measured = JointState.of(p.getJointState(self._body, self._joint,
-                                                      physicsClientId=self._cid)).position
+        self.measured = self._joint.read()
 
     def state(self) -> TableState:
         """The table's port state (the index within ``index_tolerance``)."""
@@ -145,15 +138,7 @@ class TableModel(BrakedPart):
 
     def configure_motor(self) -> None:
         """The plunger motor (engaged) or the friction motor (retracted), module docstring."""
-        if self.engaged:
-            p.setJointMotorControl2(self._body, self._joint, p.POSITION_CONTROL,
-                                    targetPosition=self.hold, targetVelocity=0.0,
-                                    force=self.plunger_torque, positionGain=PLUNGER_GAIN,
-                                    physicsClientId=self._cid)
-        else:
-            p.setJointMotorControl2(self._body, self._joint, p.VELOCITY_CONTROL,
-                                    targetVelocity=0.0, force=self.friction,
-                                    physicsClientId=self._cid)
+        self._joint.configure_motor(self.engaged, self.hold)
 
     def check_after_step(self, step: StepInfo) -> Stop | None:
         """Plunged and turned more than DRAG_ANGLE from the held angle."""

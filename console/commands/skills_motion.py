@@ -16,9 +16,10 @@ import click
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.demonstration import POSE_COLUMNS, Demonstration, joint_columns
+from engine.demonstration import Demonstration
 from engine.errors import BadInput
 from engine.operations import teach
+from engine.operations.rollout import reproduce
 from engine.provenance import Provenance
 from engine.store import Skill, SkillStore
 
@@ -157,41 +158,6 @@ def generalize_command(home: str | None, as_json: bool, family: str, query_flag:
     skill = _store(store, prepared, overwrite)
     emit({"skill": _summary(skill), "query": list(values)}, as_json,
          lambda: note(_stored_message(skill, prepared)))
-
-
-def reproduce(skill: Skill, dt: float) -> tuple[FloatArray, FloatArray, list[str]]:
-    """Roll a stored skill out: ``t`` (K,), ``y`` (K, d) and the CSV column names."""
-    if dt <= 0:
-        raise BadInput(f"--dt must be > 0, got {dt}")
-    kind = skill.kind
-    if kind in ("dmp", "aldmp"):
-        t, y = skill.to_object().rollout(dt)
-        return t, y, list(joint_columns(y.shape[1]))
-    if kind == "cartesian_dmp":
-        t, y = skill.to_object().rollout(dt)
-        return t, y, list(POSE_COLUMNS)
-    if kind == "ptp":
-        return _ptp_rollout(skill.payload, dt)
-    raise BadInput(f"{skill.name} is a {kind}; rollout works on dmp, aldmp, cartesian_dmp and "
-                   "ptp skills" + (" (generalize the family first)" if kind == "family" else ""))
-
-
-def _ptp_rollout(p: dict[str, Any], dt: float) -> tuple[FloatArray, FloatArray, list[str]]:
-    from skills.ptp import minimum_jerk, minimum_jerk_pose, trapezoidal_trajectory
-
-    if "start" not in p:
-        raise BadInput("this ptp skill stores no start; it can only be run from the robot's "
-                       "current position")
-    if p.get("profile", "trapezoidal" if "v_max" in p else "minimum_jerk") == "trapezoidal":
-        traj = trapezoidal_trajectory(p["start"], p["goal"], p["v_max"], p["a_max"], dt)
-        return traj.t, traj.y, list(joint_columns(traj.y.shape[1]))
-    duration = float(p["duration"])
-    n = int(np.ceil(duration / dt - 1e-9))
-    t = np.minimum(np.arange(n + 1) * dt, duration)
-    if p["space"] == "cartesian":
-        return t, minimum_jerk_pose(p["start"], p["goal"], duration, t).pose, list(POSE_COLUMNS)
-    traj = minimum_jerk(p["start"], p["goal"], duration, t)
-    return traj.t, traj.y, list(joint_columns(traj.y.shape[1]))
 
 
 @skills.command("rollout")

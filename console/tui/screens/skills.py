@@ -18,6 +18,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
 from engine.errors import EngineError
+from engine.operations.rollout import reproduce
 from engine.operations.skill_lifecycle import SkillLifecycle
 from engine.store import SkillInfo
 from engine.where_used import SkillInUse
@@ -130,7 +131,6 @@ class SkillsScreen(Screen[None]):
 
     @work(thread=True, exclusive=True, group="skills-plot", exit_on_error=False)
     def plot(self, name: str) -> None:
-        from ...commands.skills_motion import reproduce
 
         store = self.console.ctx.store
         try:

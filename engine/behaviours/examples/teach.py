@@ -26,11 +26,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from skills import ALDMP
 from skills.ptp import minimum_jerk, minimum_jerk_pose
 from skills.quaternions import quaternion_multiply
 
+from ...demonstration import Demonstration
 from ...errors import DeviceError, NotFound
+from ...operations import teach
+from ...operations.teach import FitOptions
 from ...ports import Cell, MotionStatus, wait
 from ...provenance import Provenance
 from ...store import Skill, SkillStore
@@ -41,6 +43,8 @@ FloatArray = NDArray[np.float64]
 SAMPLE_PERIOD = 0.02
 #: Peak joint speed [rad/s] of a demonstrated transfer.
 DEMO_JOINT_SPEED = 0.8
+#: How the scripted demonstrations are fitted (AL-DMP, 20 + 20 kernels).
+EXAMPLE_FIT = FitOptions(n_weights=20, n_speed_weights=20)
 #: Height [m] of approach / retreat poses above a pick or seat pose.
 CLEARANCE = 0.08
 #: Nominal KPI targets (Table 4.4): heat-shield height and screw height [m] above their datum.
@@ -310,11 +314,16 @@ def teach_example_skills(store: SkillStore, cell: Cell, *, overwrite: bool = Fal
             if name in have and not overwrite:
                 continue
             t, q = record_demonstration(cell, start, goal, home)
-            skill = ALDMP.fit(t, q, n_weights=20, n_speed_weights=20)
-            demo = {"columns": list(cell.arm.joint_names), "t": t.tolist(), "y": q.tolist()}
-            put(Skill.from_object(name, skill, provenance=_provenance(cell),
-                                  description="transfer over the via point (scripted "
-                                              "demonstration)"), demo)
+            # taught as an operator teaches (engine.operations.teach): fitted and checked,
+            # then stored over the version found
+            prepared = teach.prepare_demonstration(
+                store, name, "aldmp", Demonstration.of_joints(t, q, source=f"demonstration of "
+                                                                         f"{name}"),
+                provenance=_provenance(cell), options=EXAMPLE_FIT,
+                description="transfer over the via point (scripted demonstration)")
+            existing = prepared.existing
+            teach.commit(store, prepared, None if existing is None else existing.version)
+            written.append(name)
     finally:
         move_joints_to(cell, home)
     return written

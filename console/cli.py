@@ -22,6 +22,7 @@ from .commands.kpi import kpi
 from .commands.layout import example, layout
 from .commands.layout_multi import batch, multistart
 from .commands.layout_search import example_search, search
+from .commands.recover import recover
 from .commands.server import server
 from .commands.sim import init, sim
 from .commands.skills import skills
@@ -69,6 +70,7 @@ cell.add_command(jobs)
 cell.add_command(kpi)
 cell.add_command(worker)
 cell.add_command(server)
+cell.add_command(recover)
 layout.add_command(layout_submit)
 layout.add_command(search)
 layout.add_command(multistart)

@@ -170,13 +170,14 @@ class HexapodRoutes:
     Attributes
     ----------
     start, goal : str
-        The workpiece the plates hold now and the one they are planned for.
+        The workpiece whose layout the plates were at when planned ("" when they were between
+        layouts) and the one they are planned for.
     plan : mapping
         Hexapod name -> ``(t, poses)``: times (K,) [s] and top-plate poses (K, 7) in the world
-        frame, first pose the current one (:data:`engine.programs.HexapodPlan`); empty when
-        ``start == goal``.
+        frame, first pose the measured one (:data:`engine.programs.HexapodPlan`); a plate
+        already at its goal pose has no entry (empty when every plate is there).
     routes : mapping of str to str
-        Name of the route each hexapod takes (empty when ``start == goal``).
+        Name of the route each hexapod of ``plan`` takes.
     margins : mapping of str to float
         Smallest limit margin [m or rad] along each hexapod's planned path.
     base_offset : float
@@ -196,12 +197,14 @@ class HexapodRoutes:
 
 @runtime_checkable
 class HexapodPlanner(Protocol):
-    """A cell that knows its installed fixture layout: which workpiece the hexapods hold and
-    how to reconfigure them for another one (via the neutral pose, 3.23)."""
+    """A cell that knows its installed fixture layout and plans the hexapods' reconfiguration
+    when it is needed: from the **measured** top plates via the neutral pose T0 to a
+    workpiece's layout pose (3.23), verified densely against every leg limit. The stored
+    artefact is the layout, never a path that must start where the plates happen to be."""
 
-    @property
-    def workpiece(self) -> str:
-        """The workpiece the hexapods' top plates are set for."""
+    def layout_poses(self) -> dict[str, dict[str, FloatArray]]:
+        """Each workpiece's top-plate pose of each hexapod (7,), world frame:
+        ``{workpiece: {hexapod: pose}}``."""
         ...
 
     def set_workpiece(self, name: str) -> None:
@@ -209,9 +212,10 @@ class HexapodPlanner(Protocol):
         ...
 
     def plan_hexapods(self, goal: str, solution: Path | None = None) -> HexapodRoutes:
-        """Routes from the current workpiece to ``goal`` in the installed layout, or in the
-        layout solution file ``solution`` when its bases are the installed ones; raises
-        BadInput when that is not so, when ``goal`` is unknown or no route is valid."""
+        """Routes from where the top plates are now to ``goal``'s layout poses in the installed
+        layout, or in the layout solution file ``solution`` when its bases are the installed
+        ones; raises BadInput when that is not so, when ``goal`` is unknown or no route is
+        valid. A plate already at its goal pose is not in the plan."""
         ...
 
     def plan_document(self, start: str, goal: str) -> dict[str, Any]:

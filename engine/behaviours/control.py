@@ -73,9 +73,25 @@ def commands_file(cell: str) -> str:
 
 
 def is_stale(live: Mapping[str, Any], now: float | None = None) -> bool:
-    """Whether a live document's heartbeat is older than its lease."""
+    """Whether a live document's heartbeat is older than its lease, or its process is gone
+    (same host, no such pid: a killed run need not be waited for)."""
     t = time.time() if now is None else now
-    return t - float(live.get("heartbeat", 0.0)) > float(live.get("lease", DEFAULT_LEASE))
+    if t - float(live.get("heartbeat", 0.0)) > float(live.get("lease", DEFAULT_LEASE)):
+        return True
+    return live.get("host") == current_host() and not _alive(live.get("pid"))
+
+
+def _alive(pid: object) -> bool:
+    """Whether process ``pid`` exists (a pid we may not signal exists too)."""
+    if not isinstance(pid, int) or pid <= 0:
+        return True                  # unknown: trust the heartbeat
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def busy_message(live: Mapping[str, Any]) -> str:

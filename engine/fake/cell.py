@@ -12,10 +12,13 @@ stop, records device events (a refusal too), and fails on demand
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
+from ..capabilities import HexapodPlanner, HexapodRoutes
 from ..clock import ManualClock
 from ..errors import BadInput
 from ..events import DeviceEvent, WristInput
@@ -38,6 +41,7 @@ from ..ports import (
 from .arm import FakeArm
 from .config import FakeCellConfig, default_fake_cell_config
 from .inputs import FakeFrames, FakeWrist
+from .layouts import FakeLayouts
 from .passive import FakeHexapod, FakeRail, FakeTable
 from .tools import FakeGripper, FakeScrewdriver, FakeToolChanger
 from .world import FakeWorld
@@ -76,6 +80,32 @@ class FakeCell:
         self.wrist: WristInputs = self._wrist
         self.frames: ComponentFrames = FakeFrames({c.name: c.coupling
                                                    for c in self._w.components()})
+        self._layouts = FakeLayouts({n: h.state().top_pose for n, h in self.hexapods.items()})
+
+    # -- HexapodPlanner (engine.capabilities) ----------------------------------------------
+    @property
+    def workpiece(self) -> str:
+        """The workpiece the plates were last set for."""
+        return self._layouts.workpiece
+
+    def layout_poses(self) -> dict[str, dict[str, NDArray[np.float64]]]:
+        """X07 and X82 top-plate poses of each hexapod (:mod:`engine.fake.layouts`)."""
+        return {w: {n: p.copy() for n, p in poses.items()}
+                for w, poses in self._layouts.layouts.items()}
+
+    def set_workpiece(self, name: str) -> None:
+        """Record that the plates hold ``name``."""
+        self._layouts.set_workpiece(name)
+
+    def plan_hexapods(self, goal: str, solution: Path | None = None) -> HexapodRoutes:
+        """Routes from the measured top plates to ``goal``'s layout."""
+        states = {n: h.state() for n, h in self.hexapods.items()}
+        return self._layouts.plan({n: s.top_pose for n, s in states.items()},
+                                  {n: s.min_margin for n, s in states.items()}, goal, solution)
+
+    def plan_document(self, start: str, goal: str) -> dict[str, Any]:
+        """The plan ``start`` -> ``goal`` between the two layouts as plain JSON."""
+        return self._layouts.document(start, goal)
 
     def press(self, which: WristInput, value: bool | None = None, *, source: str = "script",
               user: str = "") -> None:
@@ -161,9 +191,9 @@ class FakeCell:
         }
 
 
-def _conforms(cell: FakeCell) -> Cell:
-    """Static check (mypy): FakeCell implements the Cell protocol."""
-    return cell
+def _conforms(cell: FakeCell) -> tuple[Cell, HexapodPlanner]:
+    """Static check (mypy): FakeCell implements the Cell protocol and plans its hexapods."""
+    return cell, cell
 
 
 def default_fake_cell(clock: Clock | None = None) -> FakeCell:

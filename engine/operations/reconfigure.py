@@ -56,8 +56,6 @@ from ..workspace import Workspace
 SNAPSHOT_BUDGET_MS = 100.0
 #: Samples of the table handle's path whose reach is checked before a turn.
 HANDLE_SAMPLES = 7
-#: Workpiece pairs whose hexapod plans the example behaviours use (``cell init``).
-EXAMPLE_CHANGES = (("X07", "X82"), ("X82", "X07"))
 
 FloatArray = NDArray[np.float64]
 WallClock = Callable[[], float]
@@ -307,18 +305,6 @@ def cell_status(cell: Cell) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------ setting up
-def example_plans(cell: Cell) -> dict[str, Any] | None:
-    """The hexapod plans X07 <-> X82 of the cell's installed layout for the example
-    behaviours, or None when the cell does not plan or its layout has no such workpieces
-    (:func:`~engine.behaviours.examples.install_examples` then makes synthetic ones)."""
-    if not isinstance(cell, HexapodPlanner):
-        return None
-    try:
-        return {"plans": [cell.plan_document(a, b) for a, b in EXAMPLE_CHANGES]}
-    except BadInput:
-        return None
-
-
 def set_up(workspace: Workspace, store: SkillStore, open_cell: Callable[[], Cell], *,
            save: Callable[[Persistable], object], overwrite: bool = False,
            wall: WallClock = time.perf_counter) -> dict[str, Any]:
@@ -335,8 +321,7 @@ def set_up(workspace: Workspace, store: SkillStore, open_cell: Callable[[], Cell
     cell = open_cell()
     try:
         build_ms = 1000.0 * (wall() - t0)
-        examples = install_examples(workspace, store, cell, plans=example_plans(cell),
-                                    overwrite=overwrite)
+        examples = install_examples(workspace, store, cell, overwrite=overwrite)
         st = cell.status()
         if isinstance(cell, Persistable):
             save(cell)

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 from .moves import approach, latch, move_linear, withdraw
 from .passive import HexapodPlan, move_rail, reconfigure_hexapods, turn_table
+from .recovery import Finding, recover, survey
 from .report import CheckRecord, ProgramReport, ProgramRun, StepRecord
 from .tools import calibrate_component, pick_tool, place_tool, slot_of
 
-__all__ = ["CheckRecord", "HexapodPlan", "ProgramReport", "ProgramRun", "StepRecord",
-           "approach", "calibrate_component", "latch", "move_linear", "move_rail", "pick_tool",
-           "place_tool", "reconfigure_hexapods", "slot_of", "turn_table", "withdraw"]
+__all__ = ["CheckRecord", "Finding", "HexapodPlan", "ProgramReport", "ProgramRun",
+           "StepRecord", "approach", "calibrate_component", "latch", "move_linear", "move_rail",
+           "pick_tool", "place_tool", "reconfigure_hexapods", "recover", "slot_of", "survey",
+           "turn_table", "withdraw"]

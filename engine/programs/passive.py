@@ -195,8 +195,9 @@ def _checked_plan(cell: Cell, plan: HexapodPlan, start_tolerance: tuple[float, f
         d, a = pose_distance(p[0], top)
         if d > start_tolerance[0] or a > start_tolerance[1]:
             raise BadInput(f"reconfigure_hexapods: the plan for {name} starts {d * 1e3:.1f} mm / "
-                           f"{np.degrees(a):.2f} deg from its top plate; recompute the plan from "
-                           f"the current layout")
+                           f"{np.degrees(a):.2f} deg from its top plate; let the cell plan from "
+                           f"where the plates are (`cell sim hexapods --to WORKPIECE`, or a "
+                           f"reconfigure_hexapods state with `to`), or run `cell recover`")
         out[name] = (t - t[0], p)
     return out
 

@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..capabilities import FloatArray, HexapodRoutes
 from ..errors import DeviceError
 from ..events import DeviceEvent
 from ..ports import Component, FaultKind
@@ -42,11 +43,18 @@ from .push import TOPICS, Subscription, Update
 from .wire import WIRE_VERSION
 
 if TYPE_CHECKING:
-    from ..capabilities import CellReader, Closeable, FaultInjector, Persistable, Renderer
+    from ..capabilities import (
+        CellReader,
+        Closeable,
+        FaultInjector,
+        HexapodPlanner,
+        Persistable,
+        Renderer,
+    )
     from ..ports import Cell
 
-__all__ = ["MIXINS", "RemoteCell", "RemoteFaultInjector", "RemotePersistable",
-           "RemoteRenderer", "ServerGone"]
+__all__ = ["MIXINS", "RemoteCell", "RemoteFaultInjector", "RemoteHexapodPlanner",
+           "RemotePersistable", "RemoteRenderer", "ServerGone"]
 
 
 class _OnTheCell:
@@ -84,10 +92,30 @@ class RemotePersistable(_OnTheCell):
         self._root("restore", state)
 
 
+class RemoteHexapodPlanner(_OnTheCell):
+    """:class:`~engine.capabilities.HexapodPlanner` of a served cell that plans its hexapods
+    (the server plans from its plates; the routes come back as arrays)."""
+
+    def layout_poses(self) -> dict[str, dict[str, FloatArray]]:
+        return dict(self._root("layout_poses"))
+
+    def set_workpiece(self, name: str) -> None:
+        self._root("set_workpiece", name)
+
+    def plan_hexapods(self, goal: str, solution: Path | None = None) -> HexapodRoutes:
+        routes = self._root("plan_hexapods", goal, solution)
+        assert isinstance(routes, HexapodRoutes)
+        return routes
+
+    def plan_document(self, start: str, goal: str) -> dict[str, Any]:
+        return dict(self._root("plan_document", start, goal))
+
+
 #: The client's mixin of each capability the wire carries (by the Protocol's name).
 MIXINS: dict[str, type[_OnTheCell]] = {"FaultInjector": RemoteFaultInjector,
                                        "Renderer": RemoteRenderer,
-                                       "Persistable": RemotePersistable}
+                                       "Persistable": RemotePersistable,
+                                       "HexapodPlanner": RemoteHexapodPlanner}
 
 
 class RemoteCell(_OnTheCell):
@@ -280,6 +308,7 @@ def _with_capabilities(base: type[RemoteCell], capabilities: tuple[str, ...]
 
 if TYPE_CHECKING:   # mypy proves the client implements the ports and the capabilities
     def _conforms(remote: RemoteCell, faults: RemoteFaultInjector, renderer: RemoteRenderer,
-                  persistable: RemotePersistable
-                  ) -> tuple[Cell, CellReader, Closeable, FaultInjector, Renderer, Persistable]:
-        return remote, remote, remote, faults, renderer, persistable
+                  persistable: RemotePersistable, planner: RemoteHexapodPlanner
+                  ) -> tuple[Cell, CellReader, Closeable, FaultInjector, Renderer, Persistable,
+                             HexapodPlanner]:
+        return remote, remote, remote, faults, renderer, persistable, planner

@@ -31,7 +31,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, get_args, get_origin, get_type_hints
 
-from ..capabilities import CellReader, FaultInjector, Persistable, Renderer
+from ..capabilities import CellReader, FaultInjector, HexapodPlanner, Persistable, Renderer
 from ..ports import Cell, Clock, Motion
 from ..reading import CellReading, read_devices
 from .errors import NotOffered
@@ -42,7 +42,7 @@ ROOT = ""
 #: their Protocol's name; the client has one typed mixin for each). ``Closeable`` is not
 #: carried — closing the served cell is the server's business — and ``CellReader`` is offered
 #: by every server.
-CARRIED: tuple[type, ...] = (FaultInjector, Renderer, Persistable)
+CARRIED: tuple[type, ...] = (FaultInjector, Renderer, Persistable, HexapodPlanner)
 #: Capabilities the wire does not carry, by name, with the reason.
 NOT_CARRIED: Mapping[str, str] = {
     "Closeable": "closing the served cell is the server's business; a client closes its own "
@@ -52,7 +52,6 @@ NOT_CARRIED: Mapping[str, str] = {
                       "refused while a server runs",
     "ReadyPose": "as MotionRecorder",
     "ReachChecker": "as MotionRecorder",
-    "HexapodPlanner": "as MotionRecorder",
     "FreeRunningClock": "a clock's capability, not a cell's: the client's clock has its own "
                         "`realtime`",
 }

@@ -167,11 +167,14 @@ class SimCell:
             "arm": {"q": arm.q.tolist(), "tool_pose": arm.tool_pose.tolist(),
                     "tau": arm.tau.tolist(), "moving": arm.moving,
                     "gravity_compensation": arm.gravity_compensation,
-                    "protective_stop": arm.protective_stop},
+                    "protective_stop": arm.protective_stop,
+                    "ready_q": self.ready_configuration.tolist()},
             "tool_changer": {"locked": tc.locked, "air": tc.air, "attached": tc.attached},
             "rail": {"position": rail.position, "brakes_engaged": rail.brakes_engaged,
                      "range": [RAIL_END_CLEARANCE, c.parts.rail.length - RAIL_END_CLEARANCE],
-                     "axis": c.scene.rail2world[:3, 0].tolist()},
+                     "axis": c.scene.rail2world[:3, 0].tolist(),
+                     "stations": [float(x) for x in (c.cfg.section("rail").get("stations")
+                                                     or [c.cfg.section("rail")["position"]])]},
             "table": {"angle": table.angle, "index": table.index,
                       "plungers_engaged": table.plungers_engaged,
                       "index_angles": list(c.parts.table.indices),
@@ -241,11 +244,16 @@ class SimCell:
         """Record that the plates hold ``name`` now and put its housing on them."""
         self._core.housings.set_workpiece(name)
 
+    def layout_poses(self) -> dict[str, dict[str, NDArray[np.float64]]]:
+        """Each workpiece's top-plate pose of each hexapod, world frame
+        (:func:`sim.cell.planning.layout_poses`)."""
+        return planning.layout_poses(self._core.scene)
+
     def plan_hexapods(self, goal: str, solution: Path | None = None) -> HexapodRoutes:
-        """Routes of every top plate from the current workpiece to ``goal`` (3.23), see
+        """Routes of every top plate from where it is now to ``goal`` (3.23), see
         :func:`sim.cell.planning.plan_hexapods`."""
-        return planning.plan_hexapods(self._core.scene, self._core.housings.workpiece, goal,
-                                      solution)
+        measured = {n: h.state().top_pose for n, h in self.hexapods.items()}
+        return planning.plan_hexapods(self._core.scene, measured, goal, solution)
 
     def plan_document(self, start: str, goal: str) -> dict[str, Any]:
         """The installed layout's plan ``start`` -> ``goal`` as plain JSON, see

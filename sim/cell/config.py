@@ -64,6 +64,7 @@ DEFAULTS: dict[str, Any] = {
         "origin": [0.0, 0.0, 0.75, 0.0, 0.0, 0.0],   # carriage top at position 0; x = rail axis
         "length": 1.0,                             # m, positions [0, length]
         "position": 0.55,
+        "stations": None,                          # m, where the carriage rests; None: position
         "carriage_mass": 15.0,                     # kg (assumed)
         "friction": 30.0,                          # N, released carriage (assumed)
         "brake_force": 4000.0,                     # N, holding force of the brakes (assumed)
@@ -277,6 +278,12 @@ def parse_config(d: Any, base_dir: Path | None = None) -> CellConfig:
     pos = number(rail["position"], "rail.position")
     if not 0.0 <= pos <= length:
         raise _fail("rail.position", f"expected within [0, {length}] m, got {pos}")
+    stations = rail.get("stations") or [pos]
+    if not isinstance(stations, list) or not stations:
+        raise _fail("rail.stations", f"expected a list of positions [m], got {stations!r}")
+    for i, x in enumerate(stations):
+        if not 0.0 <= number(x, f"rail.stations[{i}]") <= length:
+            raise _fail(f"rail.stations[{i}]", f"expected within [0, {length}] m, got {x}")
     for k in ("carriage_mass", "friction", "brake_force"):
         number(rail[k], f"rail.{k}", 0.0)
     table = raw["table"]

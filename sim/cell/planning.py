@@ -1,15 +1,17 @@
 """Hexapod reconfiguration plans of the simulated cell's installed fixture layout (3.23).
 
-The installed layout is the scene's (``hexapods.solution`` of ``cell.yaml``): its problem, its
-solution and where it sits in the world (``layout2world``). A plan goes from the workpiece the
-top plates hold now to another one of the layout, via the neutral pose T0
-(:func:`sim.layout.paths.plan_reconfiguration`), and is given in the world frame, ready for
+The installed layout is the scene's (``hexapods.solution`` of ``cell.yaml``, or the accepted
+layout): its problem, its solution and where it sits in the world (``layout2world``). A plan is
+computed when it is needed, from the **measured** top plates (wherever an interruption left
+them) via the neutral pose T0 to a workpiece's layout pose
+(:func:`sim.layout.paths.plan_from_top_plates`), and is given in the world frame, ready for
 :func:`engine.programs.reconfigure_hexapods`. Another solution file may be planned with, as
 long as its bases are the installed ones (within :data:`BASE_TOLERANCE`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +21,7 @@ from numpy.typing import NDArray
 from engine.capabilities import HexapodRoutes
 from engine.errors import BadInput
 from sim.conventions import pose7_from_transform, transform_from_pose7
-from sim.layout.paths import ReconfigurationPlan, plan_reconfiguration
+from sim.layout.paths import ReconfigurationPlan, plan_from_top_plates, plan_reconfiguration
 from sim.layout.solution import LayoutSolution, load_solution
 
 from .scene import Scene
@@ -28,6 +30,9 @@ FloatArray = NDArray[np.float64]
 
 #: How far the bases of a given solution may be from the installed ones [m].
 BASE_TOLERANCE = 1e-3
+#: Position [m] and angle [rad] within which a top plate counts as at a layout pose (tighter
+#: than the reconfiguration's own final-error check, 2 mm / 0.01 rad).
+AT_POSE = (1e-3, 0.005)
 
 
 def _plan(scene: Scene, solution: LayoutSolution, start: str, goal: str
@@ -51,19 +56,56 @@ def base_offset(scene: Scene, solution: LayoutSolution) -> float:
                                - np.asarray(scene.solution.bases)[:, :3])))
 
 
-def plan_hexapods(scene: Scene, current: str, goal: str,
+def layout_poses(scene: Scene) -> dict[str, dict[str, FloatArray]]:
+    """Every workpiece's top-plate pose of every hexapod in the world frame (7,), from the
+    installed layout (3.9): ``{workpiece: {hexapod: pose}}``."""
+    names = scene.solution.workpiece_names
+    return {w: {hb.name: pose7_from_transform(hb.base2world @ scene.tops[j, i])
+                for i, hb in enumerate(scene.hexapods)}
+            for j, w in enumerate(names)}
+
+
+def _layout_at(scene: Scene, measured: Mapping[str, FloatArray]) -> str:
+    """The workpiece whose layout every plate is at (within :data:`AT_POSE`), else ""."""
+    for w, poses in layout_poses(scene).items():
+        if all(_near(measured[n], p) for n, p in poses.items()):
+            return w
+    return ""
+
+
+def _near(a: FloatArray, b: FloatArray) -> bool:
+    Ta, Tb = transform_from_pose7(a), transform_from_pose7(b)
+    d = float(np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]))
+    cos = (float(np.trace(Ta[:3, :3].T @ Tb[:3, :3])) - 1.0) / 2.0
+    return d <= AT_POSE[0] and float(np.arccos(np.clip(cos, -1.0, 1.0))) <= AT_POSE[1]
+
+
+def plan_hexapods(scene: Scene, measured: Mapping[str, FloatArray], goal: str,
                   solution_path: Path | None = None) -> HexapodRoutes:
-    """Top-plate trajectories (world frame) from workpiece ``current`` to ``goal`` (3.23).
+    """Top-plate trajectories (world frame) from the **measured** plates to ``goal`` (3.23).
+
+    Each route starts where its plate is now (``measured``, e.g. between two layouts after a
+    preempt), goes through the neutral pose T0 (3.14) to the goal workpiece's layout pose and
+    is verified densely (:func:`sim.layout.paths.plan_from_top_plates`). A plate already at its
+    goal pose (within :data:`AT_POSE`) is left where it is.
 
     Parameters
     ----------
     scene : Scene
         The installed layout.
-    current, goal : str
-        The workpiece the plates hold now and the one to plan for.
+    measured : mapping of str to ndarray
+        Each hexapod's top-plate pose now (7,), world frame.
+    goal : str
+        The workpiece to plan for.
     solution_path : Path, optional
         A layout solution file to plan with instead of the installed one; its hexapods and
         bases must be the installed ones.
+
+    Returns
+    -------
+    HexapodRoutes
+        ``start`` is the workpiece whose layout the plates were at, or "" when they were
+        between layouts.
 
     Raises
     ------
@@ -78,28 +120,40 @@ def plan_hexapods(scene: Scene, current: str, goal: str,
     offset = base_offset(scene, solution)
     if offset > BASE_TOLERANCE:
         raise BadInput(f"{solution_path}: its hexapod bases are up to {offset * 1000:.1f} mm "
-                       f"from the installed ones; install the hexapods of this layout first "
-                       f"(`cell layout accept JOB` for a job's layout, then restart the cell "
-                       f"server: `cell server stop`)")
+                       f"from the installed ones; accept this layout first (`cell layout "
+                       f"accept JOB` for a job's layout) and plan with the installed one")
     if goal not in solution.workpiece_names:
-        raise BadInput(f"workpiece {goal!r} is not in the solution; it has "
+        raise BadInput(f"workpiece {goal!r} is not in the layout; it has "
                        f"{solution.workpiece_names}")
-    if current == goal:
-        return HexapodRoutes(current, goal, {}, {}, {}, offset, BASE_TOLERANCE)
-    rp = _plan(scene, solution, current, goal)
+    start = _layout_at(scene, measured)
+    j = solution.workpiece_names.index(goal)
+    goals = {hb.name: pose7_from_transform(hb.base2world @ scene.tops[j, i])
+             for i, hb in enumerate(scene.hexapods)}
+    if all(_near(measured[n], p) for n, p in goals.items()):
+        return HexapodRoutes(start, goal, {}, {}, {}, offset, BASE_TOLERANCE)
+    now = [np.linalg.inv(hb.base2world) @ transform_from_pose7(measured[hb.name])
+           for hb in scene.hexapods]
+    try:
+        rp = plan_from_top_plates(scene.problem, solution, now, goal,
+                                  from_name=start or "measured")
+    except ValueError as exc:
+        raise BadInput(f"no reconfiguration to {goal}: {exc}") from None
     if rp.status != "ok":
-        raise BadInput(f"no valid reconfiguration path {current} -> {goal}: {rp.reason}")
+        raise BadInput(f"no valid reconfiguration path to {goal} from where the top plates "
+                       f"are: {rp.reason}")
     plan: dict[str, tuple[FloatArray, FloatArray]] = {}
     routes: dict[str, str] = {}
     margins: dict[str, float] = {}
     for hp in rp.hexapods:
+        if _near(measured[hp.hexapod], goals[hp.hexapod]):
+            continue
         if hp.chosen is None:
             raise BadInput(f"{hp.hexapod}: no valid reconfiguration route")
         plan[hp.hexapod] = (np.asarray(hp.chosen.times, dtype=np.float64),
                             _world(scene, hp.poses_world()))
         routes[hp.hexapod] = hp.chosen.name
         margins[hp.hexapod] = min(hp.chosen.margins.values())
-    return HexapodRoutes(current, goal, plan, routes, margins, offset, BASE_TOLERANCE)
+    return HexapodRoutes(start, goal, plan, routes, margins, offset, BASE_TOLERANCE)
 
 
 def plan_document(scene: Scene, start: str, goal: str) -> dict[str, Any]:

@@ -339,6 +339,75 @@ def _index(names: Sequence[str], name: str, what: str) -> int:
     return list(names).index(name)
 
 
+def _check_timing(duration_per_segment: float, samples_per_segment: int) -> float:
+    duration = float(duration_per_segment)
+    if not np.isfinite(duration) or duration <= 0.0:
+        raise ValueError(f"Expected duration_per_segment > 0 s, got {duration_per_segment!r}")
+    if isinstance(samples_per_segment, bool) or not isinstance(samples_per_segment, int) \
+            or samples_per_segment < MIN_SAMPLES_PER_SEGMENT:
+        raise ValueError(f"Expected samples_per_segment to be an integer >= "
+                         f"{MIN_SAMPLES_PER_SEGMENT}, got {samples_per_segment!r}")
+    return duration
+
+
+def plan_from_top_plates(problem: Any, solution: Any, top2base_now: Sequence[FloatArray],
+                         to_workpiece: str, *, from_name: str = "measured",
+                         duration_per_segment: float = 2.0,
+                         samples_per_segment: int = MIN_SAMPLES_PER_SEGMENT
+                         ) -> ReconfigurationPlan:
+    """Top-plate trajectories from where the plates are now to workpiece B's layout (3.23).
+
+    The start of each hexapod's route is its **measured** top plate, not a layout pose: a
+    plate left between two layouts (a preempt during a carry) is planned from where it is,
+    through the neutral pose T0 (3.14), to T_iB, and the route is checked densely like any
+    other (3.7, 3.17).
+
+    Parameters
+    ----------
+    problem : LayoutProblem
+        Geometry and limits of every hexapod.
+    solution : LayoutSolution
+        The installed layout (bases, workpiece poses, theta); T_iB from (3.9).
+    top2base_now : sequence of ndarray, shape (4, 4)
+        Each hexapod's top plate now, in its base frame, in problem order.
+    to_workpiece : str
+        Name of B.
+    from_name : str, optional
+        What the plan's ``from_workpiece`` says (a workpiece name, or ``"measured"``).
+    duration_per_segment, samples_per_segment
+        As :func:`plan_reconfiguration`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown workpiece, a wrong number of plates, a non-positive duration or too
+        few samples.
+    """
+    names = [w.name for w in problem.workpieces]
+    b = _index(names, to_workpiece, "to_workpiece")
+    duration = _check_timing(duration_per_segment, samples_per_segment)
+    starts = [np.asarray(T, dtype=np.float64) for T in top2base_now]
+    if len(starts) != problem.n_hexapods or any(T.shape != (4, 4) for T in starts):
+        raise ValueError(f"Expected {problem.n_hexapods} top-plate transforms (4, 4), got "
+                         f"{[T.shape for T in starts]}")
+    bases = np.asarray(solution.bases)
+    T = top_plates(problem, bases, np.asarray(solution.workpieces), np.asarray(solution.theta))
+    paths = []
+    reasons = []
+    for i, h in enumerate(problem.hexapods):
+        hp = plan_hexapod(h.name, h.geometry, transform_from_pose(bases[i]), starts[i], T[b, i],
+                          neutral_top2base(h.geometry), duration_per_segment=duration,
+                          samples_per_segment=samples_per_segment)
+        paths.append(hp)
+        if not hp.valid:
+            reasons.append(f"{h.name}: no route stays inside the limits ({len(hp.tried)} "
+                           f"tried); via T0: {hp.via_neutral.violation}")
+    status = "ok" if not reasons else "refused"
+    return ReconfigurationPlan(from_name, to_workpiece, status,
+                               "; ".join(reasons) if reasons else None, paths, duration,
+                               samples_per_segment, [h.geometry for h in problem.hexapods])
+
+
 def plan_reconfiguration(problem: Any, solution: Any, from_workpiece: str, to_workpiece: str,
                          *, duration_per_segment: float = 2.0,
                          samples_per_segment: int = MIN_SAMPLES_PER_SEGMENT
@@ -372,27 +441,10 @@ def plan_reconfiguration(problem: Any, solution: Any, from_workpiece: str, to_wo
     """
     names = [w.name for w in problem.workpieces]
     a = _index(names, from_workpiece, "from_workpiece")
-    b = _index(names, to_workpiece, "to_workpiece")
-    duration = float(duration_per_segment)
-    if not np.isfinite(duration) or duration <= 0.0:
-        raise ValueError(f"Expected duration_per_segment > 0 s, got {duration_per_segment!r}")
-    if isinstance(samples_per_segment, bool) or not isinstance(samples_per_segment, int) \
-            or samples_per_segment < MIN_SAMPLES_PER_SEGMENT:
-        raise ValueError(f"Expected samples_per_segment to be an integer >= "
-                         f"{MIN_SAMPLES_PER_SEGMENT}, got {samples_per_segment!r}")
-    bases = np.asarray(solution.bases)
-    T = top_plates(problem, bases, np.asarray(solution.workpieces), np.asarray(solution.theta))
-    paths = []
-    reasons = []
-    for i, h in enumerate(problem.hexapods):
-        hp = plan_hexapod(h.name, h.geometry, transform_from_pose(bases[i]), T[a, i], T[b, i],
-                          neutral_top2base(h.geometry), duration_per_segment=duration,
-                          samples_per_segment=samples_per_segment)
-        paths.append(hp)
-        if not hp.valid:
-            reasons.append(f"{h.name}: no route stays inside the limits ({len(hp.tried)} "
-                           f"tried); via T0: {hp.via_neutral.violation}")
-    status = "ok" if not reasons else "refused"
-    return ReconfigurationPlan(from_workpiece, to_workpiece, status,
-                               "; ".join(reasons) if reasons else None, paths, duration,
-                               samples_per_segment, [h.geometry for h in problem.hexapods])
+    _index(names, to_workpiece, "to_workpiece")
+    T = top_plates(problem, np.asarray(solution.bases), np.asarray(solution.workpieces),
+                   np.asarray(solution.theta))
+    return plan_from_top_plates(problem, solution, list(T[a]), to_workpiece,
+                                from_name=from_workpiece,
+                                duration_per_segment=duration_per_segment,
+                                samples_per_segment=samples_per_segment)

@@ -68,11 +68,8 @@ def test_turn_table_without_a_reach_checker_runs_the_program() -> None:
 
 def test_capabilities_a_command_needs_are_refused_by_name(tmp_path: Path) -> None:
     cell = default_fake_cell()
-    with pytest.raises(BadInput, match="plans its hexapods, got FakeCell"):
-        reconfigure.reconfigure_hexapods(cell, "X82")
     with pytest.raises(BadInput, match="can draw itself, got FakeCell"):
         reconfigure.render(cell, tmp_path / "cell.png", 32, 24)
-    assert reconfigure.example_plans(cell) is None
 
 
 def test_torque_check_names_the_joint_nearest_its_limit() -> None:

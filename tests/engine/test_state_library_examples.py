@@ -11,10 +11,8 @@ from click.testing import CliRunner
 
 from engine.behaviours.examples import (
     EXAMPLES,
-    PLANS_FILE,
     example_text,
     install_examples,
-    synthetic_plans,
 )
 from engine.behaviours.executor import Executor, RunOptions
 from engine.behaviours.format import load_tree
@@ -143,9 +141,7 @@ def test_second_install_keeps_edits_and_retaught_skills(tmp_path: Path) -> None:
     assert path.read_text().endswith("# edited\n")
     again = install_examples(tmp_path, store, cell)
     assert again == {"behaviours": [], "skills": []}
-    plans = json.loads((tmp_path / "behaviours" / PLANS_FILE).read_text())
-    assert [p["to"] for p in plans["plans"]] == ["X82", "X07"]
-    assert plans == synthetic_plans(cell)
+    assert not list((tmp_path / "behaviours").glob("*.json"))     # no stored hexapod paths
 
 
 def test_headlight_x07_runs_to_finished_in_the_simulation(tmp_path: Path) -> None:

@@ -196,7 +196,8 @@ def test_reconfigure_from_a_stale_layout_fails(tmp_path: Path) -> None:
     for row in plan["hexapods"][0]["poses_world"]:
         row[0] += 0.05                                        # not where H1 is
     assert drive(ReconfigureHexapods("r", {"plan": plan}), ctx) == "failed"
-    assert "recompute the plan" in journal_of(ctx).of("state_failed")[0]["error"]
+    assert "`cell recover`" in journal_of(ctx).of("state_failed")[0]["error"]
+    assert "`cell sim hexapods --to WORKPIECE`" in journal_of(ctx).of("state_failed")[0]["error"]
 
 
 def test_reconfigure_to_a_layout_picks_the_plan_from_the_current_poses(tmp_path: Path) -> None:
@@ -224,5 +225,29 @@ def test_reconfigure_to_a_layout_picks_the_plan_from_the_current_poses(tmp_path:
     for row in lost["hexapods"][0]["poses_world"]:
         row[1] += 0.05
     lost["to"] = "X82"
-    assert drive(ReconfigureHexapods("r", {"plan": lost, "to": "X82"}), ctx) == "failed"
-    assert "not where any plan" in journal_of(ctx).of("state_failed")[-1]["error"]
+    # No plan of the file starts where the plates are: the cell plans from them itself.
+    assert drive(ReconfigureHexapods("r", {"plan": lost, "to": "X82"}), ctx) == "done"
+    x82 = ctx.cell.layout_poses()["X82"]
+    for name, pose in x82.items():
+        np.testing.assert_allclose(ctx.cell.hexapods[name].state().top_pose[:3], pose[:3],
+                                   atol=1e-3)
+
+
+def test_reconfigure_plans_from_plates_left_between_layouts(tmp_path: Path) -> None:
+    """A carry interrupted half-way leaves a plate between layouts; the next reconfiguration
+    plans from where it is (3.23) and ends in the layout, whichever workpiece it goes to."""
+    ctx = make_context(tmp_path)
+    state = ReconfigureHexapods("r", {"to": "X82"})
+    assert run_ticks(state, ctx, 900) is None            # part of the way (~9 s of ~30 s)
+    state.preempt(ctx)
+    state.on_exit(ctx)
+    assert all(h.state().brakes_engaged for h in ctx.cell.hexapods.values())
+    assert not any(all(np.allclose(ctx.cell.hexapods[n].state().top_pose[:3], p[:3], atol=1e-3)
+                       for n, p in poses.items())
+                   for poses in ctx.cell.layout_poses().values())          # between layouts
+    for goal in ("X07", "X82"):
+        assert drive(ReconfigureHexapods("r", {"to": goal}), ctx) == "done"
+        for name, pose in ctx.cell.layout_poses()[goal].items():
+            np.testing.assert_allclose(ctx.cell.hexapods[name].state().top_pose[:3], pose[:3],
+                                       atol=1e-3)
+        assert ctx.userdata["layout"] == goal

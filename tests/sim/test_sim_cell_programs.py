@@ -22,7 +22,6 @@ from engine.capabilities import (
     Renderer,
 )
 from engine.errors import BadInput
-from engine.operations import reconfigure
 from engine.programs import move_rail, reconfigure_hexapods, turn_table
 from sim.cell import make_sim_cell
 from sim.cell.planning import BASE_TOLERANCE
@@ -117,7 +116,6 @@ def test_the_planner_plans_the_installed_layout_and_refuses_with_the_reason(
             c.plan_hexapods("X82", moved)
         doc = c.plan_document("X07", "X82")
         assert doc["status"] == "ok" and all("poses_world" in h for h in doc["hexapods"])
-        assert reconfigure.example_plans(c) is not None
         with pytest.raises(BadInput, match="no reconfiguration X07 -> X99"):
             c.plan_document("X07", "X99")
         with pytest.raises(BadInput, match="expected one of \\['X07', 'X82'\\], got 'X99'"):

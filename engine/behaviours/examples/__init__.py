@@ -15,35 +15,28 @@ file                   what it does
 =====================  ==================================================================
 
 X07 and X82 differ only in the hexapod layout (the first state) and the parts: switching
-between them is a hexapod reconfiguration (thesis 4.1.2). :func:`install_examples` copies the
-files into ``<workspace>/behaviours/`` as they are, writes the hexapod plans next to them
-(``headlight_plans.json``; the headlight files' ``plans`` parameter defaults to that relative
-name, taken from the behaviour file's folder by
-:func:`~engine.behaviours.values.resolve_file_param`, so the workspace may be moved or copied)
-and teaches the skills they use into the store from scripted demonstrations on the given cell
+between them is a hexapod reconfiguration (thesis 4.1.2), planned by the cell when the state
+starts, from the measured top plates to the workpiece's layout of the installed (accepted)
+layout — no stored path, so a layout change or an interrupted carry needs no re-planning.
+:func:`install_examples` copies the files into ``<workspace>/behaviours/`` as they are and
+teaches the skills they use into the store from scripted demonstrations on the given cell
 (:func:`teach_example_skills`).
 """
 
 from __future__ import annotations
 
-import json
-from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Any
 
 from ...ports import Cell
 from ...store import SkillStore
 from ...workspace import Workspace
-from ..library.reconfiguration import check_plans
 from .plans import synthetic_plans
 from .teach import ExampleGeometry, example_poses, teach_example_skills
 
 #: Example behaviours, in the order ``cell init`` lists them.
 EXAMPLES: tuple[str, ...] = ("headlight_x07", "headlight_x82", "reposition_rail",
                              "screw_round_part", "screw_side")
-#: File (in the behaviours folder) holding the hexapod plans X07 <-> X82.
-PLANS_FILE = "headlight_plans.json"
 
 
 def example_text(name: str) -> str:
@@ -54,9 +47,8 @@ def example_text(name: str) -> str:
 
 
 def install_examples(workspace: Workspace | str | Path, store: SkillStore, cell: Cell, *,
-                     plans: Mapping[str, Any] | None = None, overwrite: bool = False,
-                     teach: bool = True) -> dict[str, list[str]]:
-    """Write the example behaviours and plans into the workspace and teach their skills.
+                     overwrite: bool = False, teach: bool = True) -> dict[str, list[str]]:
+    """Write the example behaviours into the workspace and teach their skills.
 
     Parameters
     ----------
@@ -67,12 +59,8 @@ def install_examples(workspace: Workspace | str | Path, store: SkillStore, cell:
     cell : Cell
         The cell to teach on (the simulation for ``cell init``; the fake cell in tests). Its
         hexapods must be in the X07 layout, the arm free, at its start configuration.
-    plans : mapping, optional
-        ``{"plans": [X07 -> X82, X82 -> X07]}`` in the layout module's format
-        (``ReconfigurationPlan.to_dict()``, ``cell layout plan --json``) for this cell's
-        hexapods; when None, :func:`~engine.behaviours.examples.plans.synthetic_plans`.
     overwrite : bool
-        Replace behaviour files, plans and skills that already exist (default: keep them,
+        Replace behaviour files and skills that already exist (default: keep them,
         so an operator's edits and re-taught skills survive a second ``cell init``).
     teach : bool
         Teach the skills (False: files only).
@@ -86,20 +74,14 @@ def install_examples(workspace: Workspace | str | Path, store: SkillStore, cell:
     folder = root / "behaviours"
     folder.mkdir(parents=True, exist_ok=True)
     written: list[str] = []
-    plan_path = folder / PLANS_FILE
     for name in EXAMPLES:
         path = folder / f"{name}.yaml"
         if overwrite or not path.exists():
             path.write_text(example_text(name), encoding="utf-8")
             written.append(str(path))
-    if overwrite or not plan_path.exists():
-        doc = dict(plans) if plans is not None else synthetic_plans(cell)
-        check_plans(doc, "the example plans")
-        plan_path.write_text(json.dumps(doc), encoding="utf-8")
-        written.append(str(plan_path))
     taught = teach_example_skills(store, cell, overwrite=overwrite) if teach else []
     return {"behaviours": written, "skills": taught}
 
 
-__all__ = ["EXAMPLES", "PLANS_FILE", "ExampleGeometry", "example_poses", "example_text",
+__all__ = ["EXAMPLES", "ExampleGeometry", "example_poses", "example_text",
            "install_examples", "synthetic_plans", "teach_example_skills"]

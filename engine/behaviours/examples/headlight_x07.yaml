@@ -1,6 +1,7 @@
 # Headlight X07 (thesis 4.1.3, Fig. 4.2b): insert the LWR drive, the heat shield and the bulb
 # holder, then fasten the screw. Switching from X82 needs only the hexapod reconfiguration in
-# the first state (the plan is chosen from where the hexapods are). KPIs as in Table 4.3:
+# the first state (the cell plans the
+# path from wherever the top plates are, 3.23). KPIs as in Table 4.3:
 # heat-shield height and screw height [mm] against LSL/USL (Table 4.4), LWR drive and bulb
 # holder OK/NOK. `cell run headlight_x07 --autonomy full`; `cell kpi report` after repeats.
 # The OK/NOK parts are judged by a person in the thesis (visual inspection); here a part is
@@ -8,13 +9,11 @@
 # Heights are the flange height above the taught housing datum at the end of the insertion.
 behaviour: headlight_x07
 description: Assemble headlight housing X07 (LWR drive, heat shield, bulb holder, screw).
-parameters:
-  plans: {type: file, default: headlight_plans.json, doc: "hexapod plans X07 <-> X82"}
 outcomes: [finished, failed]
 states:
   fixture:
     type: reconfigure_hexapods
-    args: {plan_file: $param.plans, to: X07}
+    args: {to: X07}
     autonomy: {done: high}
     transitions: {done: home, failed: failed}
   home:

@@ -4,13 +4,11 @@
 # recorded OK when its insertion ended without a device fault (a fault ends the run first).
 behaviour: headlight_x82
 description: Assemble headlight housing X82 (LWR drive).
-parameters:
-  plans: {type: file, default: headlight_plans.json, doc: "hexapod plans X07 <-> X82"}
 outcomes: [finished, failed]
 states:
   fixture:
     type: reconfigure_hexapods
-    args: {plan_file: $param.plans, to: X82}
+    args: {to: X82}
     autonomy: {done: high}
     transitions: {done: home, failed: failed}
   home:

@@ -23,6 +23,7 @@ type                       class                                  outcomes
                            ReconfigureHexapods`
 ``move_rail``              :class:`reconfiguration.MoveRail`      done
 ``turn_table``             :class:`reconfiguration.TurnTable`     done
+``recover``                :class:`recovery.Recover`              done
 ``wait``                   :class:`flow.Wait`                     done
 ``confirm``                :class:`flow.Confirm`                  confirmed, rejected
 ``set_userdata``           :class:`flow.SetUserdata`              done
@@ -54,6 +55,7 @@ from .reconfiguration import (
     check_plans,
     read_plans,
 )
+from .recovery import Recover
 from .tools import (
     ExchangeFingertips,
     GripperClose,
@@ -80,6 +82,7 @@ STATE_TYPES: dict[str, type[State]] = {
     "reconfigure_hexapods": ReconfigureHexapods,
     "move_rail": MoveRail,
     "turn_table": TurnTable,
+    "recover": Recover,
     "wait": Wait,
     "confirm": Confirm,
     "set_userdata": SetUserdata,
@@ -89,5 +92,6 @@ STATE_TYPES: dict[str, type[State]] = {
 __all__ = ["STATE_TYPES", "Confirm", "ExchangeFingertips", "GripperClose", "GripperOpen",
            "Measure", "MoveCartesianPose", "MoveJointPose", "MoveRail", "PickTool", "PlaceTool",
            "PlaySkill", "ProgramCancelled", "ProgramRunner", "PtpMove", "ReconfigureHexapods",
+           "Recover",
            "RunScrewProgram", "SetUserdata", "TurnTable", "ToolChangerCommand", "Wait",
            "check_plan", "check_plans", "read_plans"]

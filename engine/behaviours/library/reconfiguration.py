@@ -6,14 +6,18 @@ program of :mod:`engine.programs` step-wise (:class:`~engine.behaviours.library.
 ProgramState`), so ``update`` advances it by one clock tick and a preempt stops it at its next
 tick, through the program's own clean-up (brakes engaged).
 
-The hexapod plan is data: the ``to_dict()`` of :class:`sim.layout.paths.ReconfigurationPlan`
-(``cell layout plan --json``), ``{"from", "to", "status", "hexapods": [{"hexapod", "valid",
-"times", "poses_world", ...}]}``, given either as a file (``plan_file``) or as a value in
-userdata (``plan``). It is read and checked in ``setup``, before anything moves.
+A cell that plans its hexapods (the simulated cell) computes the hexapod path when the state
+starts, from the measured top plates (3.23). For a cell that cannot, the plan is data: the
+``to_dict()`` of :class:`sim.layout.paths.ReconfigurationPlan` (``cell layout plan --json``),
+``{"from", "to", "status", "hexapods": [{"hexapod", "valid", "times", "poses_world", ...}]}``,
+given either as a file (``plan_file``) or as a value in userdata (``plan``), read and checked
+in ``setup``, before anything moves.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -24,6 +28,7 @@ import numpy as np
 from skills.quaternions import quaternion_distance
 
 from ... import programs
+from ...capabilities import HexapodPlanner
 from ...errors import BadInput, NotFound
 from ...ports import Cell
 from ..state import ArgSpec, Context
@@ -106,29 +111,46 @@ def _at(cell: Cell, plan: dict[str, Any], row: int) -> bool:
     return True
 
 
+def _plan_and_carry(cell: Cell, *, planner: HexapodPlanner, to: str
+                    ) -> programs.ProgramReport | None:
+    """Plan from the measured top plates to ``to``'s layout (``planner``, the run's cell, see
+    :meth:`~engine.capabilities.HexapodPlanner.plan_hexapods`) and carry the plates there with
+    ``cell`` (the program runner's view of it); ``None`` when they are there already."""
+    try:
+        plan = planner.plan_hexapods(to).plan
+    except BadInput as exc:
+        raise BadInput(f"cannot plan the hexapods to {to!r} from where their top plates are: "
+                       f"{exc}; bring the cell to a safe state with `cell recover`") from None
+    return programs.reconfigure_hexapods(cell, plan) if plan else None
+
+
 #: Position [m] and angle [rad] within which the hexapods count as being in a plan's layout.
 LAYOUT_TOLERANCE = (2e-3, 0.02)
 
 
 class ReconfigureHexapods(ProgramState):
-    """Bring the hexapods into a workpiece's layout along a planned path: for each hexapod,
-    latch onto its top plate, release the brakes, carry the plate along its trajectory
-    (A -> T0 -> B, (3.23)), engage the brakes, unlatch
-    (:func:`engine.programs.reconfigure_hexapods`, run step-wise).
+    """Bring the hexapods into a workpiece's layout: for each hexapod, latch onto its top plate,
+    release the brakes, carry the plate along its path (measured pose -> T0 -> B, (3.23)),
+    engage the brakes, unlatch (:func:`engine.programs.reconfigure_hexapods`, run step-wise).
 
-    Args: ``plan_file`` (JSON file with one plan or ``{"plans": [...]}``; a relative path is
-    taken from the run parameter ``workspace`` when given) or ``plan`` (the same as a value,
-    e.g. from userdata); ``to`` (workpiece name): use the plan whose ``to`` is that workpiece
-    and which starts where the hexapods are now — when the hexapods already are in that layout
-    nothing moves. Without ``to`` the (single) plan is run as is. Files are read and checked in
-    ``setup``; the plan is chosen in ``on_enter`` from the hexapods' current poses. On success
+    Args: ``to`` (workpiece name) and, for a cell that cannot plan, ``plan_file`` (JSON file
+    with one plan or ``{"plans": [...]}``; a relative path is taken from the run parameter
+    ``workspace``) or ``plan`` (the same as a value, e.g. from userdata).
+
+    A plan given as data (file or value) is used when one of them leads to ``to`` and starts
+    where the hexapods are (or they are there already). Otherwise a cell that plans its
+    hexapods (:class:`~engine.capabilities.HexapodPlanner`: the simulated and the fake cell,
+    also through the cell server) is asked for the path when the program starts, from where
+    the plates **are** (wherever an interrupted run left them) to ``to``'s layout; plates
+    already there do not move. Without ``to`` the (single) plan is run as is. On success
     userdata ``layout`` is the workpiece name.
 
-    Outcomes: ``done``, ``failed`` (device failure, or no plan starts at the current layout).
+    Outcomes: ``done``, ``failed`` (device failure, or no path from where the plates are).
     """
 
     ARGS: ClassVar[dict[str, ArgSpec]] = {
-        "plan_file": ArgSpec("text", required=False, doc="reconfiguration plan JSON file"),
+        "plan_file": ArgSpec("text", required=False,
+                             doc="reconfiguration plan JSON file (a cell that cannot plan)"),
         "plan": ArgSpec("any", required=False, doc="reconfiguration plan(s) (userdata)"),
         "to": ArgSpec("text", required=False, doc="workpiece whose layout to reach"),
     }
@@ -136,7 +158,14 @@ class ReconfigureHexapods(ProgramState):
     def __init__(self, name: str, args: Any) -> None:
         super().__init__(name, args)
         self._plans: list[dict[str, Any]] | None = None
-        self._chosen: dict[str, Any] | None = None
+        self._chosen: dict[str, tuple[Any, Any]] | None = None
+        self._to = ""
+
+    def _explicit(self) -> bool:
+        return self.args.get("plan") is not None or bool(self.args.get("plan_file"))
+
+    def _can_plan(self, ctx: Context) -> bool:
+        return bool(self.args.get("to")) and isinstance(ctx.cell, HexapodPlanner)
 
     def _load(self, ctx: Context) -> list[dict[str, Any]]:
         if self.args.get("plan") is not None:
@@ -144,14 +173,16 @@ class ReconfigureHexapods(ProgramState):
         else:
             path = self.args.get("plan_file")
             if not path:
-                raise BadInput(f"state {self.name!r} needs plan_file or plan")
+                raise BadInput(f"state {self.name!r} needs plan_file or plan, or `to` (a "
+                               "workpiece) on a cell that plans its hexapods")
             plans = read_plans(str(path), ctx.params.get("workspace"))
         to = self.args.get("to")
         if to:
             plans = [p for p in plans if p.get("to") == to]
             if not plans:
-                raise NotFound(f"state {self.name!r}: no plan leads to workpiece {to!r}; plan "
-                               "it with `cell layout plan` and add it to the file")
+                raise NotFound(f"state {self.name!r}: no plan leads to workpiece {to!r}; add "
+                               "one to the plan file (`cell layout plan PROBLEM SOLUTION --from "
+                               f"A --to {to} --json`)")
         elif len(plans) != 1:
             raise BadInput(f"state {self.name!r}: the file holds {len(plans)} plans; say which "
                            "workpiece to reach with 'to'")
@@ -165,34 +196,45 @@ class ReconfigureHexapods(ProgramState):
 
     def setup(self, ctx: Context) -> None:
         super().setup(ctx)
-        self._plans = self._load(ctx)
+        self._plans = self._load(ctx) if self._explicit() or not self._can_plan(ctx) else None
+
+    def _plan_from_file(self, ctx: Context) -> dict[str, tuple[Any, Any]] | None:
+        if not self._explicit() and self._can_plan(ctx):
+            return None
+        plans = self._plans if self._plans is not None else self._load(ctx)
+        to = self.args.get("to")
+        if to and any(_at(ctx.cell, p, -1) for p in plans):
+            return {}                                          # already there
+        starting = [p for p in plans if _at(ctx.cell, p, 0)] if to else plans
+        if not starting:
+            return None
+        self._to = str(starting[0].get("to") or "")
+        return trajectories_from_plan(starting[0])
 
     def on_enter(self, ctx: Context) -> None:
-        plans = self._plans if self._plans is not None else self._load(ctx)
-        self._chosen = None
-        if self.args.get("to") and any(_at(ctx.cell, p, -1) for p in plans):
-            self._chosen = {"to": self.args["to"], "hexapods": []}      # already there
-        else:
-            starting = [p for p in plans if _at(ctx.cell, p, 0)] if self.args.get("to") \
-                else plans
-            if starting:
-                self._chosen = starting[0]
+        self._to = str(self.args.get("to") or "")
+        self._chosen = self._plan_from_file(ctx)
         super().on_enter(ctx)
-        if self._chosen is None:
+        if self._chosen is None and not self._can_plan(ctx):
             self._fail_later(f"the hexapods are not where any plan to {self.args.get('to')!r} "
-                             "starts (nor in that layout already); recompute the plan from the "
-                             "current layout (cell layout plan)")
+                             "starts (nor in that layout already); a plan file must start at "
+                             "the plates' poses: bring them to a layout pose with `cell "
+                             "recover`, or run the behaviour on a cell that plans its hexapods")
 
     def program(self, ctx: Context) -> Callable[[Cell], Any]:
-        chosen = self._chosen
-        if chosen is None or not chosen["hexapods"]:
+        if self._chosen is None and isinstance(ctx.cell, HexapodPlanner) and self._to:
+            return functools.partial(_plan_and_carry, planner=ctx.cell, to=self._to)
+        trajectories = self._chosen
+        if not trajectories:
             return lambda cell: None
-        trajectories = trajectories_from_plan(chosen)
         return lambda cell: programs.reconfigure_hexapods(cell, trajectories)
 
     def finished(self, ctx: Context, result: Any) -> str:
-        if self._chosen is not None and self._chosen.get("to"):
-            ctx.userdata["layout"] = self._chosen["to"]
+        if self._to:
+            ctx.userdata["layout"] = self._to
+            if isinstance(ctx.cell, HexapodPlanner):
+                with contextlib.suppress(BadInput):     # a plan's name the layout lacks
+                    ctx.cell.set_workpiece(self._to)
         return "done"
 
 

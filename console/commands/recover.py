@@ -25,7 +25,7 @@ def recover(dry_run: bool, yes: bool, cell_kind: str, home: str | None, as_json:
     """Bring the cell to its safe state from whatever a preempt, abort, fault or killed
     process left: nothing latched (a passive part is braked where it is first), tools in
     their rack slots, everything braked, the hexapod top plates at a pose of the installed
-    layout (planned from where they are), the rail at a station, the arm ready.
+    layout (planned from where they are), the rail at a station, the arm at rest.
 
     It first says what it found and what it will do, then asks (unless --yes). It runs as
     the built-in behaviour `recover`: refused while a run holds the cell, journalled (`cell

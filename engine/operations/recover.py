@@ -26,7 +26,7 @@ from .runs import CellSource, EntryListener, Note, RunReport, RunRequest, run_he
 BEHAVIOUR = "recover"
 #: What the safe state is, in one line for the operator.
 SAFE_STATE = ("nothing latched, tools in their slots, everything braked, the top plates at a "
-              "pose of the layout, the rail at a station, the arm ready")
+              "pose of the layout, the rail at a station, the arm at rest")
 
 
 @dataclass(frozen=True)

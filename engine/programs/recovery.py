@@ -14,13 +14,15 @@ holds — and ends in the **known safe state**:
   reached from where the plate is via T0, (3.23), when the cell plans its hexapods);
 * the rail braked at a station (``status()["rail"]["stations"]``, the nearest one), the
   table's plungers engaged at an index;
-* the arm at its ready configuration when the cell has one (``status()["arm"]["ready_q"]``)
-  once something was done (a cell that was safe is left as it is).
+* the arm at one of its rest configurations (``status()["arm"]["rest_q"]``: the start
+  configuration the example skills were taught from, and the ready one), parked at the first
+  when it is elsewhere; before a program (a tool to its slot, a table turn, a carry) the arm
+  goes to its ready configuration (``ready_q``), where straight Cartesian programs start.
 
 The order matters and is fixed (:data:`ORDER`): stopping and resetting first, then what is
 latched (its brakes before the latch), then tools, then whatever is unbraked, then the plates,
-then the arm. After every step the cell is surveyed again, so a step that changed more than it
-said, or a second interruption, is seen.
+then the arm to rest. After every step the cell is surveyed again, so a step that changed
+more than it said, or a second interruption, is seen.
 """
 
 from __future__ import annotations
@@ -51,6 +53,8 @@ AT_LAYOUT = (2e-3, 0.01)
 #: How far [m] the carriage may be from a rail station and count as at it (the rail
 #: program's own position tolerance).
 STATION_TOLERANCE = 1e-3
+#: Largest joint difference [rad] from a rest configuration that counts as at it.
+REST_TOLERANCE = 0.02
 #: Kinds of component that are passive parts (braked or plunged) the changer can hold.
 PASSIVE = ("rail_anchor", "table_handle", "hexapod")
 
@@ -89,14 +93,19 @@ def _attached_kind(cell: Cell, attached: str) -> str:
     return str(kinds.get(attached, "tool"))
 
 
-def _nearest_layout(cell: Cell) -> tuple[str, float, bool]:
+def _planner(cell: Cell, planner: HexapodPlanner | None) -> HexapodPlanner | None:
+    return planner if planner is not None else (
+        cell if isinstance(cell, HexapodPlanner) else None)
+
+
+def _nearest_layout(cell: Cell, planner: HexapodPlanner | None) -> tuple[str, float, bool]:
     """The layout workpiece nearest the plates (largest plate distance [m]) and whether every
-    plate is at it; ``("", inf, True)`` for a cell that does not plan its hexapods."""
-    if not isinstance(cell, HexapodPlanner) or not cell.hexapods:
+    plate is at it; ``("", inf, True)`` without a planner (nothing to compare with)."""
+    if planner is None or not cell.hexapods:
         return "", float("inf"), True
     tops = {n: h.state().top_pose for n, h in cell.hexapods.items()}
     best, worst_best, at = "", float("inf"), False
-    for workpiece, poses in cell.layout_poses().items():
+    for workpiece, poses in planner.layout_poses().items():
         gaps = [pose_distance(tops[n], p) for n, p in poses.items() if n in tops]
         worst = max(d for d, _ in gaps)
         if worst < worst_best:
@@ -119,9 +128,28 @@ def _ready_q(cell: Cell) -> FloatArray | None:
     return None if q is None else np.asarray(q, dtype=np.float64)
 
 
-def survey(cell: Cell) -> list[Finding]:
+def _rest_qs(cell: Cell) -> list[FloatArray]:
+    """The arm's rest configurations (``status()["arm"]["rest_q"]``; the first is where
+    recovery parks it), none when the cell does not say."""
+    return [np.asarray(q, dtype=np.float64)
+            for q in cell.status().get("arm", {}).get("rest_q", [])]
+
+
+def _at_rest(cell: Cell) -> bool:
+    """Whether the arm is at one of its rest configurations (True when it has none)."""
+    q = cell.arm.state().q
+    rests = _rest_qs(cell)
+    return not rests or any(float(np.max(np.abs(r - q))) <= REST_TOLERANCE for r in rests)
+
+
+def survey(cell: Cell, planner: HexapodPlanner | None = None) -> list[Finding]:
     """Everything that is not in the safe state (module docstring), in the order it will be
-    handled; empty when the cell is safe."""
+    handled; empty when the cell is safe.
+
+    ``planner`` knows the layout and plans the plates (default: ``cell`` itself when it is a
+    :class:`~engine.capabilities.HexapodPlanner`; a program runner's view of a cell is not).
+    """
+    planner = _planner(cell, planner)
     out: list[Finding] = []
     arm = cell.arm.state()
     if arm.moving:
@@ -191,35 +219,39 @@ def survey(cell: Cell) -> list[Finding]:
         if not h.state().brakes_engaged and tc.attached != name:
             out.append(Finding("brakes", name, f"{name}'s brakes are released",
                                "engage them where the top plate is"))
-    workpiece, gap, at = _nearest_layout(cell)
+    workpiece, gap, at = _nearest_layout(cell, planner)
     if not at:
         out.append(Finding("plates", "hexapods",
                            f"the top plates are not at a pose of the layout (up to "
                            f"{gap * 1e3:.1f} mm from {workpiece}'s)",
                            f"carry them to {workpiece}'s layout from where they are, via the "
                            "neutral pose (3.23)"))
+    if not _at_rest(cell):
+        out.append(Finding("park", "arm", "the arm is away from its rest configurations (a "
+                                          "program there would start from an odd pose)",
+                           "move it to its start configuration (joint space)"))
     steps = list(ORDER)
     return sorted(out, key=lambda f: steps.index(f.step))
 
 
 # ------------------------------------------------------------------ the steps
-def _stop(cell: Cell) -> None:
+def _stop(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     cell.arm.stop()
 
 
-def _reset(cell: Cell) -> None:
+def _reset(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     cell.arm.reset_protective_stop()
 
 
-def _guiding(cell: Cell) -> None:
+def _guiding(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     cell.arm.set_gravity_compensation(False)
 
 
-def _air(cell: Cell) -> None:
+def _air(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     cell.tool_changer.set_air(True)
 
 
-def _gripper(cell: Cell) -> None:
+def _gripper(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     motion = cell.gripper.open()
     if wait(motion, cell.clock, 5.0) is not MotionStatus.SUCCEEDED:
         raise motion.error or DeviceError("gripper: did not open", device="gripper")
@@ -247,7 +279,7 @@ def _to_nearest_index(cell: Cell) -> None:
                  "turn the table to its nearest index")
 
 
-def _passive(cell: Cell) -> None:
+def _passive(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     tc = cell.tool_changer
     attached = tc.state().attached
     kind = _attached_kind(cell, attached)
@@ -262,18 +294,18 @@ def _passive(cell: Cell) -> None:
     withdraw(cell, APPROACH, f"withdraw from {attached}")
 
 
-def _tool(cell: Cell) -> None:
+def _tool(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     attached = cell.tool_changer.state().attached
     if attached:
         _ready(cell)
         place_tool(cell, attached)
 
 
-def _latch(cell: Cell) -> None:
+def _latch(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     cell.tool_changer.unlock()
 
 
-def _brakes(cell: Cell) -> None:
+def _brakes(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     if not cell.rail.state().brakes_engaged and cell.tool_changer.state().attached == "":
         cell.rail.engage_brakes()
     for h in cell.hexapods.values():
@@ -281,14 +313,14 @@ def _brakes(cell: Cell) -> None:
             h.engage_brakes()
 
 
-def _rail(cell: Cell) -> None:
+def _rail(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     station = _nearest_station(cell)
     if station is not None:
         _ready(cell)
         move_rail(cell, station)
 
 
-def _table(cell: Cell) -> None:
+def _table(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     """Plungers in at the index the table is at; between indices, latch onto the handle,
     turn to the nearest index and engage there (:func:`~engine.programs.turn_table`)."""
     table = cell.table.state()
@@ -302,21 +334,31 @@ def _table(cell: Cell) -> None:
         turn_table(cell, int(np.argmin(np.abs(angles - table.angle))))
 
 
-def _plates(cell: Cell) -> None:
-    if not isinstance(cell, HexapodPlanner):
+def _plates(cell: Cell, planner: HexapodPlanner | None = None) -> None:
+    if planner is None:
         return
-    workpiece, _, _ = _nearest_layout(cell)
-    plan = cell.plan_hexapods(workpiece).plan
+    workpiece, _, _ = _nearest_layout(cell, planner)
+    plan = planner.plan_hexapods(workpiece).plan
     if plan:
         _ready(cell)
         reconfigure_hexapods(cell, plan)
-    cell.set_workpiece(workpiece)
+    planner.set_workpiece(workpiece)
 
 
-def _ready(cell: Cell) -> None:
+def _park(cell: Cell, planner: HexapodPlanner | None = None) -> None:
+    rests = _rest_qs(cell)
+    if rests:
+        _joint_move(cell, rests[0])
+
+
+def _ready(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     q1 = _ready_q(cell)
-    if q1 is None:
-        return
+    if q1 is not None:
+        _joint_move(cell, q1)
+
+
+def _joint_move(cell: Cell, q1: FloatArray) -> None:
+    """Minimum-jerk joint motion to ``q1`` (peak speed :data:`READY_SPEED`)."""
     q0 = cell.arm.state().q
     span = float(np.max(np.abs(q1 - q0)))
     if span < 1e-3:
@@ -327,27 +369,30 @@ def _ready(cell: Cell) -> None:
     motion = cell.arm.follow_joint_trajectory(t, q0 + s[:, None] * (q1 - q0))
     status = wait(motion, cell.clock, 2.0 * duration + 2.0)
     if status is not MotionStatus.SUCCEEDED:
-        raise motion.error or DeviceError(f"arm: the move to the ready configuration ended "
-                                          f"{status.value}", device="arm")
+        raise motion.error or DeviceError(f"arm: the joint move to {np.round(q1, 3).tolist()} "
+                                          f"ended {status.value}", device="arm")
 
 
-#: Step name -> what it does, in the order recovery takes them.
-ORDER: Mapping[str, Callable[[Cell], None]] = {
+#: Step name -> what it does (with the planner), in the order recovery takes them.
+ORDER: Mapping[str, Callable[[Cell, HexapodPlanner | None], None]] = {
     "stop": _stop, "reset": _reset, "guiding": _guiding, "air": _air, "gripper": _gripper,
     "passive": _passive, "tool": _tool, "latch": _latch, "brakes": _brakes, "rail": _rail,
     "table": _table,
-    "plates": _plates}
+    "plates": _plates, "park": _park}
 #: Most steps one recovery takes before it gives up (a step that does not fix what it found).
 MAX_STEPS = 20
 
 
-def recover(cell: Cell, *, report: ProgramReport | None = None,
+def recover(cell: Cell, *, planner: HexapodPlanner | None = None,
+            report: ProgramReport | None = None,
             on_finding: Callable[[Finding], None] | None = None) -> ProgramReport:
     """Bring ``cell`` to the safe state (module docstring), one finding at a time.
 
     Parameters
     ----------
     cell : Cell
+    planner : HexapodPlanner, optional
+        Knows the layout and plans the plates (see :func:`survey`).
     report : ProgramReport, optional
         Filled in as recovery runs: a step per finding handled, named by its line.
     on_finding : callable, optional
@@ -367,12 +412,10 @@ def recover(cell: Cell, *, report: ProgramReport | None = None,
         When a person must act first (the finding's ``person``), naming what.
     """
     run = ProgramRun(cell, "recover", report)
-    for k in range(MAX_STEPS):
-        findings = survey(cell)
+    planner = _planner(cell, planner)
+    for _ in range(MAX_STEPS):
+        findings = survey(cell, planner)
         if not findings:
-            if k > 0 and _ready_q(cell) is not None:
-                with run.step("arm to its ready configuration"):
-                    _ready(cell)
             return run.done()
         person = [f for f in findings if f.person]
         first = findings[0]
@@ -382,10 +425,11 @@ def recover(cell: Cell, *, report: ProgramReport | None = None,
         if on_finding is not None:
             on_finding(first)
         with run.step(first.line()):
-            ORDER[first.step](cell)
-        again = [f for f in survey(cell) if (f.step, f.device) == (first.step, first.device)]
+            ORDER[first.step](cell, planner)
+        again = [f for f in survey(cell, planner)
+                 if (f.step, f.device) == (first.step, first.device)]
         if again:
             raise DeviceError(f"recover: {first.what} is still so after '{first.action}'",
                               device=first.device)
     raise DeviceError(f"recover: the cell is not safe after {MAX_STEPS} steps: "
-                      f"{[f.line() for f in survey(cell)]}", device="cell")
+                      f"{[f.line() for f in survey(cell, planner)]}", device="cell")

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from typing import Any, ClassVar
 
 from ... import programs
+from ...capabilities import HexapodPlanner
 from ...ports import Cell
 from ..state import ArgSpec, Context
 from ._base import ProgramState
@@ -25,4 +26,7 @@ class Recover(ProgramState):
     ARGS: ClassVar[dict[str, ArgSpec]] = {}
 
     def program(self, ctx: Context) -> Callable[[Cell], Any]:
-        return lambda cell: programs.recover(cell)
+        # The runner hands the program its own view of the cell; the layout and the planning
+        # are the run's cell's (a HexapodPlanner, when it plans).
+        planner = ctx.cell if isinstance(ctx.cell, HexapodPlanner) else None
+        return lambda cell: programs.recover(cell, planner=planner)

@@ -43,10 +43,11 @@ from typing import Any
 
 import yaml
 
+from ..behaviours.builtin import FOLDER as BUILTIN
 from ..behaviours.executor import Executor, RunOptions, RunResult
 from ..behaviours.format import coerce_param, find_behaviour, load_tree
 from ..behaviours.operator import OPERATOR_MODES, OperatorMode
-from ..behaviours.schema import Behaviour, check_autonomy
+from ..behaviours.schema import Behaviour, BehaviourError, check_autonomy
 from ..errors import BadInput, EngineError
 from ..ports import Cell
 from ..store import SkillStore
@@ -206,8 +207,14 @@ def typed_userdata(raw: Mapping[str, str]) -> dict[str, Any]:
 
 def load_behaviour(name: str, folder: Path) -> Behaviour:
     """Behaviour ``name`` (or the file at that path) with every sub-behaviour, from
-    ``folder``."""
-    return load_tree(find_behaviour(name, folder), folder)
+    ``folder``; a name the folder does not have may be a built-in behaviour
+    (:mod:`engine.behaviours.builtin`: ``recover``)."""
+    try:
+        return load_tree(find_behaviour(name, folder), folder)
+    except BehaviourError:
+        if (BUILTIN / f"{name}.yaml").is_file():
+            return load_tree(BUILTIN / f"{name}.yaml", BUILTIN)
+        raise
 
 
 def options_from_request(tree: Behaviour, request: RunRequest) -> RunOptions:

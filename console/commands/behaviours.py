@@ -49,6 +49,10 @@ Format (one behaviour per file):
     NAME: {type: STATE_TYPE | behaviour, args: {ARG: value | $param.NAME | $userdata.KEY},
            transitions: {OUTCOME: STATE | BEHAVIOUR_OUTCOME},
            autonomy: {OUTCOME: off|low|high|full}, retry_limit: N}
+  STATE_TYPE: move_joint_pose, move_cartesian_pose, ptp_move, play_skill,
+              gripper_open, gripper_close, exchange_fingertips, pick_tool,
+              place_tool, tool_changer, screw, reconfigure_hexapods,
+              move_rail, turn_table, wait, confirm, set_userdata, measure
 """
 
 

@@ -83,7 +83,8 @@ def _print_multistart(doc: dict[str, Any]) -> None:
 @click.option("--submit", is_flag=True, help=_SUBMIT_HELP + " Job kind: layout_multistart.")
 @click.option("--out", "out", type=click.Path(dir_okay=False, writable=True), default=None,
               metavar="SOLUTION.json",
-              help="Write the best start as a solution file (read by `cell layout check`).")
+              help="Write the best start as a solution file (the SOLUTION of "
+                   "`cell layout check PROBLEM SOLUTION`).")
 @data_command
 def multistart(problem: str, starts: int | None, seed: int | None, cluster: str | None,
                workers: int | None, submit: bool, out: str | None, home: str | None,
@@ -92,8 +93,8 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
 
     Start 1 is the thesis's guess, starts 2..K perturb it with one rng seeded by --seed:
     the same K points, and the same best start (least objective among the valid ones), as
-    `cell layout solve --starts K --seed N`. Problems with collision constraints (3.22) are
-    refused: use `cell layout batch` or `cell layout solve` for them.
+    `cell layout solve PROBLEM --starts K --seed N`. Problems with collision constraints
+    (3.22) are refused: use `cell layout batch PROBLEM` or `cell layout solve PROBLEM`.
 
     \b
     Prints one line per finished start on stderr (start k/K: status, objective, violation,
@@ -204,7 +205,7 @@ def batch(problems: tuple[str, ...], starts: int | None, seed: int | None,
           home: str | None, as_json: bool) -> None:
     """Solve several layout PROBLEMS (YAML) in parallel, one task per problem.
 
-    Each task is the whole `cell layout solve` of its problem (best of K starts, serially,
+    Each task is what `cell layout solve PROBLEM` does (best of K starts, serially,
     with the collision rounds (3.22) when the problem has collision constraints), so batches
     suit many product families, or problems with collisions.
 

@@ -26,7 +26,7 @@ def server() -> None:
     """Start, stop or inspect the workspace's cell server.
 
     \b
-    The server owns the simulated cell: the console, `cell run` and scripts are its clients
+    The server owns the simulated cell: the console, `cell run NAME` and scripts are its clients
     and all act on the one cell. It keeps running when the console closes (runs go on) and
     saves the cell's state every few seconds and when it stops.
     """

@@ -109,7 +109,7 @@ class HeadlessOperator(RunOperator):
     def request_confirmation(self, message: str) -> str:
         raise OperatorUnavailable(
             f"the operator must confirm {message!r}, but this run has no terminal; run "
-            "`cell run` from a terminal, or with --operator store and answer with `cell runs "
+            "`cell run NAME` from a terminal, or with --operator store and answer with `cell runs "
             "confirm`, or grant more autonomy with --autonomy")
 
 

@@ -190,7 +190,8 @@ def launch(store: SkillStore, workspace: Workspace, request: LaunchRequest, *,
         raise BadInput("launch: expected a behaviour name, got ''")
     autonomy = check_autonomy(request.autonomy)
     if not command:
-        raise BadInput("launch: expected the command that runs `cell run`, got []")
+        raise BadInput("launch: expected the command that starts `cell run NAME` (what comes "
+                       "before NAME), got []")
     params = {str(k): str(v) for k, v in request.params.items()}
     launch_id = new_launch_id()
     safe = re.sub(r"[^A-Za-z0-9_.-]", "_", Path(request.behaviour).stem) or "run"

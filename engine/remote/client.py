@@ -119,7 +119,7 @@ class RemoteCell(_OnTheCell):
             hello = link.request("hello")
             if not isinstance(hello, dict) or hello.get("version") != WIRE_VERSION:
                 raise ServerGone(f"the cell server at {address} speaks another version of the "
-                                 "wire; restart it (`cell server stop`, then start it again)")
+                                 "wire; restart it (`cell server stop`, then `cell server start`)")
         except BaseException:
             link.close()
             raise

@@ -48,7 +48,7 @@ NOT_CARRIED: Mapping[str, str] = {
     "Closeable": "closing the served cell is the server's business; a client closes its own "
                  "connections",
     "CellReader": "every client reads every device in one request (the client's own)",
-    "MotionRecorder": "the `cell sim` programs own the cell in their own process; they are "
+    "MotionRecorder": "the `cell sim ...` commands own the cell in their own process; they are "
                       "refused while a server runs",
     "ReadyPose": "as MotionRecorder",
     "ReachChecker": "as MotionRecorder",

@@ -91,8 +91,8 @@ def multistart_params(path: str | Path, *, starts: int | None = None, seed: int 
     params, label = layout_params(path, starts=starts, seed=seed)
     if problem_from_doc(params).collisions is not None:
         raise BadInput(f"{params['source']}: has collision constraints (3.22), which the "
-                       "parallel multi-start does not handle; use `cell layout batch` or "
-                       "`cell layout solve` for this problem")
+                       "parallel multi-start does not handle; use `cell layout batch PROBLEM` or "
+                       "`cell layout solve PROBLEM` for this problem")
     params.update(cluster=cluster or None, workers=workers)
     return params, label
 

@@ -157,7 +157,8 @@ def free_tool_changer(cell: Cell, program: str) -> None:
     s = tc.state()
     if s.attached:
         raise InterlockError(f"{program}: the tool changer holds {s.attached!r}; place or "
-                             f"unlatch it before latching onto another part",
+                             f"unlatch it before latching onto another part (`cell recover` puts "
+                             f"the cell in a safe state)",
                              device="tool_changer")
     if not s.air:
         tc.set_air(True)

@@ -43,8 +43,9 @@ def pick_tool(cell: Cell, tool: str, *, approach_distance: float = APPROACH,
         return run.done()
     docked = cell.status().get("tools", {}).get(tool, {}).get("docked", True)
     if not docked:
-        raise InterlockError(f"pick_tool: {tool} is not docked in its rack slot; put it back by "
-                             f"hand or with place_tool", device="tool_changer")
+        raise InterlockError(f"pick_tool: {tool} is not docked in its rack slot; `cell recover` "
+                             f"puts it back (or says what to do by hand)",
+                             device="tool_changer")
     with run.step("prepare tool changer"):
         free_tool_changer(cell, "pick_tool")
     with run.step(f"approach {tool}"):

@@ -342,7 +342,8 @@ class SimCell:
             if c.latch.attached != tc["attached"]:
                 raise BadInput(f"sim state: expected the tool changer latched onto "
                                f"{tc['attached'] or 'nothing'}, got "
-                               f"{c.latch.attached or 'nothing'}")
+                               f"{c.latch.attached or 'nothing'}; delete sim_state.json to "
+                               f"start from cell.yaml")
         c.events.clear()
         c.emit(CHANGER, "restored", "cell: state restored")
         c.events.clear()

@@ -79,8 +79,7 @@ def plan_hexapods(scene: Scene, current: str, goal: str,
     if offset > BASE_TOLERANCE:
         raise BadInput(f"{solution_path}: its hexapod bases are up to {offset * 1000:.1f} mm "
                        f"from the installed ones; install the hexapods of this layout first "
-                       f"(`cell layout accept JOB` for a job's layout, then restart the cell "
-                       f"server: `cell server stop`)")
+                       f"(`cell layout accept JOB` for a job's layout)")
     if goal not in solution.workpiece_names:
         raise BadInput(f"workpiece {goal!r} is not in the solution; it has "
                        f"{solution.workpiece_names}")

@@ -207,7 +207,8 @@ def _line_of(lines: list[str], node: ast.expr, command: str) -> int:
 
 
 def suggestions(root: Path = ROOT) -> list[Suggestion]:
-    """Every ``cell ...`` command in a string literal of :data:`SOURCE_PACKAGES`."""
+    """Every ``cell ...`` command in a string literal of :data:`SOURCE_PACKAGES` and in their
+    YAML files (the example behaviours ``cell init`` copies to the operator)."""
     found: list[Suggestion] = []
     for package in SOURCE_PACKAGES:
         for file in sorted((root / package).rglob("*.py")):
@@ -229,6 +230,10 @@ def suggestions(root: Path = ROOT) -> list[Suggestion]:
                 rel = file.relative_to(root).as_posix()
                 found.extend(Suggestion(rel, _line_of(lines, node, c), c)
                              for c in commands_in(text))
+        for file in sorted((root / package).rglob("*.yaml")):     # e.g. the example behaviours
+            rel = file.relative_to(root).as_posix()
+            for number, line in enumerate(file.read_text(encoding="utf-8").splitlines(), 1):
+                found.extend(Suggestion(rel, number, c) for c in commands_in(line))
     return sorted(found, key=lambda s: (s.file, s.line, s.command))
 
 
@@ -287,6 +292,7 @@ def test_the_source_suggests_commands(suggested: list[Suggestion]) -> None:
     assert {"cell jobs ls", "cell server stop", "cell skills store recover"} <= commands
     assert any(s.file.startswith("console/") for s in suggested)
     assert any(s.file.startswith("sim/") for s in suggested)
+    assert any(s.file.endswith(".yaml") for s in suggested)
 
 
 def _broken(suggested: list[Suggestion], *, elsewhere: bool) -> list[str]:

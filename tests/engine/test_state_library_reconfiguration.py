@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from _state_library_harness import drive, journal_of, make_context, run_ticks
 
+from engine import programs
 from engine.behaviours.library import (
     MoveRail,
     ProgramRunner,
@@ -242,6 +243,9 @@ def test_reconfigure_plans_from_plates_left_between_layouts(tmp_path: Path) -> N
     state.preempt(ctx)
     state.on_exit(ctx)
     assert all(h.state().brakes_engaged for h in ctx.cell.hexapods.values())
+    if ctx.cell.tool_changer.state().attached:          # braked, so the latch may open
+        ctx.cell.tool_changer.unlock()
+        programs.withdraw(ctx.cell, 0.08)
     assert not any(all(np.allclose(ctx.cell.hexapods[n].state().top_pose[:3], p[:3], atol=1e-3)
                        for n, p in poses.items())
                    for poses in ctx.cell.layout_poses().values())          # between layouts

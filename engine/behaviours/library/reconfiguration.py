@@ -60,7 +60,8 @@ def read_plans(path: str | Path, base: str | Path | None = None) -> list[dict[st
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise BadInput(f"hexapod plan file {p} is not JSON ({exc.msg} at line {exc.lineno}); "
-                       "expected the output of `cell layout plan --json`") from None
+                       "expected the output of `cell layout plan PROBLEM SOLUTION --json`"
+                       ) from None
     return check_plans(doc, str(p))
 
 
@@ -76,7 +77,8 @@ def check_plan(plan: Any, where: str = "plan") -> dict[str, Any]:
     ``poses_world`` (K, 7)."""
     if not isinstance(plan, dict) or not isinstance(plan.get("hexapods"), list):
         raise BadInput(f"{where} is not a hexapod reconfiguration plan (expected an object with "
-                       "'hexapods': [...], the output of `cell layout plan --json`)")
+                       "'hexapods': [...], the output of `cell layout plan PROBLEM SOLUTION "
+                       "--json`)")
     if plan.get("status", "ok") != "ok":
         raise BadInput(f"{where} was refused by the planner: {plan.get('reason', '')}; choose "
                        "another layout or route")

@@ -143,7 +143,8 @@ def check_arm_ready(cell: Cell, program: str) -> None:
     s = cell.arm.state()
     if s.protective_stop:
         raise InterlockError(f"{program}: cannot start: protective stop active "
-                             f"({s.protective_stop}); reset it first", device="arm")
+                             f"({s.protective_stop}); reset it first (`cell recover` does)",
+                             device="arm")
     if s.gravity_compensation:
         raise InterlockError(f"{program}: cannot start in gravity compensation; switch hand "
                              f"guiding off first", device="arm")

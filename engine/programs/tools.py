@@ -129,7 +129,8 @@ def calibrate_component(cell: Cell, name: str, *, unlatch: bool = True,
         raise BadInput(f"calibrate_component: {name} is a {kinds[name]}, which the tool changer "
                        f"cannot latch onto; calibrate one of the kinds {list(LATCHABLE)}")
     if cell.arm.state().protective_stop:
-        raise InterlockError("calibrate_component: protective stop active; reset it first",
+        raise InterlockError("calibrate_component: protective stop active; reset it first "
+                             "(`cell recover` does)",
                              device="arm")
     with run.step("prepare tool changer"):
         free_tool_changer(cell, "calibrate_component")

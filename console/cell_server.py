@@ -52,14 +52,16 @@ def run_server(cell: Cell, root: Path, *, label: str, mode: ServerMode = "realti
                rate: float = 1.0, idle_exit: float | None = None,
                persist: Callable[[Persistable], object] | None = None,
                store_stamp: Callable[[], object] | None = None,
-               ready: Callable[[ServerInfo], object] | None = None) -> None:
+               ready: Callable[[ServerInfo], object] | None = None,
+               on_store_change: Callable[[CellServer], None] | None = None) -> None:
     """Serve ``cell`` for the workspace ``root`` until SIGTERM/SIGINT, or until no client was
     connected for ``idle_exit`` seconds (blocks); then close the cell.
 
     ``persist(cell)`` saves a :class:`~engine.capabilities.Persistable` cell's state (every
     few seconds while clients act on it, and at stop); ``store_stamp()`` is the workspace
     store's change stamp, whose changes the server pushes to its subscribers; ``ready(info)``
-    is called once the server listens.
+    is called once the server listens; ``on_store_change(server)`` after the store changed
+    (e.g. to build the cell on a newly accepted layout, :meth:`CellServer.replace_cell`).
     """
     address = socket_address(root)
     Path(address).unlink(missing_ok=True)   # we own the cell: an old socket is stale
@@ -70,7 +72,8 @@ def run_server(cell: Cell, root: Path, *, label: str, mode: ServerMode = "realti
             persist(c)
 
     server = CellServer(cell, address, bytes.fromhex(key), mode=mode, rate=rate,
-                        persist=save, idle_exit=idle_exit, store_stamp=store_stamp)
+                        persist=save, idle_exit=idle_exit, store_stamp=store_stamp,
+                        on_store_change=on_store_change)
 
     def stop(signum: int, frame: FrameType | None) -> None:
         server.stop()
@@ -89,8 +92,8 @@ def run_server(cell: Cell, root: Path, *, label: str, mode: ServerMode = "realti
         server.stop()
         remove_info(root, os.getpid())
         Path(address).unlink(missing_ok=True)
-        if isinstance(cell, Closeable):
-            cell.close()
+        if isinstance(server.cell, Closeable):   # the cell served last (a layout rebuilds it)
+            server.cell.close()
         for s, h in previous.items():
             signal.signal(s, h)
         print(f"cell server pid {os.getpid()} stopped; state saved", flush=True)

@@ -6,9 +6,12 @@
   ``docs/cell-worker.service``) or in tmux, never from a console.
 * ``cell layout submit PROBLEM [--starts K] [--seed S]`` queues a layout job (the problem is
   checked now and stored in the job) and prints its id.
-* ``cell jobs ls|show ID|watch ID|cancel ID|result ID [--out FILE]|prune``, all with ``--json``
+* ``cell jobs ls|show ID|watch ID|cancel ID|result ID [--out FILE]|prune|status|stop-worker W``,
+  all with ``--json``
   (``watch --json`` prints NDJSON: one line per progress record, then the job). ``ID`` may be a
-  unique prefix.
+  unique prefix. A listing with queued jobs, ``show`` of a queued job and ``status`` say
+  whether a worker is alive (its heartbeat), else "no worker running — start one with
+  `cell worker`".
 
 Exit codes: 0 ok, 1 error, 2 bad input, 3 no such job / no result, 5 store busy; ``watch``
 exits 6 when the job failed or was cancelled.
@@ -27,7 +30,20 @@ from typing import Any
 import click
 
 from engine.errors import BadInput
-from engine.jobs import EXECUTORS, Job, JobQueue, Worker, make_executor
+from engine.jobs import (
+    EXECUTORS,
+    NO_WORKER,
+    Job,
+    JobQueue,
+    Worker,
+    figure,
+    list_workers,
+    make_executor,
+    progress_text,
+    request_stop,
+    summary_text,
+    worker_line,
+)
 
 from ._common import data_command, emit, home_option, open_store
 
@@ -46,22 +62,13 @@ def _when(t: float | None) -> str:
 
 
 def _progress_text(job: Job) -> str:
-    p = job.progress or {}
-    parts = []
-    if p.get("fraction") is not None:
-        parts.append(f"{100 * p['fraction']:.0f}%")
-    if p.get("iteration") is not None:
-        parts.append(f"it {p['iteration']}")
-    if p.get("objective") is not None:
-        parts.append(f"f {p['objective']:.6g}")
-    if p.get("violation") is not None:
-        parts.append(f"viol {p['violation']:.1e}")
-    return " ".join(parts) or "-"
+    return progress_text(job.progress)
 
 
-def _show_text(job: Job) -> str:
+def _show_text(job: Job, workers: str = "") -> str:
     lines = [f"job {job.id} ({job.kind}) {job.label}", f"  state: {job.state}"
-             + (" (cancel requested)" if job.cancel_requested and not job.done else ""),
+             + (" (cancel requested)" if job.cancel_requested and not job.done else "")
+             + (f"; {workers}" if job.state == "queued" and workers else ""),
              f"  submitted: {_when(job.submitted_at)} by {job.submitted_by}",
              f"  started: {_when(job.started_at)}, finished: {_when(job.finished_at)}",
              f"  progress: {_progress_text(job)}"]
@@ -70,7 +77,7 @@ def _show_text(job: Job) -> str:
     if job.state == "running":
         lines.append(f"  lease: {job.lease_owner} until {_when(job.lease_expires)}")
     if job.summary:
-        lines.append("  summary: " + ", ".join(f"{k} {v}" for k, v in job.summary.items()))
+        lines.append("  summary: " + summary_text(job.summary))
     if job.error:
         lines.append(f"  error: {job.error}")
     lines.append(f"  attempts ({len(job.attempts)}):")
@@ -129,8 +136,16 @@ def layout_submit(problem: str, starts: int | None, seed: int | None, home: str 
     """Queue a layout optimisation of PROBLEM for `cell worker`; prints the job id."""
     from console.composition.layout import submit_layout
 
-    job = submit_layout(_queue(home), problem, starts=starts, seed=seed)
-    emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
+    queue = _queue(home)
+    submitted(queue, submit_layout(queue, problem, starts=starts, seed=seed), as_json)
+
+
+def submitted(queue: JobQueue, job: Job, as_json: bool) -> None:
+    """Print the id of a job just queued, and on stderr whether a worker will run it."""
+    line = worker_line(queue.db)
+    emit({"job": job.to_dict(), "workers": line}, as_json, lambda: click.echo(job.id))
+    if line.startswith(NO_WORKER):
+        click.echo(f"note: {line}", err=True)
 
 
 # -- cell jobs --------------------------------------------------------------------------------
@@ -151,7 +166,9 @@ def jobs() -> None:
 @data_command
 def jobs_ls(states: tuple[str, ...], home: str | None, as_json: bool) -> None:
     """List the jobs, oldest first."""
-    items = _queue(home).list_jobs(states or None)
+    queue = _queue(home)
+    items = queue.list_jobs(states or None)
+    workers = [w.to_dict() for w in list_workers(queue.db)]
 
     def human() -> None:
         if not items:
@@ -162,8 +179,50 @@ def jobs_ls(states: tuple[str, ...], home: str | None, as_json: bool) -> None:
         for j in items:
             click.echo(f"{j.id:<24} {j.kind:<7} {j.state:<10} {_when(j.submitted_at):<19}  "
                        f"{_progress_text(j):<34} {j.label}")
+        _worker_hint(queue, items)
 
-    emit({"jobs": [j.to_dict() for j in items]}, as_json, human)
+    emit({"jobs": [j.to_dict() for j in items], "workers": workers}, as_json, human)
+
+
+def _worker_hint(queue: JobQueue, items: list[Job]) -> None:
+    """Under a listing with queued jobs: whether a worker is alive to run them."""
+    if any(j.state == "queued" for j in items):
+        click.echo(worker_line(queue.db))
+
+
+@jobs.command("status")
+@data_command
+def jobs_status(home: str | None, as_json: bool) -> None:
+    """Workers (alive or not, from their heartbeats) and the number of jobs per state."""
+    queue = _queue(home)
+    workers = list_workers(queue.db)
+    counts: dict[str, int] = {}
+    for j in queue.list_jobs():
+        counts[j.state] = counts.get(j.state, 0) + 1
+
+    def human() -> None:
+        click.echo(worker_line(queue.db))
+        for w in workers:
+            doing = f"running job {w.job}" if w.job else "idle"
+            state = ("stopping" if w.stop_requested else "alive") if w.alive else "gone"
+            click.echo(f"  {w.id}  {state}  {doing}  since {_when(w.started_at)}, last beat "
+                       f"{_when(w.beat_at)}")
+        click.echo("jobs: " + (", ".join(f"{n} {s}" for s, n in counts.items()) or "none"))
+
+    emit({"workers": [w.to_dict() for w in workers], "jobs": counts,
+          "line": worker_line(queue.db)}, as_json, human)
+
+
+@jobs.command("stop-worker")
+@click.argument("worker")
+@data_command
+def jobs_stop_worker(worker: str, home: str | None, as_json: bool) -> None:
+    """Ask WORKER (its id or pid, from `cell jobs status`) to stop gracefully: its running
+    job gets its grace time, then goes back to the queue."""
+    w = request_stop(_queue(home).db, worker)
+    emit({"worker": w.to_dict()}, as_json,
+         lambda: click.echo(f"worker {w.id} (pid {w.pid}) asked to stop"
+                            + ("" if w.alive else "; its heartbeat is old, it may be gone")))
 
 
 @jobs.command("show")
@@ -174,9 +233,10 @@ def jobs_show(job_id: str, home: str | None, as_json: bool) -> None:
     queue = _queue(home)
     job = queue.get(job_id)
     events = queue.events(job.id)
-    emit({"job": job.to_dict(), "events": events,
+    workers = worker_line(queue.db)
+    emit({"job": job.to_dict(), "events": events, "workers": workers,
           "progress_records": len(queue.progress_history(job.id))}, as_json,
-         lambda: click.echo(_show_text(job)))
+         lambda: click.echo(_show_text(job, workers)))
 
 
 @jobs.command("cancel")
@@ -286,11 +346,11 @@ def _watch_bar(queue: JobQueue, job_id: str, interval: float,
             if p.get("iteration") is not None:
                 parts.append(f"it {p['iteration']}")
             if p.get("objective") is not None:
-                parts.append(f"f {p['objective']:.5g}")
+                parts.append(f"f {figure(p['objective'])}")
             if p.get("violation") is not None:
                 parts.append(f"viol {p['violation']:.1e}")
-            if len(parts) == 1 and p.get("message"):
-                parts.append(str(p["message"])[:40])
+            if p.get("message"):
+                parts.append(str(p["message"])[:60])
             frac = 1.0 if job.state == "succeeded" else p.get("fraction")
             bar.update(task, total=None if frac is None else 1.0, completed=frac or 0.0,
                        detail=" ".join(parts))

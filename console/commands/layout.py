@@ -217,14 +217,17 @@ def accept(job_id: str, home: str | None, as_json: bool) -> None:
     """Make the layout JOB found the cell's (a layout job, or a multi-start's best start).
 
     The layout is stored as a new version of the cell's accepted layout in the workspace's
-    store (earlier versions are kept); cell.yaml is not changed. The cell server builds the
-    hexapods from it when it next starts. Exit codes: 0 accepted, 2 the job holds no valid
-    layout, 3 no such job or no result.
+    store (earlier versions are kept); cell.yaml is not changed. A running cell server builds
+    the cell on it at once when the cell is idle, else when the current run ends (this says
+    which); without a server the cell is built on it when it next starts. Exit codes: 0
+    accepted, 2 the job holds no valid layout, 3 no such job or no result.
     """
-    done = layouts.accept_job(open_store(home), job_id)
-    emit({"accepted": {"version": done.version, "job": done.job, "kind": done.kind,
-                       "label": done.label, "accepted_by": done.accepted_by,
-                       "accepted_at": done.accepted_at}}, as_json,
-         lambda: click.echo(f"layout of job {done.job} accepted as version {done.version} "
-                            "(the cell server builds the hexapods from it when it next "
-                            "starts)"))
+    from ._common import workspace
+
+    done = layouts.accept_and_apply(open_store(home), workspace(home).root, job_id)
+    lay = done.layout
+    emit({"accepted": {"version": lay.version, "job": lay.job, "kind": lay.kind,
+                       "label": lay.label, "accepted_by": lay.accepted_by,
+                       "accepted_at": lay.accepted_at},
+          "applied": done.when, "message": done.message}, as_json,
+         lambda: click.echo(done.message))

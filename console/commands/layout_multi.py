@@ -108,10 +108,10 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
     params, label = comp.multistart_params(problem, starts=starts, seed=seed, cluster=cluster,
                                            workers=workers)
     if submit:
-        from .jobs import _queue
+        from .jobs import _queue, submitted
 
-        job = _queue(home).submit(LAYOUT_MULTISTART, params, label=label)
-        emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
+        queue = _queue(home)
+        submitted(queue, queue.submit(LAYOUT_MULTISTART, params, label=label), as_json)
         return
     k = int(params["starts"])
 
@@ -219,10 +219,10 @@ def batch(problems: tuple[str, ...], starts: int | None, seed: int | None,
     params, label = comp.batch_params(list(problems), starts=starts, seed=seed,
                                       cluster=cluster, workers=workers)
     if submit:
-        from .jobs import _queue
+        from .jobs import _queue, submitted
 
-        job = _queue(home).submit(LAYOUT_BATCH, params, label=label)
-        emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
+        queue = _queue(home)
+        submitted(queue, queue.submit(LAYOUT_BATCH, params, label=label), as_json)
         return
     names = [Path(p).name for p in problems]
     n = len(names)

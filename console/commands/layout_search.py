@@ -77,11 +77,11 @@ def search(search_file: str, cluster: str | None, workers: int | None, plot: str
 
     spec = comp.load_search(search_file)
     if submit:
-        from .jobs import _queue
+        from .jobs import _queue, submitted
 
-        job = _queue(home).submit(LAYOUT_SEARCH, comp.search_params(spec, cluster, workers),
-                                  label=spec.name)
-        emit({"job": job.to_dict()}, as_json, lambda: click.echo(job.id))
+        queue = _queue(home)
+        submitted(queue, queue.submit(LAYOUT_SEARCH, comp.search_params(spec, cluster, workers),
+                                      label=spec.name), as_json)
         return
     n = len(spec.offsets)
 

@@ -5,14 +5,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from engine.operations.layouts import accepted_version
 from engine.remote import ServerInfo, ServerMode
-from engine.store import Database
+from engine.store import Database, SkillStore
 from engine.workspace import Workspace, open_workspace
 from sim.cell import SimCell
 from sim.cell.persistence import CellFiles
 
 from ..cell_server import run_server
 from .cells import open_cell
+from .layout_apply import follow_layouts
 from .sim import init_workspace
 
 #: What the server serves (its info file and ``cell server status`` say so).
@@ -33,6 +35,8 @@ def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
     """Serve the workspace's simulated cell until SIGTERM/SIGINT, or until no client was
     connected for ``idle_exit`` seconds (blocks); its state is saved in the workspace."""
     ws = open_workspace(home)
+    version = accepted_version(SkillStore(ws.store_dir))   # read before the cell is built
     run_server(served_cell(ws), ws.root, label=LABEL, mode=mode, rate=rate,
                idle_exit=idle_exit, persist=CellFiles(ws.root).save_state,
-               store_stamp=Database(ws.store_dir).change_stamp, ready=ready)
+               store_stamp=Database(ws.store_dir).change_stamp, ready=ready,
+               on_store_change=follow_layouts(ws, version))

@@ -12,7 +12,10 @@
 * :mod:`engine.jobs.executor` -- :class:`Executor` and the local implementations
   (``inline``, ``process``);
 * :mod:`engine.jobs.worker` -- :class:`Worker` and :class:`JobKind` (the registry entries the
-  composition root provides, e.g. ``"layout"``).
+  composition root provides, e.g. ``"layout"``);
+* :mod:`engine.jobs.text` -- how job figures read (significant digits);
+* :mod:`engine.jobs.workers` -- which workers are alive (their heartbeats), stop requests,
+  and starting a detached ``cell worker`` (:func:`launch_worker`).
 
 Example (the console's composition root registers the kinds)::
 
@@ -37,9 +40,24 @@ from .executor import (
 )
 from .model import STATES, TERMINAL, Claim, Job, JobState, Outcome, progress_record
 from .queue import DEFAULT_LEASE, MAX_PROGRESS, JobQueue
+from .text import figure, progress_text, summary_text
 from .worker import JobKind, Worker, worker_id
+from .workers import (
+    NO_WORKER,
+    WorkerLaunch,
+    WorkerStatus,
+    alive_workers,
+    launch_worker,
+    list_workers,
+    recent_launches,
+    request_stop,
+    worker_line,
+)
 
-__all__ = ["DEFAULT_LEASE", "EXECUTORS", "MAX_PROGRESS", "STATES", "TERMINAL", "Claim",
-           "Executor", "InlineExecutor", "Job", "JobCancelled", "JobContext", "JobInterrupted",
-           "JobKind", "JobQueue", "JobState", "LeaseLost", "LocalProcessExecutor", "Outcome",
-           "Task", "Worker", "execute", "make_executor", "progress_record", "worker_id"]
+__all__ = ["DEFAULT_LEASE", "EXECUTORS", "MAX_PROGRESS", "NO_WORKER", "STATES", "TERMINAL",
+           "Claim", "Executor", "InlineExecutor", "Job", "JobCancelled", "JobContext",
+           "JobInterrupted", "JobKind", "JobQueue", "JobState", "LeaseLost",
+           "LocalProcessExecutor", "Outcome", "Task", "Worker", "WorkerLaunch", "WorkerStatus",
+           "alive_workers", "execute", "figure", "launch_worker", "list_workers",
+           "make_executor", "progress_record", "progress_text", "recent_launches",
+           "request_stop", "summary_text", "worker_id", "worker_line"]

@@ -13,7 +13,12 @@ fails the job (message and traceback in the log), :class:`~engine.jobs.errors.Jo
 cancels it, :class:`~engine.jobs.errors.LeaseLost` abandons the attempt (another attempt owns
 the job now).
 
-Shutdown (:meth:`Worker.stop`, SIGTERM or SIGINT after :meth:`Worker.install_signal_handlers`):
+While it runs, the worker writes a heartbeat of its own (:mod:`engine.jobs.workers`) so that
+every front end can tell whether a worker is alive, and stops when that document says
+``stop_requested``.
+
+Shutdown (:meth:`Worker.stop`, a stop request in the store, SIGTERM or SIGINT after
+:meth:`Worker.install_signal_handlers`):
 no new job is picked; the running job gets ``grace`` seconds to finish; after that its lease is
 released (the job is queued again for the next worker, or cancelled if a cancel was requested)
 and the runner is interrupted. A worker killed outright (SIGKILL, power loss) stops
@@ -44,6 +49,7 @@ from .errors import JobCancelled, JobInterrupted, LeaseLost
 from .executor import Executor, InlineExecutor, Task
 from .model import Claim, Outcome
 from .queue import DEFAULT_LEASE, JobQueue
+from .workers import BEAT_INTERVAL, Heartbeat
 
 log = logging.getLogger("engine.jobs.worker")
 
@@ -98,13 +104,16 @@ class Worker:
         Smallest time between two progress writes of a runner (s).
     owner : str, optional
         Lease owner name (default :func:`worker_id`).
+    beat_interval : float
+        Seconds between two heartbeats of the worker (:mod:`engine.jobs.workers`: who shows
+        the queue says whether a worker is alive).
     """
 
     def __init__(self, db: Database, registry: Mapping[str, JobKind],
                  executor: Executor | None = None, poll_interval: float = 0.25, *,
                  lease: float = DEFAULT_LEASE, heartbeat_interval: float | None = None,
                  grace: float = 10.0, min_interval: float = 0.2,
-                 owner: str | None = None) -> None:
+                 owner: str | None = None, beat_interval: float = BEAT_INTERVAL) -> None:
         for name, value in (("poll_interval", poll_interval), ("lease", lease),
                             ("grace", grace + 1.0), ("min_interval", min_interval + 1.0)):
             if not value > 0.0:
@@ -126,6 +135,8 @@ class Worker:
         self.owner = owner or worker_id()
         self._stop = threading.Event()
         self.jobs_run = 0
+        self.presence = Heartbeat(db, self.owner, sorted(self.registry), self.stop,
+                                   beat_interval)
 
     # -- control ---------------------------------------------------------------------------
     def stop(self) -> None:
@@ -153,6 +164,7 @@ class Worker:
         """Work until stopped; with ``once``, until no job can be picked. Returns jobs run."""
         log.info("worker %s: kinds %s, executor %s, poll %.2f s, lease %.1f s", self.owner,
                  sorted(self.registry), self.executor.name, self.poll_interval, self.lease)
+        self.presence.start()
         try:
             while not self.stopping:
                 try:
@@ -165,6 +177,7 @@ class Worker:
                         break
                     self._stop.wait(self.poll_interval)
         finally:
+            self.presence.stop()
             self.executor.shutdown()
         log.info("worker %s: stopped after %d job(s)", self.owner, self.jobs_run)
         return self.jobs_run
@@ -178,7 +191,11 @@ class Worker:
         if claim is None:
             return False
         self.jobs_run += 1
-        self._run_claim(claim)
+        self.presence.job = claim.job_id
+        try:
+            self._run_claim(claim)
+        finally:
+            self.presence.job = None
         return True
 
     def _run_claim(self, claim: Claim) -> None:

@@ -12,23 +12,47 @@ Only one valid layout can be accepted: a solution mapping
 (``sim.layout.solution.LayoutSolution.to_dict``) with status ``optimal`` and every margin
 within :data:`FEASIBILITY_TOL`. A batch or a search holds no single layout; a multi-start
 holds its best start's (:func:`job_solution`).
+
+When the cell changes
+---------------------
+The cell lives in the workspace's cell server while one runs. The server follows the accepted
+layout itself (:class:`LayoutFollower`, called whenever the store changes): a newer accepted
+version is applied -- the served cell saved, closed and built anew on it, the rest of its
+state (rail, table, arm, tools, the workpiece the plates hold) kept -- **at once when the cell
+is idle** (no run holds its run lock and no client motion runs), **else as soon as the
+current run ends**. The server records what it did in the store (table file
+``layouts/applied``, one document per cell: :class:`AppliedLayout`), and
+:func:`accept_and_apply` (``cell layout accept``, the Jobs screen's accept) waits for that
+record to tell the operator which happened. With no server, the cell is built on the accepted
+layout when it next starts (the console or ``cell server start``; ``cell run`` and ``cell sim``
+without a server build it on every call).
 """
 
 from __future__ import annotations
 
+import logging
+import os
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Literal
 
-from engine.errors import BadInput, NotFound
+from engine.behaviours.control import live_status
+from engine.errors import BadInput, EngineError, NotFound
 from engine.jobs import JobQueue
+from engine.jobs.workers import pid_alive
 from engine.provenance import write_stamp
-from engine.store import Record, SkillStore, VersionedTable
+from engine.remote import read_info
+from engine.store import Database, Record, SkillStore, VersionedTable, new_doc, remove_doc
 
 from .layout_jobs import LAYOUT, LAYOUT_MULTISTART
 
-__all__ = ["FEASIBILITY_TOL", "KEY", "TABLE", "AcceptedLayout", "accept", "accept_job",
-           "accepted", "check_layout", "current", "history", "job_solution"]
+__all__ = ["FEASIBILITY_TOL", "KEY", "TABLE", "Acceptance", "AcceptedLayout", "AppliedLayout",
+           "LayoutFollower", "accept", "accept_and_apply", "accept_job", "accepted",
+           "accepted_version", "applied", "check_layout", "current", "history", "job_solution"]
+
+log = logging.getLogger("engine.operations.layouts")
 
 #: Versioned table of accepted layouts, and the key of the cell's layout in it.
 TABLE, KEY = "layouts", "accepted"
@@ -163,3 +187,217 @@ def history(store: SkillStore) -> list[AcceptedLayout]:
     layouts = [_accepted(rec, table.read_blob(rec, _BLOB)) for rec in old]
     now = current(store)
     return layouts + ([] if now is None else [now])
+
+
+def accepted_version(store: SkillStore) -> int | None:
+    """Version of the cell's accepted layout (None when none was accepted); one small read,
+    without the solution."""
+    with store.db.snapshot() as tx:
+        rec = _table(store).find(tx, KEY)
+    return None if rec is None else rec.version
+
+
+# -- applying the accepted layout to the served cell --------------------------------------------
+APPLIED_FILE, APPLIED_TABLE = "layouts/applied", "cells"
+ApplyState = Literal["applied", "applying", "pending", "failed"]
+#: Seconds :func:`accept_and_apply` waits for the cell server to say what it did.
+APPLY_WAIT = 30.0
+
+
+@dataclass(frozen=True)
+class AppliedLayout:
+    """What the cell server did with the accepted layout (one record per cell).
+
+    Attributes
+    ----------
+    cell : str
+        The served cell's name.
+    version : int or None
+        Accepted layout version the served cell stands on (None: ``cell.yaml``'s).
+    target : int or None
+        The newest accepted version the server saw.
+    state : {"applied", "applying", "pending", "failed"}
+        ``applied`` (``version == target``), ``applying`` (building the cell on it now),
+        ``pending`` (waiting for ``waiting_for`` to end), ``failed`` (``reason``).
+    waiting_for : str
+        The run (``run R``) or ``a motion`` the apply waits for.
+    reason : str
+        Why it failed.
+    pid : int
+        The cell server's process.
+    at : float
+        POSIX s of the record.
+    """
+
+    cell: str
+    version: int | None
+    target: int | None
+    state: ApplyState
+    waiting_for: str = ""
+    reason: str = ""
+    pid: int = 0
+    at: float = 0.0
+
+
+def applied(db: Database) -> list[AppliedLayout]:
+    """The cell servers' records (:class:`AppliedLayout`), one per cell."""
+    with db.snapshot() as tx:
+        docs = [dict(d) for d in tx.table(APPLIED_FILE, APPLIED_TABLE).all()]
+    fields = AppliedLayout.__dataclass_fields__
+    return [AppliedLayout(**{k: v for k, v in d.items() if k in fields}) for d in docs]
+
+
+def _record(db: Database, rec: AppliedLayout) -> None:
+    with db.transaction() as tx:
+        table = tx.table(APPLIED_FILE, APPLIED_TABLE)
+        remove_doc(table, rec.cell)
+        table.insert(new_doc(asdict(rec), rec.cell))
+
+
+def _running_run(db: Database, cell: str) -> str:
+    """``run R`` when a live run holds the cell's run lock, else ""."""
+    for doc in live_status(db, cell):
+        if doc.get("status") == "running" and not doc["stale"]:
+            return f"run {doc.get('run')}"
+    return ""
+
+
+class LayoutFollower:
+    """The cell server's side: keeps the served cell on the newest accepted layout.
+
+    Call :meth:`check` whenever the store changed (the server's ``on_store_change``); see the
+    module docstring for when the cell changes.
+
+    Parameters
+    ----------
+    store : SkillStore
+        The workspace's store.
+    cell : str
+        The served cell's name (the key of its run lock).
+    version : int or None
+        The accepted version the served cell was built on (None: ``cell.yaml``'s).
+    rebuild : callable
+        ``rebuild(solution) -> bool``: build the served cell on the layout solution mapping;
+        False when it cannot now (a client's motion runs); raises
+        :class:`~engine.errors.EngineError` (or ValueError) when the layout does not fit the
+        cell, leaving the cell as it was.
+    """
+
+    def __init__(self, store: SkillStore, cell: str, version: int | None,
+                 rebuild: Callable[[dict[str, Any]], bool]) -> None:
+        self.store, self.cell, self.version = store, cell, version
+        self.rebuild = rebuild
+        self._failed: int | None = None
+        self._said: tuple[Any, ...] = ()
+        self._say("applied", version)
+
+    def _say(self, state: ApplyState, target: int | None, waiting_for: str = "",
+             reason: str = "") -> None:
+        key = (state, target, waiting_for, reason)
+        if key == self._said:
+            return
+        self._said = key
+        _record(self.store.db, AppliedLayout(self.cell, self.version, target, state,
+                                             waiting_for, reason, os.getpid(), time.time()))
+
+    def check(self) -> ApplyState | None:
+        """Apply a newer accepted layout if the cell is idle; returns what it did (None when
+        there is nothing new)."""
+        target = accepted_version(self.store)
+        if target is None or target == self.version or target == self._failed:
+            return None
+        busy = _running_run(self.store.db, self.cell)
+        if busy:
+            self._say("pending", target, busy)
+            return "pending"
+        layout = current(self.store)
+        if layout is None:
+            return None
+        self._say("applying", layout.version)
+        try:
+            done = self.rebuild(layout.solution)
+        except (EngineError, ValueError, OSError) as exc:
+            self._failed = layout.version
+            log.error("layout version %d not applied: %s", layout.version, exc)
+            self._say("failed", layout.version, reason=str(exc))
+            return "failed"
+        if not done:
+            self._say("pending", layout.version, "a motion")
+            return "pending"
+        self.version = layout.version
+        log.info("the cell stands on accepted layout version %d now", layout.version)
+        self._say("applied", layout.version)
+        return "applied"
+
+
+@dataclass(frozen=True)
+class Acceptance:
+    """An accepted layout and when the cell changes (:func:`accept_and_apply`).
+
+    Attributes
+    ----------
+    layout : AcceptedLayout
+    when : {"now", "after_run", "next_start", "unconfirmed", "failed"}
+    message : str
+        One line for the operator.
+    """
+
+    layout: AcceptedLayout
+    when: Literal["now", "after_run", "next_start", "unconfirmed", "failed"]
+    message: str
+
+
+def _server_pid(root: Path) -> int | None:
+    info = read_info(root)
+    return info.pid if info is not None and pid_alive(info.pid) else None
+
+
+def accept_and_apply(store: SkillStore, root: Path, job_id: str, *, wait: float = APPLY_WAIT,
+                     stamp: Callable[[], tuple[str, str]] = write_stamp) -> Acceptance:
+    """Accept the layout job ``job_id`` found (:func:`accept_job`) and say when the cell
+    changes: the workspace's cell server (when one runs) applies it at once when the cell is
+    idle, else after the current run; this waits up to ``wait`` seconds for the server to say
+    which. Without a server the cell is built on it at its next start. ``cell.yaml`` is never
+    written.
+
+    Raises
+    ------
+    NotFound, BadInput
+        As :func:`accept_job` (nothing is accepted).
+    """
+    layout = accept_job(store, job_id, stamp=stamp)
+    head = f"layout of job {layout.job} accepted as version {layout.version}"
+    pid = _server_pid(root)
+    if pid is None:
+        return Acceptance(layout, "next_start", f"{head}; no cell server runs, so the cell is "
+                          "built on it when it next starts (the console or `cell server "
+                          "start`)")
+    deadline = time.monotonic() + wait
+    while True:
+        rec = next((a for a in applied(store.db) if a.pid == pid
+                    and a.target is not None and a.target >= layout.version), None)
+        if rec is not None and rec.target == layout.version:
+            if rec.state == "applied":
+                return Acceptance(layout, "now", f"{head}; the cell server (pid {pid}) built "
+                                  "the cell on it now (the cell was idle)")
+            if rec.state == "pending":
+                return Acceptance(layout, "after_run", f"{head}; the cell is busy ("
+                                  f"{rec.waiting_for}): the cell server (pid {pid}) applies "
+                                  "it as soon as that ends")
+            if rec.state == "failed":
+                return Acceptance(layout, "failed", f"{head}, but the cell server (pid {pid}) "
+                                  f"could not build the cell on it: {rec.reason}; the cell "
+                                  f"stays on {_version_text(rec.version)}")
+        elif rec is not None:   # a newer version was accepted meanwhile
+            return Acceptance(layout, "unconfirmed", f"{head}; version {rec.target} was "
+                              "accepted since, and the cell server applies that one")
+        if time.monotonic() >= deadline or _server_pid(root) != pid:
+            return Acceptance(layout, "unconfirmed", f"{head}; the cell server (pid {pid}) "
+                              f"did not confirm within {wait:.0f} s; it applies the layout "
+                              "when the cell is idle, and a restarted server builds the cell "
+                              "on it")
+        time.sleep(0.1)
+
+
+def _version_text(version: int | None) -> str:
+    return "cell.yaml's layout" if version is None else f"layout version {version}"

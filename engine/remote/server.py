@@ -111,6 +111,12 @@ class CellServer:
         new value is published to the ``"store"`` subscribers.
     store_every : float
         [s] of wall time.
+    on_store_change : callable, optional
+        ``on_store_change(server)``, called from a thread of its own (never under the cell
+        lock) when the store's change stamp moved, and at least every ``watch_every`` seconds:
+        e.g. to build the cell on a newly accepted layout (:meth:`replace_cell`).
+    watch_every : float
+        [s] of wall time.
     """
 
     def __init__(self, cell: Cell, address: str, authkey: bytes, *,
@@ -118,7 +124,9 @@ class CellServer:
                  persist: Callable[[Cell], None] | None = None,
                  persist_every: float = 5.0, idle_exit: float | None = None,
                  store_stamp: Callable[[], object] | None = None,
-                 store_every: float = 0.1) -> None:
+                 store_every: float = 0.1,
+                 on_store_change: Callable[[CellServer], None] | None = None,
+                 watch_every: float = 1.0) -> None:
         if mode not in SERVER_MODES:
             raise BadInput(f"Expected a server mode in {SERVER_MODES}, got {mode!r}")
         if not (np.isfinite(rate) and rate > 0.0):
@@ -133,6 +141,9 @@ class CellServer:
         self.idle_exit = None if idle_exit is None else float(idle_exit)
         self.store_stamp = store_stamp
         self.store_every = float(store_every)
+        self.on_store_change = on_store_change
+        self.watch_every = float(watch_every)
+        self._store_moved = threading.Event()
         self._idle_since = time.monotonic()
         self._authkey = authkey
         self._lock = threading.RLock()
@@ -141,9 +152,7 @@ class CellServer:
         self._threads: list[threading.Thread] = []
         self._listener: socket.socket | None = None
         self._open: set[Connection] = set()
-        self.table = MethodTable(cell, {(ROOT, "drain_events"): self._drain_events,
-                                        ("wrist", "poll"): self._poll_wrist})
-        self._read_cell = self.table.lookup(ROOT, "read").fn
+        self._serve_cell(cell)
         self.publisher = Publisher()
         self._sessions = Sessions()
         self._events: EventLog[DeviceEvent] = EventLog()
@@ -151,7 +160,6 @@ class CellServer:
         self._stamp: object = None
         self._stalls = _Stalls()
         self._dirty = False
-        self._advances_clock = mode == "realtime" and not isinstance(cell.clock, WallClock)
         self.started_at = 0.0
         self.cell_time_at_start = 0.0
         self.requests = 0
@@ -169,8 +177,10 @@ class CellServer:
         self.started_at = time.monotonic()
         self.cell_time_at_start = float(self.cell.clock.now())
         self._stamp = self._read_stamp()
-        for target, name in ((self._accept_loop, "cell-server-accept"),
-                             (self._tick_loop, "cell-server-ticker")):
+        loops = [(self._accept_loop, "cell-server-accept"), (self._tick_loop, "cell-server-ticker")]
+        if self.on_store_change is not None:
+            loops.append((self._watch_loop, "cell-server-watch"))
+        for target, name in loops:
             t = threading.Thread(target=target, name=name, daemon=True)
             t.start()
             self._threads.append(t)
@@ -298,6 +308,48 @@ class CellServer:
                 if stamp != self._stamp:
                     self._stamp = stamp
                     self.publisher.publish(StoreUpdate(stamp))
+                    self._store_moved.set()
+
+    def _watch_loop(self) -> None:
+        assert self.on_store_change is not None
+        while not self._stop.is_set():
+            self._store_moved.wait(self.watch_every)
+            self._store_moved.clear()
+            if self._stop.is_set():
+                return
+            try:
+                self.on_store_change(self)
+            except Exception:  # the watcher's business; keep serving
+                log.exception("reacting to a store change failed")
+
+    # -- the served cell --------------------------------------------------------------------
+    def _serve_cell(self, cell: Cell) -> None:
+        """Make ``cell`` the served one: its method table, reader and clock handling."""
+        self.cell = cell
+        self.table = MethodTable(cell, {(ROOT, "drain_events"): self._drain_events,
+                                        ("wrist", "poll"): self._poll_wrist})
+        self._read_cell = self.table.lookup(ROOT, "read").fn
+        self._advances_clock = self.mode == "realtime" and not isinstance(cell.clock, WallClock)
+
+    def replace_cell(self, build: Callable[[Cell], Cell]) -> bool:
+        """Serve ``build(old)`` instead of the current cell (e.g. built on a newly accepted
+        fixture layout), unless a motion some client started is running: then nothing
+        changes and the answer is False.
+
+        Runs under the cell lock, so no client call and no tick sees a half-built cell;
+        clients keep their sessions and device paths (the new cell has the same devices and
+        capabilities). ``build`` saves and closes the old cell and returns the new one; when it
+        raises, the old cell must still be usable and is served on.
+        """
+        with self._cond:
+            if self._stop.is_set() or self._sessions.any_running():
+                return False
+            new = build(self.cell)
+            self._serve_cell(new)
+            self._dirty = False
+            self._cond.notify_all()
+        log.info("now serving %s, built anew", new.name)
+        return True
 
     def _note_stall(self, gap: float, now: float) -> None:
         with self._lock:

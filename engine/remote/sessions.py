@@ -113,6 +113,10 @@ class Sessions:
             s.motions.add(mid)
         return MotionRef(mid)
 
+    def any_running(self) -> bool:
+        """Whether a motion some client started is still running."""
+        return any(m.status is MotionStatus.RUNNING for m in self._motions.values())
+
     def motion(self, mid: int) -> Motion:
         """The motion of reference number ``mid`` (:class:`~engine.errors.BadInput` when it was
         forgotten or never existed)."""

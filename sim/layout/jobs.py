@@ -122,8 +122,16 @@ def batch_params(paths: Sequence[str | Path], *, starts: int | None = None,
             label if len(label) <= 80 else label[:79] + "\u2026")
 
 
+#: ``on_stage(phase, round, rounds, start, starts)`` before each solve of a ``layout`` job:
+#: ``phase`` ``"start"``, ``"elastic"`` or ``"restart"`` (:data:`sim.layout.optimise.
+#: StartHook`), the collision round (0 first) of ``rounds`` (1 without collision constraints;
+#: None with them: a few, known only at the end), the start k of K (or re-solve i of n).
+StageHook = Callable[[str, int, int | None, int, int], None]
+
+
 def optimise_job(params: dict[str, Any], *, progress: Callable[[str], None],
-                 on_iteration: Callable[[int, float, float], bool]) -> dict[str, Any]:
+                 on_iteration: Callable[[int, float, float], bool],
+                 on_stage: StageHook | None = None) -> dict[str, Any]:
     """Run of a ``layout`` job: :func:`optimise_with_collisions` of the stored problem.
 
     Parameters
@@ -136,6 +144,8 @@ def optimise_job(params: dict[str, Any], *, progress: Callable[[str], None],
         ``on_iteration(iteration, objective, violation) -> stop`` after every IPOPT iteration,
         over all starts and collision rounds (iteration 0 begins a solve); returning True
         stops IPOPT (``User_Requested_Stop``).
+    on_stage : StageHook, optional
+        Before each solve: which round, start or re-solve the iterations that follow belong to.
 
     Returns
     -------
@@ -148,8 +158,18 @@ def optimise_job(params: dict[str, Any], *, progress: Callable[[str], None],
     starts = int(params.get("starts") or problem.starts)
     progress(f"layout: {problem.n_workpieces} workpieces x {problem.n_hexapods} hexapods, "
              f"{starts} start(s)")
+    rounds = 1 if problem.collisions is None else None
+    round_ = [-1]
+
+    def on_start(phase: str, k: int, n: int) -> None:
+        if phase == "start" and k == 0:   # every collision round begins with its start 0
+            round_[0] += 1
+        if on_stage is not None:
+            on_stage(phase, max(round_[0], 0), rounds, k, n)
+
     solution = optimise_with_collisions(problem, starts=starts, seed=params.get("seed"),
-                                        progress=progress, on_iteration=on_iteration)
+                                        progress=progress, on_iteration=on_iteration,
+                                        on_start=on_start)
     out: dict[str, Any] = solution.to_dict()
     return out
 

@@ -38,6 +38,11 @@ CONVERGED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 _ITERATION = {"Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
               "Maximum_WallTime_Exceeded"}
 
+#: ``on_start(phase, k, n)`` before each solve of :func:`optimise`: ``("start", k, K)`` for
+#: start k of K, ``("elastic", i, n)`` for elastic re-solve i of at most n, ``("restart", 0,
+#: 1)`` for the restart from the elastic point (progress of background jobs).
+StartHook = Callable[[str, int, int], None]
+
 
 def objective_and_margins(problem: LayoutProblem, x: FloatArray,
                           extra: Sequence[ConstraintBuilder] = ()
@@ -96,7 +101,8 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
              ipopt_options: dict[str, Any] | None = None,
              progress: Callable[[str], None] | None = None,
              nlp: LayoutNLP | None = None,
-             on_iteration: IterationHook | None = None) -> LayoutSolution:
+             on_iteration: IterationHook | None = None,
+             on_start: StartHook | None = None) -> LayoutSolution:
     """Compute the fixture layout: bases p_b,i, workpiece poses p_w,j and cone angles theta_ij.
 
     Parameters
@@ -123,12 +129,16 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     on_iteration : IterationHook, optional
         Per-IPOPT-iteration hook ``(iteration, objective, violation) -> stop`` of the programme
         built here (see :class:`LayoutNLP`); ignored when ``nlp`` is given.
+    on_start : StartHook, optional
+        Called before each solve (:data:`StartHook`): which start, elastic re-solve or restart
+        the iterations that follow belong to.
 
     Returns
     -------
     LayoutSolution
     """
     say = progress or (lambda _msg: None)
+    begin = on_start or (lambda _phase, _k, _n: None)
     n_starts = problem.starts if starts is None else int(starts)
     if n_starts < 1:
         raise ValueError(f"Expected starts >= 1, got {n_starts}")
@@ -142,6 +152,7 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     t_solve = time.perf_counter()
     runs: list[dict[str, Any]] = []
     for k, x0 in enumerate(start_points(problem, n_starts, seed)):
+        begin("start", k, n_starts)
         res = nlp.solve(x0)
         obj, margins = objective_and_margins(problem, res["x"], nlp.extra_constraints)
         res.update(objective=obj, margins=margins, max_violation=max_violation(margins), x0=x0)
@@ -165,8 +176,10 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
                 "constraints")
             # from the start and from the end point of the least-violating run; IPOPT can stall
             # on the elastic programme when started at an infeasible end point
+            begin("elastic", 0, 2)
             tries = [nlp.elastic_solve(best["x0"])]
             if tries[0]["return_status"] not in CONVERGED:
+                begin("elastic", 1, 2)
                 tries.append(nlp.elastic_solve(best["x"]))
             el = min(tries, key=lambda e: (e["return_status"] not in CONVERGED,
                                            float(np.sum(e["slack"]))))
@@ -182,6 +195,7 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
                         "max_violation": el_viol,
                         "return_status": best["return_status"]}
             else:
+                begin("restart", 0, 1)
                 res = nlp.solve(el["x"])
                 obj, margins = objective_and_margins(problem, res["x"], nlp.extra_constraints)
                 viol = max_violation(margins)

@@ -110,7 +110,8 @@ def _draw_configuration(ax: Axes, problem: Any, bases: FloatArray, work2world: F
 
 
 def plot_layout(problem: Any, solution: Any, path: str | Path, *,
-                collisions: bool | None = None) -> Path:
+                collisions: bool | None = None,
+                figsize: tuple[float, float] | None = None) -> Path:
     """Top and side views of every configuration, one column per workpiece (Figs. 4.5-4.9).
 
     Parameters
@@ -124,6 +125,10 @@ def plot_layout(problem: Any, solution: Any, path: str | Path, *,
     collisions : bool, optional
         Mark colliding pairs (red crosses, exact FCL); default: when the workpieces have
         collision shapes.
+    figsize : (float, float), optional
+        Width and height of the figure (inches; default 4.2 M x 8.2). The 2 M views are laid
+        out in the rows (1, 2 or 2 M) whose grid best fits that shape: a wide figure puts
+        them side by side.
 
     Returns
     -------
@@ -140,8 +145,13 @@ def plot_layout(problem: Any, solution: Any, path: str | Path, *,
     if collisions if collisions is not None else has_shapes:
         report = verify_layout(problem, solution, pieces=pieces)
     M = problem.n_workpieces
-    fig = Figure(figsize=(4.2 * M, 8.2))
-    axes = fig.subplots(2, M, squeeze=False)
+    size = (4.2 * M, 8.2) if figsize is None else (float(figsize[0]), float(figsize[1]))
+    # rows of the grid of (nearly square) views whose shape is closest to the figure's
+    n_rows = min((2, 1, 2 * M), key=lambda r: abs(np.log(2 * M / r / r * size[1] / size[0])))
+    fig = Figure(figsize=size)
+    grid = fig.subplots(n_rows, 2 * M // n_rows, squeeze=False)
+    # axes[view, workpiece]: the 2 x M grid itself, else each workpiece's views side by side
+    axes = grid if n_rows == 2 else grid.ravel().reshape(M, 2).T
     everything = []
     for j, w in enumerate(problem.workpieces):
         W = transform_from_pose(poses[j])

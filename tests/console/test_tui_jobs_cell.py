@@ -28,7 +28,8 @@ def _extras() -> dict[str, Any]:
     def submit(queue: JobQueue, path: str) -> Any:
         return queue.submit("layout", {"problem": {}, "source": path}, label=Path(path).name)
 
-    def plot(params: dict[str, Any], result: dict[str, Any], out: Path) -> None:
+    def plot(params: dict[str, Any], result: dict[str, Any], out: Path,
+             size: tuple[int, int] | None = None) -> None:
         import matplotlib.image as mpimg
 
         mpimg.imsave(out, np.full((20, 30, 3), 0.5))
@@ -90,7 +91,7 @@ def test_submit_progress_cancel_result_accept(tmp_path: Path) -> None:
 def test_result_rows_and_bar() -> None:
     rows = result_rows(RESULT)
     assert rows[0][:4] == ("H1", "0.500", "0.200", "0.000")
-    assert rows[-1][0] == "margin legs"
+    assert rows[-1][:2] == ("margin legs", "0.012")
     assert bar(0.5, 10) == "█████░░░░░  50%" and bar(None) == "-"
 
 

@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 
 from engine.jobs import InlineExecutor, JobCancelled, JobContext, JobKind, JobQueue, Worker
-from engine.operations.layout_jobs import IterationProgress, PoolJob, run_layout
+from engine.operations.layout_jobs import IterationProgress, PoolJob, round_span, run_layout
 from engine.parallel import Result
 from engine.store import Database
 
@@ -42,15 +42,31 @@ def line(value: dict[str, Any]) -> tuple[float | None, str]:
 
 
 def descend(params: dict[str, Any], *, progress: Callable[[str], None],
-            on_iteration: Callable[[int, float, float], bool]) -> dict[str, Any]:
-    """Toy optimiser: ``starts`` solves of ``iterations`` iterations each; stops when told."""
+            on_iteration: Callable[[int, float, float], bool],
+            on_stage: Callable[[str, int, int | None, int, int], None]) -> dict[str, Any]:
+    """Toy optimiser: ``rounds`` collision rounds (None: told only at the end, 2 of them) of
+    ``starts`` solves of ``iterations`` iterations each; stops when told."""
     progress("descending")
-    for _ in range(int(params["starts"])):
-        for k in range(int(params["iterations"])):
-            time.sleep(float(params.get("sleep", 0.0)))
-            if on_iteration(k, 1.0 / (k + 1), 10.0 ** -k):
+    rounds = params.get("rounds", 1)
+    last = (2 if rounds is None else int(rounds)) - 1
+    for r in range(last + 1):
+        for start in range(int(params["starts"])):
+            on_stage("start", r, rounds, start, int(params["starts"]))
+            if _solve(params, on_iteration):
                 return {"status": "iteration_limit", "objective": math.nan}
+    if params.get("elastic"):
+        on_stage("elastic", last, rounds, 0, 2)
+        _solve(params, on_iteration)
     return {"status": "optimal", "objective": 0.25}
+
+
+def _solve(params: dict[str, Any], on_iteration: Callable[[int, float, float], bool]) -> bool:
+    """One toy IPOPT solve; True when told to stop."""
+    for k in range(int(params["iterations"])):
+        time.sleep(float(params.get("sleep", 0.0)))
+        if on_iteration(k, 1.0 / (k + 1), 10.0 ** -k):
+            return True
+    return False
 
 
 POOL = PoolJob(squares, "number", line)
@@ -87,17 +103,55 @@ def test_pool_job_reports_one_record_per_task_and_names_its_pool(queue: JobQueue
     assert [r["iteration"] for r in history if r["iteration"] is not None] == [1, 2, 3, 4]
 
 
+def _steps(queue: JobQueue, job_id: str) -> list[dict[str, Any]]:
+    return [r for r in queue.progress_history(job_id) if r["iteration"] is not None]
+
+
 def test_run_layout_counts_iterations_over_all_starts(queue: JobQueue) -> None:
     ctx = _context(queue, "descend", {"starts": 2, "iterations": 3})
     assert run_layout(ctx, optimise=descend) == {"status": "optimal", "objective": 0.25}
     history = queue.progress_history(ctx.job_id)
-    steps = [(r["iteration"], r["fraction"], r["objective"]) for r in history
-             if r["iteration"] is not None]
-    assert steps == [(1, 0.0, 1.0), (2, 0.0, 0.5), (3, 0.0, 1 / 3),
-                     (4, 0.5, 1.0), (5, 0.5, 0.5), (6, 0.5, 1 / 3)]
-    messages = [r["message"] for r in history if r["message"]]
-    assert messages == ["descending", "done: optimal, objective 0.25"]
+    steps = _steps(queue, ctx.job_id)
+    assert [(r["iteration"], r["objective"]) for r in steps] == [
+        (1, 1.0), (2, 0.5), (3, 1 / 3), (3, None), (4, 1.0), (5, 0.5), (6, 1 / 3)]
+    messages = [r["message"] for r in steps]
+    assert messages[:3] == ["start 1/2, iteration 1", "start 1/2, iteration 2",
+                            "start 1/2, iteration 3"]
+    assert messages[3:] == ["start 2/2", "start 2/2, iteration 1", "start 2/2, iteration 2",
+                            "start 2/2, iteration 3"]
+    assert history[-1]["message"] == "done: optimal, objective 0.25"
     assert history[-1]["fraction"] == 1.0
+
+
+def test_progress_grows_with_every_iteration_and_start_and_never_goes_back(
+        queue: JobQueue) -> None:
+    """Regression (issue 13): the bar jumped 0 % -> 99 % (the collision rounds of a
+    one-start problem counted as further starts)."""
+    ctx = _context(queue, "descend", {"starts": 3, "iterations": 40, "rounds": None,
+                                      "elastic": True})
+    run_layout(ctx, optimise=descend)
+    fractions = [r["fraction"] for r in _steps(queue, ctx.job_id)]
+    assert fractions == sorted(fractions)             # monotone
+    assert all(0.0 < f < 0.99 for f in fractions)     # never "done" before it is
+    # every iteration of a start moves the bar (an elastic re-solve holds it near its round's
+    # end), and the first start ends well before the halfway mark
+    moving = [r["fraction"] for r in _steps(queue, ctx.job_id) if r["objective"] is not None
+              and "elastic" not in r["message"]]
+    assert len(set(moving)) == len(moving)
+    first = [r["fraction"] for r in _steps(queue, ctx.job_id)
+             if r["message"].startswith("round 1, start 1/3")]
+    assert 0.25 / 6 < first[-1] < 0.25 / 3            # round 1 is 25 %, a third per start
+    messages = {r["message"].split(", iteration")[0] for r in _steps(queue, ctx.job_id)}
+    assert {"round 1, start 3/3", "round 2, start 1/3", "round 2, elastic re-solve 1/2"} \
+        <= messages
+
+
+def test_round_spans_tile_the_bar_below_one() -> None:
+    assert [round_span(r, 2) for r in range(2)] == [(0.0, 0.5), (0.5, 1.0)]
+    spans = [round_span(r, None) for r in range(6)]
+    assert spans[0] == (0.0, 0.25)
+    assert all(a[1] == pytest.approx(b[0]) for a, b in zip(spans, spans[1:], strict=False))
+    assert spans[-1][1] < 1.0
 
 
 def test_iteration_progress_asks_the_solver_to_stop_once_cancelled(queue: JobQueue) -> None:

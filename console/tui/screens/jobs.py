@@ -20,11 +20,22 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
+from textual.timer import Timer
 from textual.widgets import DataTable, Footer, Header, ProgressBar, Static
 
 from engine.errors import EngineError
-from engine.jobs import Job, JobQueue
-from engine.operations.layouts import accept_job, job_solution
+from engine.jobs import (
+    NO_WORKER,
+    Job,
+    JobQueue,
+    WorkerStatus,
+    figure,
+    launch_worker,
+    list_workers,
+    request_stop,
+    worker_line,
+)
+from engine.operations.layouts import accept_and_apply, job_solution
 
 from ..widgets.halfblock_image import HalfblockImage
 from ..widgets.job_table import JobTable
@@ -43,12 +54,14 @@ def result_rows(result: dict[str, Any]) -> list[tuple[str, ...]]:
         rows.append((str(h.get("name", "")), f"{b[0]:.3f}", f"{b[1]:.3f}", f"{b[2]:.3f}",
                      f"{np.degrees(b[5]):.1f}"))
     for key, value in dict(result.get("margins", {})).items():
-        rows.append((f"margin {key}"[:18], f"{float(value):.4f}", "", "", ""))
+        rows.append((f"margin {key}", figure(value), "", "", ""))
     return rows
 
 
-def _num(v: Any, spec: str = ".4g") -> str:
-    return "-" if v is None else format(float(v), spec)
+def _num(v: Any, spec: str = "") -> str:
+    if v is None:
+        return "-"
+    return format(float(v), spec) if spec else figure(v)
 
 
 def result_view(kind: str, result: dict[str, Any]) -> list[tuple[str, ...]]:
@@ -91,12 +104,16 @@ class JobsScreen(Screen[None]):
         Binding("c", "cancel_job", "Cancel"),
         Binding("v", "view", "Results"),
         Binding("a", "accept", "Accept"),
+        Binding("w", "worker", "Worker"),
     ]
 
     def __init__(self) -> None:
         super().__init__()
         self.result: dict[str, Any] | None = None
         self.result_job = ""
+        self.job_workers: list[WorkerStatus] = []
+        self.plotted_size: tuple[int, int] | None = None
+        self._replot: Timer | None = None
 
     @property
     def console(self) -> CellConsole:
@@ -110,6 +127,7 @@ class JobsScreen(Screen[None]):
         yield Header()
         with Vertical():
             yield JobTable()
+            yield Static(id="worker-line")
             with Horizontal(id="job-progress"):
                 yield Static(id="job-line")
                 yield ProgressBar(total=1.0, show_eta=False, id="job-bar")
@@ -131,13 +149,23 @@ class JobsScreen(Screen[None]):
     def poll(self) -> None:
         try:
             jobs = self.queue.list_jobs()
+            workers = list_workers(self.queue.db)
+            line = worker_line(self.queue.db)
         except EngineError:
             return
-        self.app.call_from_thread(self._polled, jobs)
+        self.app.call_from_thread(self._polled, jobs, workers, line)
 
-    def _polled(self, jobs: list[Job]) -> None:
+    def _polled(self, jobs: list[Job], workers: list[WorkerStatus] | None = None,
+                line: str = "") -> None:
         table = self.query_one(JobTable)
         table.show(jobs)
+        self.job_workers = [w for w in workers or [] if w.alive]
+        waiting = any(j.state == "queued" for j in jobs)
+        hint = "w starts one" if line.startswith(NO_WORKER) else "w stops one"
+        text = f"{line} · {hint}" if line else ""
+        widget = self.query_one("#worker-line", Static)
+        widget.set_class(waiting and line.startswith(NO_WORKER), "-warning")
+        widget.update(text)
         self._show_selected()
 
     def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
@@ -160,7 +188,10 @@ class JobsScreen(Screen[None]):
         p = job.progress or {}
         frac = 1.0 if job.state == "succeeded" else float(p.get("fraction") or 0.0)
         msg = str(p.get("message", "") or job.error or "")
-        line.update(f"{job.id[-10:]} {job.state}: {msg}"[:48])
+        if job.state == "running" and p.get("objective") is not None \
+                and "objective" not in msg:
+            msg += f", f {figure(p['objective'])}"
+        line.update(f"{job.id[-6:]} {job.state}: {msg}")
         bar.update(progress=frac)
 
     # -- actions ----------------------------------------------------------------------------
@@ -189,8 +220,10 @@ class JobsScreen(Screen[None]):
         except EngineError as exc:
             self.app.call_from_thread(self.notify, f"not submitted: {exc}", severity="error")
             return
-        self.app.call_from_thread(self.notify, f"submitted {job.id}; start `cell worker` if "
-                                  "none is running")
+        line = worker_line(self.queue.db)
+        self.app.call_from_thread(self.notify, f"submitted {job.id}"
+                                  + (f"; {line}: w starts one" if line.startswith(NO_WORKER)
+                                     else ""))
         self.poll()
 
     def action_cancel_job(self) -> None:
@@ -229,8 +262,20 @@ class JobsScreen(Screen[None]):
             return
         self._view(job.id)
 
+    def on_halfblock_image_resized(self, event: HalfblockImage.Resized) -> None:
+        """Draw the shown layout again for the plot's new shape (once the size settles)."""
+        if self.result is None or tuple(event.size) == self.plotted_size:
+            return
+        if self._replot is not None:
+            self._replot.stop()
+        self._replot = self.set_timer(0.4, lambda: self._view(self.result_job, replot=True))
+
+    def _plot_cells(self) -> tuple[int, int]:
+        size = self.query_one("#layout-plot", HalfblockImage).content_size
+        return max(size.width, 1), max(size.height, 1)
+
     @work(thread=True, exclusive=True, group="jobs-view", exit_on_error=False)
-    def _view(self, job_id: str) -> None:
+    def _view(self, job_id: str, replot: bool = False) -> None:
         queue = self.queue
         try:
             kind = queue.get(job_id).kind
@@ -239,22 +284,24 @@ class JobsScreen(Screen[None]):
         except EngineError as exc:
             self.app.call_from_thread(self.notify, str(exc), severity="error")
             return
-        self.app.call_from_thread(self._show_result, job_id, kind, result)
+        if not replot:
+            self.app.call_from_thread(self._show_result, job_id, kind, result)
         solution = job_solution(kind, result)
         plot = self.console.ctx.extras.get("plot_layout")
         if plot is None or solution is None:
             self.app.call_from_thread(self._plot_failed, "a plot is drawn for one layout")
             return
         result = solution
+        size = self._plot_cells()
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "layout.png"
             try:
-                plot(params, result, out)        # a separate process draws the figure
+                plot(params, result, out, size=size)   # a separate process draws the figure
                 rgb = read_png(out)
             except Exception as exc:  # the table is shown anyway; the plot is optional
                 self.app.call_from_thread(self._plot_failed, str(exc))
                 return
-        self.app.call_from_thread(self._show_plot, rgb)
+        self.app.call_from_thread(self._show_plot, rgb, size)
 
     def _show_result(self, job_id: str, kind: str, result: dict[str, Any]) -> None:
         self.result, self.result_job = job_solution(kind, result), job_id
@@ -265,11 +312,59 @@ class JobsScreen(Screen[None]):
         table.border_title = f"Result {job_id[-10:]} ({result.get('status', kind)})"
         self.query_one("#layout-plot", HalfblockImage).message = "drawing the layout ..."
 
-    def _show_plot(self, rgb: np.ndarray) -> None:
+    def _show_plot(self, rgb: np.ndarray, size: tuple[int, int] | None = None) -> None:
+        self.plotted_size = size
         self.query_one("#layout-plot", HalfblockImage).image = rgb
 
     def _plot_failed(self, reason: str) -> None:
         self.query_one("#layout-plot", HalfblockImage).message = f"no plot: {reason}"[:60]
+
+    def action_worker(self) -> None:
+        """Start a detached `cell worker` when none is alive, else offer to stop one."""
+        if not self.console.require_control():
+            return
+        if self.job_workers:
+            w = self.job_workers[0]
+
+            def stop(yes: bool | None) -> None:
+                if yes:
+                    self._stop_worker(w.id)
+
+            doing = f"its job {w.job} goes back to the queue" if w.job else "it is idle"
+            self.app.push_screen(ConfirmDialog("Stop the worker?", f"worker pid {w.pid} on "
+                                               f"{w.host} stops gracefully ({doing})."), stop)
+            return
+
+        def start(yes: bool | None) -> None:
+            if yes:
+                self._start_worker()
+
+        self.app.push_screen(ConfirmDialog(
+            "Start a worker?", "Starts `cell worker` detached: it keeps running when the "
+            "console closes; w again stops it (or `cell jobs stop-worker PID`)."), start)
+
+    @work(thread=True, group="jobs-op", exit_on_error=False)
+    def _start_worker(self) -> None:
+        ctx = self.console.ctx
+        try:
+            w = launch_worker(ctx.store.db, [*ctx.run_command, "worker"], ctx.workspace.root)
+        except (EngineError, OSError) as exc:
+            self.app.call_from_thread(self.notify, f"worker not started: {exc}",
+                                      severity="error")
+            return
+        self.app.call_from_thread(self.notify, f"worker pid {w.pid} starting (log {w.log})")
+        self.poll()
+
+    @work(thread=True, group="jobs-op", exit_on_error=False)
+    def _stop_worker(self, worker: str) -> None:
+        try:
+            w = request_stop(self.console.ctx.store.db, worker)
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, f"worker not stopped: {exc}",
+                                      severity="error")
+            return
+        self.app.call_from_thread(self.notify, f"worker pid {w.pid} asked to stop")
+        self.poll()
 
     def action_accept(self) -> None:
         if not self.console.require_control():
@@ -286,17 +381,18 @@ class JobsScreen(Screen[None]):
 
         self.app.push_screen(ConfirmDialog("Accept this layout?",
                                            f"Place the hexapods of the cell as job {job_id} "
-                                           "found (a new version of the cell's layout; the "
-                                           "cell server uses it when it next starts)."),
-                             answered)
+                                           "found (a new version of the cell's layout): the "
+                                           "cell server builds the cell on it at once when "
+                                           "the cell is idle, else when the current run "
+                                           "ends."), answered)
 
     @work(thread=True, group="jobs-op", exit_on_error=False)
     def _accept(self, job_id: str) -> None:
+        ctx = self.console.ctx
         try:
-            done = accept_job(self.console.ctx.store, job_id)
+            done = accept_and_apply(ctx.store, ctx.workspace.root, job_id)
         except (EngineError, OSError) as exc:
             self.app.call_from_thread(self.notify, f"not accepted: {exc}", severity="error")
             return
-        self.app.call_from_thread(self.notify, f"layout of job {done.job} accepted as version "
-                                  f"{done.version} (the cell server uses it when it next "
-                                  "starts)")
+        self.app.call_from_thread(self.notify, done.message, timeout=10,
+                                  severity="error" if done.when == "failed" else "information")

@@ -10,6 +10,9 @@ from rich.color import Color
 from rich.segment import Segment
 from rich.style import Style
 from rich.text import Text
+from textual import events
+from textual.geometry import Size
+from textual.message import Message
 from textual.reactive import reactive
 from textual.strip import Strip
 from textual.widget import Widget
@@ -53,7 +56,24 @@ def halfblock_lines(rgb: UInt8Array, width: int, rows: int) -> list[list[Segment
 
 
 class HalfblockImage(Widget):
-    """Shows ``image`` (H, W, 3) uint8 scaled to the widget, or ``message`` when None."""
+    """Shows ``image`` (H, W, 3) uint8 scaled to the widget, or ``message`` when None.
+
+    The picture is scaled to the widget's size at every render (resizing the terminal
+    re-scales it); :class:`Resized` tells the screen the new size, so that a picture drawn for
+    a shape (a plot) can be drawn again for the new one.
+    """
+
+    class Resized(Message):
+        """The widget's content size changed (columns, rows)."""
+
+        def __init__(self, image: HalfblockImage, size: Size) -> None:
+            super().__init__()
+            self.image = image
+            self.size = size
+
+        @property
+        def control(self) -> HalfblockImage:
+            return self.image
 
     DEFAULT_CSS = """
     HalfblockImage { height: 1fr; width: 1fr; }
@@ -61,6 +81,9 @@ class HalfblockImage(Widget):
 
     image: reactive[UInt8Array | None] = reactive(None, always_update=True)
     message: reactive[str] = reactive("no picture")
+
+    def on_resize(self, event: events.Resize) -> None:
+        self.post_message(self.Resized(self, event.size))
 
     def render_line(self, y: int) -> Strip:
         width, height = self.size.width, self.size.height

@@ -6,7 +6,7 @@ import time
 
 from textual.widgets import DataTable
 
-from engine.jobs import Job
+from engine.jobs import Job, figure
 
 
 def bar(fraction: float | None, width: int = 10) -> str:
@@ -27,11 +27,16 @@ def job_row(job: Job) -> tuple[str, ...]:
     it = p.get("iteration")
     obj = p.get("objective")
     vio = p.get("violation")
+    done = job.summary or {}
+    if job.state == "succeeded":   # the result's figures, not the last progress record's
+        it = done.get("iterations", it)
+        obj = done.get("objective", obj)
+        vio = done.get("max_violation", vio)
     age = time.time() - job.submitted_at
     return (job.id[-10:], job.label[:14] or job.kind, job.state + (" ✕" if job.cancel_requested
                                                                and not job.done else ""),
             bar(frac), "-" if it is None else str(it),
-            "-" if obj is None else f"{float(obj):.4g}",
+            figure(obj),
             "-" if vio is None else f"{float(vio):.1e}", f"{age / 60:.0f}m")
 
 

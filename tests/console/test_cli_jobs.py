@@ -93,11 +93,21 @@ def _submit(home: Path, problem: Path, starts: int) -> str:
     return str(json.loads(out)["job"]["id"])
 
 
+NO_WORKER = "no worker running — start one with `cell worker`"
+
+
 def test_submit_ls_show_cancel_result_without_a_worker(tmp_path: Path, problem: Path) -> None:
     home = tmp_path / "home"
-    job_id = _submit(home, problem, 2)
+    code, out, err = _cli(home, "layout", "submit", str(problem), "--starts", "2")
+    assert code == 0 and err == f"note: {NO_WORKER}\n"
+    job_id = out.strip()
     code, out, _ = _cli(home, "jobs", "ls")
     assert code == 0 and job_id in out and "queued" in out and "modular.yaml" in out
+    assert out.splitlines()[-1] == NO_WORKER                  # a queued job waits for nobody
+    code, out, _ = _cli(home, "jobs", "show", job_id)
+    assert f"state: queued; {NO_WORKER}" in out
+    code, out, _ = _cli(home, "jobs", "status")
+    assert code == 0 and out.splitlines() == [NO_WORKER, "jobs: 1 queued"]
     code, out, _ = _cli(home, "jobs", "ls", "--json")
     doc = json.loads(out)
     assert doc["schema_version"] == 1 and doc["jobs"][0]["id"] == job_id
@@ -164,6 +174,33 @@ def test_killed_worker_job_is_requeued_and_finishes_exactly_once(
     second.signal(signal.SIGTERM)  # graceful: idle, so it exits at once
     assert second.proc.wait(timeout=10.0) == 0
     assert "stopped after 3 job(s)" in second.log.read_text()
+
+
+def test_status_names_the_live_worker_and_stop_worker_stops_it(
+        tmp_path: Path, problem: Path, workers: list[WorkerProcess]) -> None:
+    home = tmp_path / "home"
+    w = WorkerProcess(home, tmp_path / "w.log")
+    workers.append(w)
+    w.wait_ready()
+    queue = JobQueue(Database(home / "store"))
+    job = _wait(queue, _submit(home, problem, 1), done=True)
+    assert job.state == "succeeded" and job.summary is not None
+    code, out, _ = _cli(home, "jobs", "status", "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["line"] == f"1 worker alive (pid {w.proc.pid})"
+    assert [x["pid"] for x in doc["workers"]] == [w.proc.pid] and doc["jobs"] == {"succeeded": 1}
+    # figures keep three significant digits (issue 13: "objective 0" for 0.00148)
+    code, out, _ = _cli(home, "jobs", "show", job.id)
+    objective = float(job.summary["objective"])
+    assert f"objective {objective:.3g}," in out and f"{objective:.3g}" != "0"
+    code, out, _ = _cli(home, "jobs", "stop-worker", str(w.proc.pid))
+    assert code == 0 and out.startswith(f"worker {doc['workers'][0]['id']} (pid {w.proc.pid}) "
+                                        "asked to stop")
+    assert w.proc.wait(timeout=20.0) == 0                     # a graceful stop
+    code, out, _ = _cli(home, "jobs", "status")
+    assert out.splitlines()[0] == NO_WORKER
+    code, _, err = _cli(home, "jobs", "stop-worker", "12345678")
+    assert code == 3 and "`cell jobs status` lists the workers" in err
 
 
 def _pause_outside_the_lock(worker: WorkerProcess, lock_path: Path) -> None:

@@ -3,9 +3,14 @@ iteration, objective and constraint violation), cancel, show the result (base po
 margins, and the layout plot) and accept a solution into the cell.
 
 Jobs run in ``cell worker`` processes (never in the console); this screen only reads and writes
-the job queue in the store (:class:`engine.jobs.JobQueue`). Accepting a layout is the engine's
-use case (:func:`engine.operations.layouts.accept_job`, also ``cell layout accept JOB``). The
-composition root provides ``extras["submit_layout"]`` and ``extras["plot_layout"]``.
+the job queue in the store (:class:`engine.jobs.JobQueue`). A line says whether a worker is
+alive (their heartbeats, :mod:`engine.jobs.workers`); ``w`` starts a detached ``cell worker``
+when none is (:func:`engine.jobs.launch_worker`), else asks the worker to stop. Accepting a
+layout is the engine's use case (:func:`engine.operations.layouts.accept_and_apply`, also
+``cell layout accept JOB``): the message says when the cell changes. The layout plot is drawn
+for the shape of its box and again when the terminal is resized. The composition root
+provides ``extras["submit_layout"]`` and ``extras["plot_layout"]`` (``plot(params, solution,
+out_png, size=(columns, rows))``).
 """
 
 from __future__ import annotations
@@ -222,7 +227,7 @@ class JobsScreen(Screen[None]):
             return
         line = worker_line(self.queue.db)
         self.app.call_from_thread(self.notify, f"submitted {job.id}"
-                                  + (f"; {line}: w starts one" if line.startswith(NO_WORKER)
+                                  + (f"; {line} (or press w)" if line.startswith(NO_WORKER)
                                      else ""))
         self.poll()
 

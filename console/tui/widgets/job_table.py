@@ -52,7 +52,7 @@ class JobTable(DataTable[str]):
         self.jobs: dict[str, Job] = {}
 
     def on_mount(self) -> None:
-        self.border_title = "Jobs (n submit, c cancel, v results, a accept)"
+        self.border_title = "Jobs (n submit, c cancel, v results, a accept, w worker)"
         self.add_columns("id", "label", "state", "progress", "it", "objective", "viol", "age")
 
     def show(self, jobs: list[Job]) -> None:

@@ -52,7 +52,7 @@ LOG_FOLDER = "logs"
 #: What to say when a job waits and no worker is alive (names the real command).
 NO_WORKER = "no worker running — start one with `cell worker`"
 
-LaunchState = Literal["starting", "running", "died"]
+LaunchState = Literal["starting", "running", "stopped", "died"]
 
 
 def _host() -> str:
@@ -136,9 +136,16 @@ def beat(db: Database, owner: str, *, kinds: Sequence[str], started_at: float, n
 
 
 def forget(db: Database, owner: str) -> None:
-    """Remove the heartbeat of worker ``owner`` (it stopped)."""
+    """Remove the heartbeat of worker ``owner`` (this process: it stopped) and mark its
+    launch, if it was launched, as ended."""
+    key = f"{_host()}:{os.getpid()}"
     with db.transaction() as tx:
         remove_doc(tx.table(WORKERS_FILE, WORKERS_TABLE), owner)
+        launches = tx.table(WORKERS_FILE, LAUNCHES_TABLE)
+        launch = get_doc(launches, key)
+        if launch is not None:
+            remove_doc(launches, key)
+            launches.insert(new_doc({**launch, "ended": True}, key))
 
 
 def list_workers(db: Database, *, now: float | None = None,
@@ -255,8 +262,9 @@ class WorkerLaunch:
         POSIX s of the launch.
     by : str
         ``user@host`` who launched it.
-    state : {"starting", "running", "died"}
-        ``running`` once it beats, ``died`` when its process is gone without a beat.
+    state : {"starting", "running", "stopped", "died"}
+        ``running`` once it beats, ``stopped`` once it stopped as asked, ``died`` when its
+        process is gone otherwise.
     reason : str
         The last line of its log when it died.
     """
@@ -340,7 +348,9 @@ def recent_launches(db: Database, *, now: float | None = None) -> list[WorkerLau
         pid, host = int(d["pid"]), str(d["host"])
         state: LaunchState
         reason = ""
-        if (host, pid) in beating:
+        if d.get("ended"):
+            state = "stopped"
+        elif (host, pid) in beating:
             state = "running"
         elif host != _host() or pid_alive(pid):
             state = "starting"
@@ -363,7 +373,7 @@ def worker_line(db: Database) -> str:
                 + (f", {stopping} stopping" if stopping else ""))
     for launch in recent_launches(db):
         if launch.state == "starting":
-            return f"worker pid {launch.pid} starting (log {launch.log})"
+            return f"worker pid {launch.pid} starting"
         if launch.state == "died":
             return f"{NO_WORKER} (the one started at pid {launch.pid} died: {launch.reason})"
     return NO_WORKER

@@ -65,7 +65,7 @@ def test_accept_takes_a_multistart_solution_and_refuses_a_batch(tmp_path: Path) 
             table.move_cursor(row=0)                  # newest first: the multi-start
             await pilot.press("v")
             await settle(pilot)
-            assert app.screen.query_one("#result-table").row_count == 3
+            assert app.screen.query_one("#result-table").row_count == 4
             await pilot.press("a")
             await until(pilot, lambda: isinstance(app.screen, ConfirmDialog))
             await pilot.press("y")

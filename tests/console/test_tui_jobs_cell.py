@@ -68,7 +68,7 @@ def test_submit_progress_cancel_result_accept(tmp_path: Path) -> None:
             await pilot.press("v")
             await until(pilot, lambda: app.screen.query_one(HalfblockImage).image is not None,
                         what="the layout plot")
-            assert app.screen.query_one("#result-table").row_count == 3
+            assert app.screen.query_one("#result-table").row_count == 4
             await pilot.press("a")
             await until(pilot, lambda: isinstance(app.screen, ConfirmDialog))
             await pilot.press("y")
@@ -91,7 +91,7 @@ def test_submit_progress_cancel_result_accept(tmp_path: Path) -> None:
 def test_result_rows_and_bar() -> None:
     rows = result_rows(RESULT)
     assert rows[0][:4] == ("H1", "0.500", "0.200", "0.000")
-    assert rows[-1][:2] == ("margin legs", "0.012")
+    assert rows[-2:] == [("margins", "m, rad", "", "", ""), ("legs", "0.012", "", "", "")]
     assert bar(0.5, 10) == "█████░░░░░  50%" and bar(None) == "-"
 
 

@@ -122,10 +122,17 @@ def test_a_launched_worker_beats_and_one_killed_is_gone_at_once(tmp_path: Path,
     _until("its beat", lambda: any(w.alive and w.pid == started.pid
                                    for w in list_workers(db)), timeout=60.0)
     assert [la.state for la in recent_launches(db)] == ["running"]
-    os.kill(started.pid, signal.SIGKILL)
+    request_stop(db, str(started.pid))                 # a graceful stop: not "died"
+    _until("the stop", lambda: recent_launches(db)[0].state == "stopped")
+    assert worker_line(db) == NO_WORKER
+    again = launch_worker(db, [sys.executable, "-c", code], tmp_path)
+    _until("its beat", lambda: any(w.alive and w.pid == again.pid
+                                   for w in list_workers(db)), timeout=60.0)
+    os.kill(again.pid, signal.SIGKILL)
     _until("the kill to be seen", lambda: not any(w.alive for w in list_workers(db)),
            timeout=5.0)                              # at once, not after STALE_AFTER
     assert worker_line(db).startswith(NO_WORKER)
+    assert [la.state for la in recent_launches(db)] == ["died", "stopped"]
 
 
 def test_a_launch_that_dies_at_start_says_why(tmp_path: Path, db: Database) -> None:

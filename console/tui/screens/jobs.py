@@ -52,14 +52,18 @@ if TYPE_CHECKING:
 
 
 def result_rows(result: dict[str, Any]) -> list[tuple[str, ...]]:
-    """Rows ``(hexapod, x, y, z, yaw°)`` of a layout solution's base poses, then the margins."""
+    """Rows ``(hexapod, x, y, z, yaw°)`` of a layout solution's base poses, then the margins
+    (a ``margins`` row, then ``(name, value)``, significant digits)."""
     rows: list[tuple[str, ...]] = []
     for h in result.get("hexapods", []):
         b = list(h.get("base", [])) + [0.0] * 6
         rows.append((str(h.get("name", "")), f"{b[0]:.3f}", f"{b[1]:.3f}", f"{b[2]:.3f}",
                      f"{np.degrees(b[5]):.1f}"))
-    for key, value in dict(result.get("margins", {})).items():
-        rows.append((f"margin {key}", figure(value), "", "", ""))
+    margins = dict(result.get("margins", {}))
+    if margins:
+        rows.append(("margins", "m, rad", "", "", ""))
+    for key, value in margins.items():
+        rows.append((str(key), figure(value), "", "", ""))
     return rows
 
 
@@ -193,6 +197,8 @@ class JobsScreen(Screen[None]):
         p = job.progress or {}
         frac = 1.0 if job.state == "succeeded" else float(p.get("fraction") or 0.0)
         msg = str(p.get("message", "") or job.error or "")
+        if job.state == "queued" and not msg:
+            msg = "waits for a worker to pick it up"
         if job.state == "running" and p.get("objective") is not None \
                 and "objective" not in msg:
             msg += f", f {figure(p['objective'])}"

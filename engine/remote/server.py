@@ -11,6 +11,10 @@ Threads
   with its own cursor (so two clients both see every event), publishes changes to subscribers
   (:mod:`engine.remote.push`), polls the store's change stamp, calls ``persist`` now and then,
   and notices when the process was stalled (stopped by a signal, starved);
+* the **watcher** (when the server has an ``on_store_change``) calls it after the store
+  changed and at least once a second, outside the cell lock: e.g. to build the cell anew on a
+  newly accepted fixture layout (:meth:`CellServer.replace_cell` swaps the served cell under
+  the cell lock while no client motion runs);
 * one **handler** per client connection. Every device call takes the cell lock, so calls from
   all clients and the ticker are serialised: the cell is never used from two threads at once,
   and every interlock of the cell applies to everyone.

@@ -8,12 +8,15 @@ from typing import Any
 
 import pytest
 
+from engine.behaviours import control
 from engine.errors import BadInput, NotFound
-from engine.jobs import JobQueue
+from engine.jobs import JobQueue, figure, summary_text
 from engine.operations.layouts import (
+    LayoutFollower,
     accept,
     accept_job,
     accepted,
+    applied,
     check_layout,
     current,
     history,
@@ -96,3 +99,57 @@ def test_job_solution_of_every_kind() -> None:
     assert job_solution("layout_multistart", {"solution": None}) is None
     assert job_solution("layout_batch", {"results": [LAYOUT]}) is None
     assert job_solution("layout_search", {"rows": []}) is None
+
+
+def test_the_follower_applies_a_new_version_when_idle_and_waits_for_a_run(
+        store: SkillStore) -> None:
+    """The cell server's side (issue 13), with a rebuild that records what it was given."""
+    built: list[dict[str, Any]] = []
+    answers = [True]
+
+    def rebuild(solution: dict[str, Any]) -> bool:
+        built.append(solution)
+        return answers[0]
+
+    follower = LayoutFollower(store, "cell-a", None, rebuild)
+    assert [(a.cell, a.version, a.state) for a in applied(store.db)] == [("cell-a", None,
+                                                                           "applied")]
+    assert follower.check() is None and built == []           # nothing accepted yet
+    accept(store, LAYOUT)
+    assert follower.check() == "applied" and built == [LAYOUT]
+    assert (follower.version, applied(store.db)[0].state) == (1, "applied")
+    assert follower.check() is None                           # applied once
+    # a run holds the cell: the next version waits for it, then is applied
+    run = control.new_run_id()
+    control.acquire(store.db, "cell-a", run, "b", {}, lease=60.0)
+    accept(store, {**LAYOUT, "objective": 0.4})
+    assert follower.check() == "pending" and len(built) == 1
+    [rec] = applied(store.db)
+    assert (rec.state, rec.target, rec.waiting_for, rec.version) == ("pending", 2,
+                                                                     f"run {run}", 1)
+    control.release(store.db, "cell-a", run, {"status": "finished"})
+    answers[0] = False                                        # a client's motion runs
+    assert follower.check() == "pending" and applied(store.db)[0].waiting_for == "a motion"
+    answers[0] = True
+    assert follower.check() == "applied" and applied(store.db)[0].version == 2
+
+
+def test_the_follower_reports_a_layout_that_does_not_fit(store: SkillStore) -> None:
+    def rebuild(solution: dict[str, Any]) -> bool:
+        raise BadInput("hexapods.solution: the layout places hexapods ['H1']")
+
+    follower = LayoutFollower(store, "cell-a", None, rebuild)
+    accept(store, LAYOUT)
+    assert follower.check() == "failed"
+    [rec] = applied(store.db)
+    assert (rec.state, rec.version, rec.target) == ("failed", None, 1)
+    assert rec.reason.startswith("hexapods.solution: the layout places")
+    assert follower.check() is None                           # not retried for that version
+
+
+def test_figures_keep_three_significant_digits() -> None:
+    assert [figure(v) for v in (0.0014815866979187328, 0.0, 1234.5, None, 7, True)] == [
+        "0.00148", "0", "1.23e+03", "-", "7", "True"]
+    assert summary_text({"status": "optimal", "objective": 0.0014815866979187328,
+                         "max_violation": 0.0}) == \
+        "status optimal, objective 0.00148, max violation 0"

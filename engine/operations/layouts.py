@@ -38,12 +38,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from engine.behaviours.control import live_status
 from engine.errors import BadInput, EngineError, NotFound
 from engine.jobs import JobQueue
 from engine.jobs.workers import pid_alive
 from engine.provenance import write_stamp
-from engine.remote import read_info
 from engine.store import Database, Record, SkillStore, VersionedTable, new_doc, remove_doc
 
 from .layout_jobs import LAYOUT, LAYOUT_MULTISTART
@@ -256,6 +254,8 @@ def _record(db: Database, rec: AppliedLayout) -> None:
 
 def _running_run(db: Database, cell: str) -> str:
     """``run R`` when a live run holds the cell's run lock, else ""."""
+    from engine.behaviours.control import live_status  # the server's side only
+
     for doc in live_status(db, cell):
         if doc.get("status") == "running" and not doc["stale"]:
             return f"run {doc.get('run')}"
@@ -348,6 +348,8 @@ class Acceptance:
 
 
 def _server_pid(root: Path) -> int | None:
+    from engine.remote import read_info  # not at import: it brings the ports and skills
+
     info = read_info(root)
     return info.pid if info is not None and pid_alive(info.pid) else None
 

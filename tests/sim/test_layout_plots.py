@@ -36,3 +36,15 @@ def test_layout_plot_without_collision_shapes(tmp_path: Path) -> None:
     problem = problem_from_dict(d)
     solution = optimise(problem)
     assert _is_png(plot_layout(problem, solution, tmp_path / "bare.png"))
+
+
+def test_a_layout_plot_takes_the_shape_it_is_given(tmp_path: Path) -> None:
+    """Issue 13: a wide box gets the views side by side, a tall one stacked, at that aspect."""
+    import matplotlib.image as mpimg
+
+    problem = problem_from_dict(headlights_problem(collisions=False))
+    solution = optimise(problem)
+    for size, n_rows in (((16.0, 4.0), 1), ((8.4, 8.2), 2), ((3.0, 12.0), 4)):
+        out = plot_layout(problem, solution, tmp_path / f"{n_rows}.png", figsize=size)
+        h, w = mpimg.imread(out).shape[:2]
+        assert abs(w / h - size[0] / size[1]) < 0.02, (size, w, h)

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.demonstration import Demonstration, space_of_columns
-from engine.errors import BadInput
+from engine.errors import BadInput, excerpt
 
 FloatArray = NDArray[np.float64]
 
@@ -52,8 +52,8 @@ def read_demonstration(path: str | Path) -> Demonstration:
             try:
                 v = float(cell)
             except ValueError:
-                raise BadInput(f"{source}:{i}: column {header[j]} is {cell!r}, not a number") \
-                    from None
+                raise BadInput(f"{source}:{i}: column {header[j]} is {excerpt(cell)}, not a "
+                               "number") from None
             if not math.isfinite(v):
                 raise BadInput(f"{source}:{i}: column {header[j]} is {cell}; only finite "
                                "numbers are allowed")

@@ -3,10 +3,39 @@
 Every error is an :class:`EngineError`. Each class carries a ``kind`` that the command line maps
 to an exit code (``console.cli.EXIT_CODES``): ``not_found`` 3, ``conflict`` 4, ``busy`` 5,
 ``bad_input`` 2 and ``error`` 1. Messages are meant for the operator: they say what was expected,
-what was found and what to do next, in one line.
+what was found and what to do next, in one line. A message quotes an operator's input through
+:func:`excerpt`, so a long input (a pasted file, a runaway name) is never echoed whole.
 """
 
 from __future__ import annotations
+
+#: Characters of an input quoted in a message (see :func:`excerpt`).
+EXCERPT_LIMIT = 40
+
+
+def excerpt(value: object, limit: int = EXCERPT_LIMIT, *, quote: bool = True) -> str:
+    """A short quotation of an input for an error message or a notification.
+
+    Parameters
+    ----------
+    value : object
+        What the operator gave (a name, a field, a value read from a file).
+    limit : int
+        Characters quoted at most (of the text for a ``str``, of ``repr`` otherwise).
+    quote : bool
+        Quote a ``str`` as ``repr`` does (False: the text as it is, for ``KEY=VALUE`` echoes).
+
+    Returns
+    -------
+    str
+        ``repr(value)`` (or the text) when that is short; otherwise its first ``limit``
+        characters, then ``…`` and the full length, e.g. ``'aaaa'… (300 characters)``.
+    """
+    text = value if isinstance(value, str) else repr(value)
+    shown = repr if quote and isinstance(value, str) else str
+    if len(text) <= limit:
+        return shown(text)
+    return f"{shown(text[:limit])}… ({len(text)} characters)"
 
 
 class EngineError(Exception):

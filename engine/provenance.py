@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, cast, get_args
 
-from engine.errors import SchemaError
+from engine.errors import SchemaError, excerpt
 
 Source = Literal["teach", "import", "learned"]
 #: Valid values of :attr:`Provenance.source`.
@@ -113,14 +113,14 @@ class Provenance:
             raise SchemaError(f"provenance lacks {missing}; expected author, host, time, source")
         for k in ("author", "host", "time", "robot"):
             if k in d and not isinstance(d[k], str):
-                raise SchemaError(f"provenance {k} must be text, got {d[k]!r}")
+                raise SchemaError(f"provenance {k} must be text, got {excerpt(d[k])}")
         check_source(d["source"])
         cell_state = d.get("cell_state", {})
         if not isinstance(cell_state, dict):
-            raise SchemaError(f"provenance cell_state must be an object, got {cell_state!r}")
+            raise SchemaError(f"provenance cell_state must be an object, got {excerpt(cell_state)}")
         origin = d.get("origin")
         if origin is not None and not isinstance(origin, dict):
-            raise SchemaError(f"provenance origin must be an object, got {origin!r}")
+            raise SchemaError(f"provenance origin must be an object, got {excerpt(origin)}")
         return cls(author=d["author"], host=d["host"], time=d["time"],
                    source=cast(Source, d["source"]), robot=d.get("robot", ""),
                    cell_state=dict(cell_state), origin=None if origin is None else dict(origin))
@@ -129,4 +129,5 @@ class Provenance:
 def check_source(source: object) -> None:
     """Raise :class:`SchemaError` unless ``source`` is one of :data:`SOURCES`."""
     if source not in SOURCES:
-        raise SchemaError(f"provenance source must be one of {list(SOURCES)}, got {source!r}")
+        raise SchemaError(f"provenance source must be one of {list(SOURCES)}, got "
+                          f"{excerpt(source)}")

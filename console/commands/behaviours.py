@@ -37,6 +37,7 @@ from ._common import (
     json_option,
     note,
     open_store,
+    print_table,
     workspace,
 )
 
@@ -199,6 +200,11 @@ def runs() -> None:
     """List, show and supervise runs (pause, resume, preempt, abort, force, confirm)."""
 
 
+def _result(status: str, outcome: str) -> str:
+    """A run's status, and its outcome when that says more (``finished done``)."""
+    return status if outcome in ("", status) else f"{status} {outcome}"
+
+
 @runs.command("ls")
 @click.option("--behaviour", default=None, help="Only runs of this behaviour.")
 @click.option("--limit", type=click.IntRange(1), default=None, help="The last N runs.")
@@ -210,9 +216,10 @@ def runs_ls(behaviour: str | None, limit: int | None, home: str | None, as_json:
     def human() -> None:
         if not found:
             click.echo("no runs yet")
-        for r in found:
-            click.echo(f"{r.run}  {r.behaviour:<20} {r.status:<11} {r.outcome or '-':<10} "
-                       f"{r.last_state or '-':<20} {r.user}  {r.started}")
+            return
+        print_table(["run", "behaviour", "result", "last state", "by", "started (UTC)"],
+                    [[r.run, r.behaviour, _result(r.status, r.outcome), r.last_state or "-",
+                      r.user, r.started[:19].replace("T", " ")] for r in found], keys=2)
 
     emit({"runs": [r.to_dict() for r in found]}, as_json, human)
 

@@ -29,7 +29,7 @@ import click
 from engine.errors import BadInput
 from engine.jobs import EXECUTORS, Job, JobQueue, Worker, make_executor
 
-from ._common import data_command, emit, home_option, open_store
+from ._common import data_command, emit, home_option, open_store, print_table
 
 #: Exit code of ``cell jobs watch`` for a failed or cancelled job.
 JOB_FAILED = 6
@@ -157,11 +157,9 @@ def jobs_ls(states: tuple[str, ...], home: str | None, as_json: bool) -> None:
         if not items:
             click.echo("no jobs")
             return
-        click.echo(f"{'ID':<24} {'KIND':<7} {'STATE':<10} {'SUBMITTED (UTC)':<19}  "
-                   f"{'PROGRESS':<34} LABEL")
-        for j in items:
-            click.echo(f"{j.id:<24} {j.kind:<7} {j.state:<10} {_when(j.submitted_at):<19}  "
-                       f"{_progress_text(j):<34} {j.label}")
+        print_table(["id", "kind", "state", "submitted (UTC)", "progress", "label"],
+                    [[j.id, j.kind, j.state, _when(j.submitted_at), _progress_text(j), j.label]
+                     for j in items])
 
     emit({"jobs": [j.to_dict() for j in items]}, as_json, human)
 

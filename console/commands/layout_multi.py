@@ -168,7 +168,11 @@ def _print_batch(doc: dict[str, Any]) -> None:
     table = Table(title=f"layout batch: {doc['problems']} problems ({doc['pool']}, "
                         f"{doc['workers']} workers, {doc['wall']:.1f} s)")
     for col in ("#", "problem", "status", "objective", "violation", "it", "s", "valid"):
-        table.add_column(col)
+        if col == "problem":           # the name is the key: never cut (other columns wrap)
+            table.add_column(col, no_wrap=True, overflow="fold",
+                             min_width=max([len(col), *(len(n) for n in doc["names"])]))
+        else:
+            table.add_column(col, overflow="fold")
     for i, (name, r) in enumerate(zip(doc["names"], doc["results"], strict=True)):
         if "error" in r:
             table.add_row(str(i + 1), name, f"[red]{r['error'][:50]}[/red]", "-", "-", "-", "-",

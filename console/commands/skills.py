@@ -13,8 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import click
-from rich.console import Console
-from rich.table import Table
 
 from engine.errors import BadInput
 from engine.operations.skill_lifecycle import SkillLifecycle
@@ -22,20 +20,20 @@ from engine.provenance import Provenance
 from engine.store import KINDS, Skill, SkillInfo, export_document, skills_from_export
 from engine.where_used import WhereUsed
 
-from ._common import CommandError, data_command, emit, note, open_store, workspace
-
-
-def _console() -> Console:
-    return Console(highlight=False, soft_wrap=True)
+from ._common import (
+    CommandError,
+    data_command,
+    emit,
+    note,
+    open_store,
+    print_table,
+    workspace,
+)
 
 
 def _table(title: str, columns: list[str], rows: list[list[str]]) -> None:
-    table = Table(title=title, title_justify="left", show_edge=False, pad_edge=False)
-    for c in columns:
-        table.add_column(c)
-    for r in rows:
-        table.add_row(*r)
-    _console().print(table)
+    """Skill tables: names and kinds stay whole, the other columns wrap."""
+    print_table(columns, rows, keys=2 if columns[:2] == ["name", "kind"] else 1, title=title)
 
 
 def _short_time(iso: str) -> str:
@@ -62,7 +60,7 @@ def ls_command(home: str | None, as_json: bool, kind: str | None) -> None:
     """List the skills."""
     infos = [i for i in open_store(home).entries() if kind is None or i.kind == kind]
     emit({"skills": [i.to_dict() for i in infos]}, as_json, lambda: _table(
-        f"{len(infos)} skills", ["name", "kind", "version", "written", "by", "source"],
+        f"{len(infos)} skills", ["name", "kind", "v", "written", "by", "source"],
         [[i.name, i.kind, str(i.version), _short_time(i.written_at), i.written_by,
           i.provenance.source] for i in infos]))
 

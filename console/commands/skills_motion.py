@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.demonstration import Demonstration
-from engine.errors import BadInput
+from engine.errors import BadInput, excerpt
 from engine.operations import teach
 from engine.operations.rollout import reproduce
 from engine.provenance import Provenance
@@ -41,7 +41,7 @@ def _cell_state(tool: str | None, cell: tuple[str, ...]) -> dict[str, Any]:
     for item in cell:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise BadInput(f"--cell takes KEY=VALUE (e.g. rail_position=0.35), got {item!r}")
+            raise BadInput(f"--cell takes KEY=VALUE (e.g. rail_position=0.35), got {excerpt(item)}")
         try:
             state[key] = json.loads(value)
         except ValueError:

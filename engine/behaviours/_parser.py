@@ -13,6 +13,7 @@ from typing import Any
 import yaml
 from yaml.constructor import ConstructorError, SafeConstructor
 
+from ..errors import excerpt
 from .schema import (
     AUTONOMY_LEVELS,
     NAME_RE,
@@ -80,11 +81,11 @@ class Parser:
         try:
             value = SafeConstructor().construct_object(node, deep=True)
         except (ConstructorError, ValueError, TypeError, OverflowError) as exc:
-            self.problem(node, f"{what} {node.value!r} cannot be read ({exc})",
+            self.problem(node, f"{what} {excerpt(node.value)} cannot be read ({exc})",
                          "write a plain number or quote the text")
             return None
         if isinstance(value, float) and not math.isfinite(value):
-            self.problem(node, f"{what} is {node.value!r}, which is not a finite number",
+            self.problem(node, f"{what} is {excerpt(node.value)}, which is not a finite number",
                          "write a finite number")
             return None
         return value
@@ -102,7 +103,7 @@ class Parser:
                              "use plain words as keys")
                 continue
             if k.value in seen:
-                self.problem(k, f"{what} has the key {k.value!r} twice (first on line "
+                self.problem(k, f"{what} has the key {excerpt(k.value)} twice (first on line "
                                 f"{seen[k.value]})", "remove or rename one of them")
                 continue
             seen[k.value] = k.start_mark.line + 1
@@ -132,7 +133,7 @@ class Parser:
         if value is None:
             return None
         if not NAME_RE.match(value):
-            self.problem(node, f"{what} {value!r} is not a valid name",
+            self.problem(node, f"{what} {excerpt(value)} is not a valid name",
                          "use letters, digits and '_' (not starting with a digit, at most 64 "
                          "characters)")
             return None
@@ -145,7 +146,7 @@ class Parser:
             if k.value not in allowed:
                 close = _closest(k.value, allowed)
                 hint = f"did you mean {close!r}? " if close else ""
-                self.problem(k, f"unknown key {k.value!r} in {what}",
+                self.problem(k, f"unknown key {excerpt(k.value)} in {what}",
                              f"{hint}allowed keys are {list(allowed)}")
             else:
                 out[k.value] = (k, v)
@@ -236,7 +237,7 @@ class Parser:
         ptype = self.text(items["type"][1], f"type of {what}", f"use one of {list(PARAM_TYPES)}")
         if ptype not in PARAM_TYPES:
             if ptype is not None:
-                self.problem(items["type"][1], f"{what} has unknown type {ptype!r}",
+                self.problem(items["type"][1], f"{what} has unknown type {excerpt(ptype)}",
                              f"use one of {list(PARAM_TYPES)}")
             return None
         choices: tuple[str, ...] = ()
@@ -338,8 +339,8 @@ class Parser:
                               f"use one of {list(AUTONOMY_LEVELS)}")
             lines[f"autonomy.{k.value}"] = k.start_mark.line + 1
             if level is not None and level not in AUTONOMY_LEVELS:
-                self.problem(v, f"autonomy {level!r} of outcome {k.value!r} of {what} is not "
-                             "a level", f"use one of {list(AUTONOMY_LEVELS)}")
+                self.problem(v, f"autonomy {excerpt(level)} of outcome {excerpt(k.value)} of "
+                             f"{what} is not a level", f"use one of {list(AUTONOMY_LEVELS)}")
             elif level is not None:
                 autonomy[k.value] = level
         retry = None
@@ -347,7 +348,7 @@ class Parser:
             raw = self.plain(items["retry_limit"][1], f"retry_limit of {what}")
             if isinstance(raw, bool) or not isinstance(raw, int) or not 0 <= raw <= 1_000_000:
                 self.problem(items["retry_limit"][1], f"retry_limit of {what} must be a whole "
-                             f"number >= 0, got {raw!r}", "write e.g. 'retry_limit: 3'")
+                             f"number >= 0, got {excerpt(raw)}", "write e.g. 'retry_limit: 3'")
             else:
                 retry = raw
         sub = ""
@@ -355,7 +356,7 @@ class Parser:
             sub = self.name(items["behaviour"][1], f"behaviour included by {what}") or ""
             if stype is not None and stype != SUB_BEHAVIOUR:
                 self.problem(items["behaviour"][0], f"{what} names a behaviour but its type is "
-                             f"{stype!r}", "use 'type: behaviour' or remove 'behaviour:'")
+                             f"{excerpt(stype)}", "use 'type: behaviour' or remove 'behaviour:'")
         elif stype == SUB_BEHAVIOUR:
             self.problem(key, f"{what} has type 'behaviour' but no 'behaviour:' key",
                          "add 'behaviour: NAME' naming a file in the behaviours folder")
@@ -382,7 +383,7 @@ def _kind(node: yaml.Node) -> str:
         return "a list"
     if node.tag == "tag:yaml.org,2002:null":
         return "nothing"
-    return f"{node.value!r}"
+    return excerpt(node.value)
 
 
 def _closest(word: str, options: tuple[str, ...]) -> str | None:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import yaml
 
+from ..errors import excerpt
 from ._parser import _LOADER, Abort, Parser
 from .schema import NAME_RE, SUB_BEHAVIOUR, Behaviour, BehaviourError, Problem, Where
 from .values import coerce_param, is_bad_ref, param_fix, param_value_problem, ref_or_value
@@ -109,7 +110,7 @@ def find_behaviour(name: str, folder: str | os.PathLike[str]) -> Path:
             return candidate
     known = sorted(p.stem for p in Path(folder).glob("*.y*ml")) if Path(folder).is_dir() else []
     raise BehaviourError([Problem(Where(Path(folder) / f"{name}.yaml"),
-                                  f"no behaviour named {name!r}",
+                                  f"no behaviour named {excerpt(name)}",
                                   f"use one of {known}" if known else
                                   "write the file, or run `cell init` for the examples")])
 
@@ -135,7 +136,7 @@ def load_tree(path: str | os.PathLike[str], folder: str | os.PathLike[str] | Non
                 continue
             name = spec.behaviour
             if name in chain:
-                problems.append(Problem(spec.at("behaviour"), f"behaviour {name!r} includes "
+                problems.append(Problem(spec.at("behaviour"), f"behaviour {excerpt(name)} includes "
                                         f"itself ({' -> '.join((*chain, name))})",
                                         "break the inclusion cycle"))
                 continue

@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, get_args
 
-from engine.errors import BadInput
+from engine.errors import BadInput, excerpt
 
 Autonomy = Literal["off", "low", "high", "full"]
 #: Autonomy levels, lowest first (FlexBE ``Autonomy.Off/Low/High/Full``).
@@ -91,7 +91,7 @@ def autonomy_rank(level: str) -> int:
 def check_autonomy(level: str) -> Autonomy:
     """``level`` if it is an autonomy level, else :class:`BadInput` naming the valid ones."""
     if level not in AUTONOMY_LEVELS:
-        raise BadInput(f"autonomy level {level!r} is not one of {list(AUTONOMY_LEVELS)}; "
+        raise BadInput(f"autonomy level {excerpt(level)} is not one of {list(AUTONOMY_LEVELS)}; "
                        "pass e.g. --autonomy full")
     return level  # type: ignore[return-value,unused-ignore]
 

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from engine.errors import BadInput
+from engine.errors import BadInput, excerpt
 
 from .schema import REF_RE, Behaviour, ParamSpec, Ref
 
@@ -45,19 +45,19 @@ def param_value_problem(spec: ParamSpec, value: Any) -> str:
     t = spec.type
     if t == "number":
         if isinstance(value, bool) or not isinstance(value, int | float):
-            return f"expected a number, got {value!r}"
+            return f"expected a number, got {excerpt(value)}"
         if spec.min is not None and value < spec.min:
-            return f"{value!r} is below the minimum {spec.min:g}"
+            return f"{excerpt(value)} is below the minimum {spec.min:g}"
         if spec.max is not None and value > spec.max:
-            return f"{value!r} is above the maximum {spec.max:g}"
+            return f"{excerpt(value)} is above the maximum {spec.max:g}"
     elif t == "bool":
         if not isinstance(value, bool):
-            return f"expected true or false, got {value!r}"
+            return f"expected true or false, got {excerpt(value)}"
     elif t == "enum":
         if value not in spec.choices:
-            return f"{value!r} is not one of {list(spec.choices)}"
+            return f"{excerpt(value)} is not one of {list(spec.choices)}"
     elif not isinstance(value, str):
-        return f"expected text, got {value!r}"
+        return f"expected text, got {excerpt(value)}"
     return ""
 
 
@@ -81,18 +81,20 @@ def coerce_param(spec: ParamSpec, raw: str) -> Any:
         try:
             value = float(raw)
         except ValueError:
-            raise BadInput(f"--param {spec.name}={raw}: expected a number") from None
+            raise BadInput(f"--param {spec.name}={excerpt(raw, quote=False)}: expected a "
+                           "number") from None
         if value.is_integer() and "." not in raw and "e" not in raw.lower():
             value = int(value)
     elif spec.type == "bool":
         table = {"true": True, "yes": True, "1": True, "on": True,
                  "false": False, "no": False, "0": False, "off": False}
         if raw.lower() not in table:
-            raise BadInput(f"--param {spec.name}={raw}: expected true or false")
+            raise BadInput(f"--param {spec.name}={excerpt(raw, quote=False)}: expected true "
+                           "or false")
         value = table[raw.lower()]
     msg = param_value_problem(spec, value)
     if msg:
-        raise BadInput(f"--param {spec.name}={raw}: {msg}; {param_fix(spec)}")
+        raise BadInput(f"--param {spec.name}={excerpt(raw, quote=False)}: {msg}; {param_fix(spec)}")
     return value
 
 

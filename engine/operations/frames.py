@@ -31,7 +31,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import BadInput, Conflict, NotFound
+from ..errors import BadInput, Conflict, NotFound, excerpt
 from ..ports import Cell, ComponentFrames, check_frame_pose
 from ..programs import calibrate_component
 from ..programs.report import ProgramReport
@@ -176,9 +176,10 @@ class CalibratedFrames:
             Not a pose, or an empty name.
         """
         if not isinstance(name, str) or not name:
-            raise BadInput(f"Expected a component name, got {name!r}")
+            raise BadInput(f"Expected a component name, got {excerpt(name)}")
         if method not in METHODS:
-            raise BadInput(f"Expected a calibration method in {list(METHODS)}, got {method!r}")
+            raise BadInput(f"Expected a calibration method in {list(METHODS)}, got "
+                           f"{excerpt(method)}")
         p = check_frame_pose(pose, name)
         rec = self._table.put(name, {"pose": p.tolist(), "method": method},
                               expected_version=expected_version)
@@ -263,12 +264,12 @@ def calibrate_by_guidance(cell: Cell, frames: CalibratedFrames, name: str, *,
 
 def _unexpected(name: str, current: CalibratedFrame | None, expected: int | None) -> Conflict:
     if current is None:
-        return Conflict(f"frame {name!r} was expected at version {expected} but is nominal "
+        return Conflict(f"frame {excerpt(name)} was expected at version {expected} but is nominal "
                         "(no calibration stored); reload and retry", name=name,
                         expected=expected)
     what = ("is calibrated already" if expected is None
             else f"is at version {current.version}, not {expected} as expected")
-    return Conflict(f"frame {name!r} {what} (version {current.version} by "
+    return Conflict(f"frame {excerpt(name)} {what} (version {current.version} by "
                     f"{current.written_by or 'unknown'} at {current.written_at or 'unknown time'}"
                     f"); pass expected_version={current.version} (or overwrite) to replace it",
                     name=name, expected=expected, current=current.version,

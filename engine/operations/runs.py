@@ -47,7 +47,7 @@ from ..behaviours.executor import Executor, RunOptions, RunResult
 from ..behaviours.format import coerce_param, find_behaviour, load_tree
 from ..behaviours.operator import OPERATOR_MODES, OperatorMode
 from ..behaviours.schema import Behaviour, check_autonomy
-from ..errors import BadInput, EngineError
+from ..errors import BadInput, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
 from . import runs_launch
@@ -187,7 +187,8 @@ def typed_params(tree: Behaviour, raw: Mapping[str, str]) -> dict[str, Any]:
     for key, text in raw.items():
         spec = tree.parameters.get(key)
         if spec is None:
-            raise BadInput(f"--param {key}: behaviour {tree.name!r} has no parameter {key!r}; "
+            raise BadInput(f"--param {excerpt(key)}: behaviour {excerpt(tree.name)} has no "
+                           f"parameter {excerpt(key)}; "
                            f"its parameters are {sorted(tree.parameters)}")
         out[key] = coerce_param(spec, text)
     return out
@@ -217,7 +218,7 @@ def options_from_request(tree: Behaviour, request: RunRequest) -> RunOptions:
     if not request.tick > 0:
         raise BadInput(f"tick must be > 0 s, got {request.tick}")
     if request.operator not in OPERATOR_MODES:
-        raise BadInput(f"operator {request.operator!r} is not one of {list(OPERATOR_MODES)}")
+        raise BadInput(f"operator {excerpt(request.operator)} is not one of {list(OPERATOR_MODES)}")
     return RunOptions(autonomy=check_autonomy(request.autonomy),
                       params=typed_params(tree, request.params),
                       userdata=typed_userdata(request.userdata), start_at=request.start_at,

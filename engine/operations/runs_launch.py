@@ -49,7 +49,7 @@ from typing import Any, Literal, cast
 
 from ..behaviours.journal import RunSummary, find_run
 from ..behaviours.schema import check_autonomy
-from ..errors import BadInput, EngineError, NotFound
+from ..errors import BadInput, EngineError, NotFound, excerpt
 from ..provenance import current_host, current_user, utc_now
 from ..store import Database, SkillStore, get_doc, new_doc, remove_doc
 from ..workspace import Workspace
@@ -256,7 +256,7 @@ def _update(db: Database, launch_id: str, fields: Mapping[str, Any]) -> dict[str
         table = tx.table(LAUNCH_FILE, LAUNCH_TABLE)
         doc = get_doc(table, launch_id)
         if doc is None:
-            raise NotFound(f"no launch {launch_id!r} in {db.root}; it was never recorded or "
+            raise NotFound(f"no launch {excerpt(launch_id)} in {db.root}; it was never recorded or "
                            f"is older than the last {MAX_LAUNCHES}")
         merged = {**doc, **fields}
         remove_doc(table, launch_id)
@@ -278,7 +278,7 @@ def report_started(store: SkillStore, launch_id: str, run: str) -> None:
         table = tx.table(LAUNCH_FILE, LAUNCH_TABLE)
         doc = get_doc(table, launch_id)
         if doc is None:
-            raise NotFound(f"no launch {launch_id!r} in {store.db.root}")
+            raise NotFound(f"no launch {excerpt(launch_id)} in {store.db.root}")
         runs = [*doc.get("runs", []), run]
         remove_doc(table, launch_id)
         table.insert(new_doc({**doc, "runs": runs, "reported": utc_now()}, launch_id))
@@ -295,7 +295,7 @@ def launch_status(store: SkillStore, launch_id: str) -> LaunchStatus:
     """
     doc = _read(store.db, launch_id)
     if doc is None:
-        raise NotFound(f"no launch {launch_id!r}; recent launches: "
+        raise NotFound(f"no launch {excerpt(launch_id)}; recent launches: "
                        f"{[s.launch for s in recent_launches(store, limit=5)]}")
     return _status(store.db, doc)
 

@@ -43,7 +43,7 @@ from skills.arclength import find_pauses, remove_standstills
 from skills.errors import PauseError, SkillsError
 
 from ..demonstration import Capture, Demonstration, Space, check_recording
-from ..errors import BadInput, InvalidSkill, NotFound
+from ..errors import BadInput, InvalidSkill, NotFound, excerpt
 from ..provenance import Provenance
 from ..store import Skill, SkillInfo, SkillStore, check_name, check_payload
 from ..store.entries import MAX_DESCRIPTION_LENGTH
@@ -152,7 +152,7 @@ def prepare_capture(store: SkillStore, name: str, kind: str, capture: Capture, *
     _check_entry(name, description)
     if kind not in kinds_for(capture):
         raise BadInput(f"a {capture.type} can be saved as {list(kinds_for(capture))}, "
-                       f"not {kind!r}")
+                       f"not {excerpt(kind)}")
     prov = Provenance.now("teach", robot=robot, cell_state={
         **capture.cell_state, "captured_at": capture.taken_at,
         "capture_source": capture.source})
@@ -199,7 +199,7 @@ def prepare_demonstration(store: SkillStore, name: str, kind: str, demo: Demonst
     _check_entry(name, description)
     if kind not in DEMONSTRATION_KINDS:
         raise BadInput(f"a demonstration is fitted as one of {list(DEMONSTRATION_KINDS)}, not "
-                       f"{kind!r}")
+                       f"{excerpt(kind)}")
     _check_space(demo, kind)
     fitted, removed = _standstills(demo, options.standstills)
     payload = _fit(fitted, kind, options)
@@ -338,7 +338,7 @@ def _standstills(demo: Demonstration, how: Standstills) -> tuple[Demonstration, 
     if how == "keep":
         return demo, 0.0
     if how != "remove":
-        raise BadInput(f"standstills must be 'remove' or 'keep', got {how!r}")
+        raise BadInput(f"standstills must be 'remove' or 'keep', got {excerpt(how)}")
     try:
         t, y, removed = remove_standstills(demo.t, demo.y)
     except SkillsError as exc:

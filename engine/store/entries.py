@@ -7,7 +7,7 @@ import unicodedata
 from dataclasses import dataclass, field
 from typing import Any
 
-from engine.errors import InvalidSkill, SchemaError
+from engine.errors import InvalidSkill, SchemaError, excerpt
 from engine.provenance import Provenance
 
 from .kinds import object_from_payload, payload_from_object
@@ -36,15 +36,16 @@ def check_name(name: object) -> str:
                            f"{MAX_NAME_LENGTH}")
     for i, ch in enumerate(name):
         if ch in "/\\":
-            raise InvalidSkill(f"skill name {name!r} contains a path separator {ch!r} at "
-                               f"position {i}; use letters, digits, '_', '-', '.' or spaces")
+            raise InvalidSkill(f"skill name {excerpt(name)} contains a path separator "
+                               f"{excerpt(ch)} at position {i}; use letters, digits, '_', '-', "
+                               "'.' or spaces")
         if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"):
-            raise InvalidSkill(f"skill name {name!r} contains a control character "
+            raise InvalidSkill(f"skill name {excerpt(name)} contains a control character "
                                f"U+{ord(ch):04X} at position {i}")
     if name != name.strip():
-        raise InvalidSkill(f"skill name {name!r} starts or ends with a space")
+        raise InvalidSkill(f"skill name {excerpt(name)} starts or ends with a space")
     if name in (".", ".."):
-        raise InvalidSkill(f"{name!r} is not a valid skill name")
+        raise InvalidSkill(f"{excerpt(name)} is not a valid skill name")
     return name
 
 
@@ -160,7 +161,7 @@ class Skill:
         prov = d.get("provenance")
         version = d.get("version", 0)
         if not isinstance(version, int) or isinstance(version, bool) or version < 0:
-            raise SchemaError(f"skill version must be a whole number >= 0, got {version!r}")
+            raise SchemaError(f"skill version must be a whole number >= 0, got {excerpt(version)}")
         return cls(name=d["name"], kind=d["kind"], payload=d["payload"],
                    provenance=None if prov is None else Provenance.from_dict(prov),
                    description=str(d.get("description", "")), version=version,

@@ -48,7 +48,7 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 
-from engine.errors import InvalidSkill, SchemaError
+from engine.errors import InvalidSkill, SchemaError, excerpt
 
 if TYPE_CHECKING:
     from skills import ALDMP, DMP, CartesianDMP, SkillFamily
@@ -83,7 +83,7 @@ def payload_classes() -> dict[str, PayloadClass]:
 def check_kind(kind: object) -> str:
     """Raise :class:`InvalidSkill` unless ``kind`` is one of :data:`KINDS`."""
     if kind not in KINDS:
-        raise InvalidSkill(f"unknown skill kind {kind!r}; expected one of {list(KINDS)}")
+        raise InvalidSkill(f"unknown skill kind {excerpt(kind)}; expected one of {list(KINDS)}")
     return str(kind)
 
 
@@ -145,9 +145,9 @@ def _number(p: Mapping[str, Any], key: str, where: str, *, positive: bool = Fals
         return
     v = _need(p, key, where)
     if not _is_number(v):
-        raise SchemaError(f"{where}.{key} must be a number, got {v!r}")
+        raise SchemaError(f"{where}.{key} must be a number, got {excerpt(v)}")
     if positive and not v > 0:
-        raise SchemaError(f"{where}.{key} must be > 0, got {v!r}")
+        raise SchemaError(f"{where}.{key} must be > 0, got {excerpt(v)}")
 
 
 def _vector(p: Mapping[str, Any], key: str, where: str, size: int | None = None) -> int:
@@ -177,7 +177,7 @@ def _matrix(p: Mapping[str, Any], key: str, where: str, cols: int | None = None
 def _option(p: Mapping[str, Any], key: str, where: str, valid: tuple[str, ...]) -> str:
     v = _need(p, key, where)
     if v not in valid:
-        raise SchemaError(f"{where}.{key} must be one of {list(valid)}, got {v!r}")
+        raise SchemaError(f"{where}.{key} must be one of {list(valid)}, got {excerpt(v)}")
     return str(v)
 
 

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from engine.errors import InvalidSkill, NotFound, SchemaError, StoreCorrupt
+from engine.errors import InvalidSkill, NotFound, SchemaError, StoreCorrupt, excerpt
 from engine.provenance import Provenance, utc_now, write_stamp
 
 from .database import Database
@@ -108,7 +108,8 @@ class SkillStore:
             if rec.version == version:
                 return self._skill(rec, self.table.read_blob(rec, "payload"))
         found = sorted({r.version for r in candidates})
-        raise NotFound(f"skill {name!r} has no version {version} (versions: {found or 'none'})")
+        raise NotFound(f"skill {excerpt(name)} has no version {version} "
+                       f"(versions: {found or 'none'})")
 
     def demonstration(self, name: str) -> dict[str, Any] | None:
         """The demonstration stored with the current version (``{"columns", "t", "y"}``)."""

@@ -30,7 +30,7 @@ from typing import Any
 
 from tinydb.table import Document, Table
 
-from engine.errors import Conflict, NotFound, StoreCorrupt
+from engine.errors import Conflict, NotFound, StoreCorrupt, excerpt
 
 from .database import Database, Transaction, get_doc, new_doc, remove_doc
 from .records import (
@@ -243,14 +243,14 @@ class VersionedTable:
         if cur is not None and cur.version == expected:
             return
         if cur is None:
-            raise Conflict(f"{self.noun} {key!r} was expected at version {expected} but does "
-                           f"not exist{self._deleted_note(tx, key)}; reload and retry",
+            raise Conflict(f"{self.noun} {excerpt(key)} was expected at version {expected} "
+                           f"but does not exist{self._deleted_note(tx, key)}; reload and retry",
                            name=key, expected=expected)
         what = ("already exists" if expected is None
                 else f"is at version {cur.version}, not {expected} as expected")
         hint = ("pass expected_version (or --overwrite) to replace it" if expected is None
                 else "reload it and retry, or overwrite on purpose")
-        raise Conflict(f"{self.noun} {key!r} {what} (version {cur.version} written by "
+        raise Conflict(f"{self.noun} {excerpt(key)} {what} (version {cur.version} written by "
                        f"{cur.written_by or 'unknown'} at {cur.written_at or 'unknown time'}); "
                        f"{hint}", name=key, expected=expected, current=cur.version,
                        written_by=cur.written_by, written_at=cur.written_at)
@@ -261,14 +261,14 @@ class VersionedTable:
         with self.db.transaction() as tx:
             cur = self.find(tx, key)
             if cur is not None and cur.version == version:
-                raise Conflict(f"{self.noun} {key!r} version {version} is already the current "
-                               "version; nothing to restore", name=key, expected=version,
+                raise Conflict(f"{self.noun} {excerpt(key)} version {version} is already the "
+                               "current version; nothing to restore", name=key, expected=version,
                                current=version)
             doc = get_doc(self._history(tx, key), version)
             if doc is None:
                 found = [int(d.doc_id) for d in self._history(tx, key)]
-                raise NotFound(f"{self.noun} {key!r} has no version {version} in its history "
-                               f"(versions there: {sorted(found) or 'none'})")
+                raise NotFound(f"{self.noun} {excerpt(key)} has no version {version} in its "
+                               f"history (versions there: {sorted(found) or 'none'})")
             old = record_from_doc(key, doc, history_file(self.name, key))
             return self._write(tx, key, cur, old.body, old.blobs, version)
 
@@ -311,10 +311,10 @@ class VersionedTable:
             trash = self._trash(tx)
             rows = sorted((int(d.doc_id), d) for d in trash if d.get("key") == key)
             if not rows:
-                raise NotFound(f"{self.noun} {key!r} is not in the trash")
+                raise NotFound(f"{self.noun} {excerpt(key)} is not in the trash")
             cur = self.find(tx, key)
             if cur is not None:
-                raise Conflict(f"cannot undelete {self.noun} {key!r}: a current version "
+                raise Conflict(f"cannot undelete {self.noun} {excerpt(key)}: a current version "
                                f"{cur.version} exists (written by {cur.written_by} at "
                                f"{cur.written_at}); delete or rename it first",
                                name=key, current=cur.version, written_by=cur.written_by,
@@ -367,5 +367,5 @@ class VersionedTable:
     def _not_found(self, tx: Transaction, key: str) -> str:
         note = self._deleted_note(tx, key)
         if note:
-            return f"{self.noun} {key!r} is in the trash{note}; undelete it to bring it back"
-        return f"no {self.noun} named {key!r}"
+            return f"{self.noun} {excerpt(key)} is in the trash{note}; undelete it to bring it back"
+        return f"no {self.noun} named {excerpt(key)}"

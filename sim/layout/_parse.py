@@ -7,6 +7,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.errors import excerpt
+
 from .errors import ProblemError
 
 FloatArray = NDArray[np.float64]
@@ -20,7 +22,7 @@ def fail(key: str, message: str) -> ProblemError:
 
 def parse_mapping(value: Any, key: str, allowed: set[str] | None = None) -> dict[str, Any]:
     if not isinstance(value, dict):
-        raise fail(key, f"expected a mapping, got {type(value).__name__} {value!r}")
+        raise fail(key, f"expected a mapping, got {type(value).__name__} {excerpt(value)}")
     if allowed is not None:
         unknown = sorted(str(k) for k in set(value) - allowed)
         if unknown:
@@ -32,7 +34,7 @@ def parse_mapping(value: Any, key: str, allowed: set[str] | None = None) -> dict
 def parse_number(value: Any, key: str, *, minimum: float | None = None, strict: bool = False
             ) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise fail(key, f"expected a number, got {value!r}")
+        raise fail(key, f"expected a number, got {excerpt(value)}")
     v = float(value)
     if not np.isfinite(v):
         raise fail(key, f"expected a finite number, got {v}")
@@ -43,7 +45,7 @@ def parse_number(value: Any, key: str, *, minimum: float | None = None, strict: 
 
 def parse_integer(value: Any, key: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise fail(key, f"expected an integer >= {minimum}, got {value!r}")
+        raise fail(key, f"expected an integer >= {minimum}, got {excerpt(value)}")
     return int(value)
 
 

@@ -42,6 +42,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from engine.errors import excerpt
 from sim.hexapod import GeometryError, HexapodGeometry
 
 from ._parse import (
@@ -167,9 +168,9 @@ def _names(items: list[Any], key: str) -> None:
     for k, item in enumerate(items):
         name = item.get("name") if isinstance(item, dict) else None
         if not isinstance(name, str) or not name:
-            raise fail(f"{key}[{k}].name", f"expected a non-empty string, got {name!r}")
+            raise fail(f"{key}[{k}].name", f"expected a non-empty string, got {excerpt(name)}")
         if name in seen:
-            raise fail(f"{key}[{k}].name", f"duplicate name {name!r}; names must be unique")
+            raise fail(f"{key}[{k}].name", f"duplicate name {excerpt(name)}; names must be unique")
         seen.add(name)
 
 
@@ -186,7 +187,7 @@ def problem_from_dict(d: Any, source: Path | None = None) -> LayoutProblem:
     shared = dict(parse_mapping(d.get("hexapod", {}) or {}, "hexapod", geometry_keys))
     hexapods_in = d.get("hexapods")
     if not isinstance(hexapods_in, list) or not hexapods_in:
-        raise fail("hexapods", f"expected a non-empty list of hexapods, got {hexapods_in!r}")
+        raise fail("hexapods", f"expected a non-empty list of hexapods, got {excerpt(hexapods_in)}")
     _names(hexapods_in, "hexapods")
     shared_geometry = _geometry(shared, {}, "hexapod")
     hexapods = []
@@ -204,7 +205,7 @@ def problem_from_dict(d: Any, source: Path | None = None) -> LayoutProblem:
     workpieces_in = d.get("workpieces")
     if not isinstance(workpieces_in, list) or not workpieces_in:
         raise fail("workpieces",
-                    f"expected a non-empty list of workpieces, got {workpieces_in!r}")
+                    f"expected a non-empty list of workpieces, got {excerpt(workpieces_in)}")
     _names(workpieces_in, "workpieces")
     base_dir = source.parent if source is not None else None
     workpieces = [_workpiece(w, f"workpieces[{j}]", n, base_dir)
@@ -250,11 +251,11 @@ def _workpiece(w: Any, key: str, n: int, base_dir: Path | None) -> WorkpieceSpec
             raise fail(f"{akey}.pose", "missing; expected [x, y, z, a, b, g]")
         conical = a.get("conical", True)
         if not isinstance(conical, bool):
-            raise fail(f"{akey}.conical", f"expected true or false, got {conical!r}")
+            raise fail(f"{akey}.conical", f"expected true or false, got {excerpt(conical)}")
         anchors.append(Anchor(parse_pose(a["pose"], f"{akey}.pose"), conical))
     boxes_in = w.get("boxes", []) or []
     if not isinstance(boxes_in, list):
-        raise fail(f"{key}.boxes", f"expected a list of boxes, got {boxes_in!r}")
+        raise fail(f"{key}.boxes", f"expected a list of boxes, got {excerpt(boxes_in)}")
     boxes = []
     for k, b in enumerate(boxes_in):
         bkey = f"{key}.boxes[{k}]"
@@ -265,7 +266,7 @@ def _workpiece(w: Any, key: str, n: int, base_dir: Path | None) -> WorkpieceSpec
         boxes.append(Box(parse_pose(b.get("pose", [0.0] * 6), f"{bkey}.pose"), size))
     mesh = w.get("mesh")
     if mesh is not None and not isinstance(mesh, str):
-        raise fail(f"{key}.mesh", f"expected a file name, got {mesh!r}")
+        raise fail(f"{key}.mesh", f"expected a file name, got {excerpt(mesh)}")
     mesh_path = None if mesh is None else (Path(mesh) if base_dir is None or Path(mesh)
                                            .is_absolute() else base_dir / mesh)
     theta = w.get("theta_bounds")

@@ -20,6 +20,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.errors import excerpt
+
 from .errors import ProblemError
 
 FloatArray = NDArray[np.float64]
@@ -117,7 +119,7 @@ class LayoutSolution:
                 raise ProblemError(f"solution.{key}: missing")
         if d["status"] not in STATUSES:
             raise ProblemError(f"solution.status: expected one of {list(STATUSES)}, "
-                               f"got {d['status']!r}")
+                               f"got {excerpt(d['status'])}")
         try:
             hexapods, workpieces = d["hexapods"], d["workpieces"]
             bases = np.array([h["base"] for h in hexapods], dtype=np.float64).reshape(-1, 6)

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from engine.errors import BadInput
+from engine.errors import BadInput, excerpt
 
 __all__ = ["COMPONENTS", "EXAMPLE_SEARCH", "TEACH", "SearchSpec", "load_search", "placed_config",
            "search_from_dict"]
@@ -100,13 +100,13 @@ def _axis(value: Any, key: str) -> list[float]:
         try:
             lo, hi, step = float(value["from"]), float(value["to"]), float(value["step"])
         except (KeyError, TypeError, ValueError):
-            raise _fail(f"grid.{key}: expected {{from: m, to: m, step: m}}, got {value!r}"
+            raise _fail(f"grid.{key}: expected {{from: m, to: m, step: m}}, got {excerpt(value)}"
                         ) from None
         if step <= 0 or hi < lo:
-            raise _fail(f"grid.{key}: expected from <= to and step > 0, got {value!r}")
+            raise _fail(f"grid.{key}: expected from <= to and step > 0, got {excerpt(value)}")
         n = int(np.floor((hi - lo) / step + 1e-9)) + 1
         return [round(lo + i * step, 12) for i in range(n)]
-    raise _fail(f"grid.{key}: expected a list or {{from, to, step}}, got {value!r}")
+    raise _fail(f"grid.{key}: expected a list or {{from, to, step}}, got {excerpt(value)}")
 
 
 @dataclass(frozen=True)
@@ -156,11 +156,11 @@ def search_from_dict(d: Any, base_dir: Path | None = None) -> SearchSpec:
         raise _fail(f"unknown keys {sorted(unknown)}; expected some of {sorted(_KEYS)}")
     for key in ("sequence", "component"):
         if not isinstance(d.get(key), str) or not d[key]:
-            raise _fail(f"expected `{key}:` (a string), got {d.get(key)!r}")
+            raise _fail(f"expected `{key}:` (a string), got {excerpt(d.get(key))}")
     component = d["component"]
     if component not in COMPONENTS[:3] and not (component.startswith("trolley:")
                                                 and len(component) > 8):
-        raise _fail(f"component: expected one of {list(COMPONENTS)}, got {component!r}")
+        raise _fail(f"component: expected one of {list(COMPONENTS)}, got {excerpt(component)}")
     sequence = d["sequence"]
     if sequence.endswith((".yaml", ".yml")) and base_dir is not None:
         sequence = str((base_dir / sequence).resolve())
@@ -172,7 +172,7 @@ def search_from_dict(d: Any, base_dir: Path | None = None) -> SearchSpec:
         except (OSError, yaml.YAMLError) as exc:
             raise _fail(f"cell: cannot read {path}: {exc}") from None
     if cell is not None and not isinstance(cell, dict):
-        raise _fail(f"cell: expected a cell.yaml path or mapping, got {cell!r}")
+        raise _fail(f"cell: expected a cell.yaml path or mapping, got {excerpt(cell)}")
     xs: list[float] = []
     ys: list[float] = []
     if d.get("placements") is not None:
@@ -182,21 +182,21 @@ def search_from_dict(d: Any, base_dir: Path | None = None) -> SearchSpec:
             offsets = [(float(p[0]), float(p[1])) for p in d["placements"]]
         except (TypeError, ValueError, IndexError):
             raise _fail(f"placements: expected a list of [dx, dy] (m), got "
-                        f"{d['placements']!r}") from None
+                        f"{excerpt(d['placements'])}") from None
     else:
         grid = d.get("grid") or {}
         if not isinstance(grid, dict):
-            raise _fail(f"grid: expected a mapping with x and y, got {grid!r}")
+            raise _fail(f"grid: expected a mapping with x and y, got {excerpt(grid)}")
         xs, ys = _axis(grid.get("x"), "x"), _axis(grid.get("y"), "y")
         offsets = [(x, y) for y in ys for x in xs]
     if not any(abs(x) < 1e-12 and abs(y) < 1e-12 for x, y in offsets):
         offsets.append((0.0, 0.0))
     teach = d.get("teach") or "once"
     if teach not in TEACH:
-        raise _fail(f"teach: expected one of {list(TEACH)}, got {teach!r}")
+        raise _fail(f"teach: expected one of {list(TEACH)}, got {excerpt(teach)}")
     params = d.get("parameters") or {}
     if not isinstance(params, dict):
-        raise _fail(f"parameters: expected a mapping, got {params!r}")
+        raise _fail(f"parameters: expected a mapping, got {excerpt(params)}")
     return SearchSpec(name=str(d.get("search") or sequence), sequence=sequence,
                       component=component, parameters=params, cell=cell, xs=tuple(xs),
                       ys=tuple(ys), offsets=tuple(offsets), seed=int(d.get("seed") or 0),
@@ -239,8 +239,8 @@ def placed_config(base: dict[str, Any], component: str, offset: tuple[float, flo
         name = component.split(":", 1)[1]
         trolleys = [t for t in cfg["trolleys"] if t["name"] == name]
         if not trolleys:
-            raise _fail(f"component {component!r}: no trolley {name!r} in the cell; trolleys: "
-                        f"{[t['name'] for t in cfg['trolleys']]}")
+            raise _fail(f"component {excerpt(component)}: no trolley {excerpt(name)} in the "
+                        f"cell; trolleys: {[t['name'] for t in cfg['trolleys']]}")
         trolley = trolleys[0]
         trolley["pose"] = _shift(trolley["pose"], dx, dy)
         for part in trolley.get("parts", []):

@@ -132,43 +132,14 @@ def or_dash(value: Any, spec: str) -> str:
 
 def print_table(columns: Sequence[str], rows: Sequence[Sequence[str]], *, keys: int = 1,
                 title: str = "") -> None:
-    """A table on stdout whose first ``keys`` columns (names, ids: what an operator types back)
-    are never cut or wrapped; the other columns wrap to fit the terminal.
-
-    Parameters
-    ----------
-    columns : sequence of str
-        Column headers.
-    rows : sequence of sequence of str
-        One row per entry, a text per column.
-    keys : int
-        Leading columns that keep their longest entry whole.
-    title : str
-        Line above the table ("" for none).
+    """A table on stdout, sized for the terminal: the first ``keys`` columns (names, ids) are
+    never cut or wrapped, the other columns wrap (:func:`console.commands._table.table_lines`).
     """
-    from rich.box import SIMPLE_HEAD
-    from rich.console import Console
-    from rich.table import Table
+    from ._table import table_lines, terminal_width
 
-    console = Console(highlight=False)
-    table = Table(title=title or None, title_justify="left", box=SIMPLE_HEAD, show_edge=False,
-                  pad_edge=False, padding=(0, 1, 0, 0))
-    widths = [max([len(c), *(len(r[j]) for r in rows)]) for j, c in enumerate(columns)]
-    # the rest of the line, shared by the other columns: each gets its longest word (so a
-    # date or a state wraps between words), less when they do not all fit
-    room = console.width - sum(widths[:keys]) - 2 * len(columns)
-    words = [max([len(w) for r in rows for w in r[j].split()] or [1])
-             for j in range(keys, len(columns))]
-    scale = min(1.0, room / max(1, sum(words)))
-    for j, column in enumerate(columns):
-        if j < keys:
-            table.add_column(column, no_wrap=True, min_width=widths[j], overflow="fold")
-        else:
-            table.add_column(column, min_width=max(1, int(words[j - keys] * scale)),
-                             overflow="fold")
-    for r in rows:
-        table.add_row(*r)
-    console.print(table)
+    if title:
+        click.echo(title)
+    click.echo("\n".join(table_lines(columns, rows, keys=keys, width=terminal_width())))
 
 
 def note(message: str) -> None:

@@ -170,7 +170,7 @@ def pairs_from_items(items: Sequence[str], what: str) -> list[tuple[str, str]]:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise BadInput(f"{what} {item[:40]!r}: expected KEY=VALUE")
+            raise BadInput(f"{what} {excerpt(item)}: expected KEY=VALUE")
         out.append((key.strip(), value))
     return out
 

@@ -31,13 +31,11 @@ from .screens.jobs import JobsScreen
 from .screens.sequences import SequencesScreen
 from .screens.skills import SkillsScreen
 from .screens.teach import TeachScreen
+from .widgets.screen_tabs import SCREENS
 
 #: Python code that runs the ``cell`` command line (detached runs use it).
 RUN_CLI = "from console.cli import main; main()"
 ResultCallback = Callable[[Any, BaseException | None], None]
-#: Screen titles by mode name, in the order of the function keys.
-SCREENS = {"teach": "Teach", "skills": "Skills", "sequences": "Sequences", "jobs": "Jobs",
-           "cell": "Cell"}
 
 
 @runtime_checkable
@@ -58,11 +56,13 @@ class CellConsole(App[None]):
              "jobs": JobsScreen, "cell": CellScreen}
     DEFAULT_MODE = "teach"
     BINDINGS = [
-        Binding("f1", "switch_mode('teach')", "Teach"),
-        Binding("f2", "switch_mode('skills')", "Skills"),
-        Binding("f3", "switch_mode('sequences')", "Seq"),
-        Binding("f4", "switch_mode('jobs')", "Jobs"),
-        Binding("f5", "switch_mode('cell')", "Cell"),
+        # the screen tabs on the top line show F1-F5; the footer keeps its room for the
+        # screen's own keys
+        Binding("f1", "switch_mode('teach')", "Teach", show=False),
+        Binding("f2", "switch_mode('skills')", "Skills", show=False),
+        Binding("f3", "switch_mode('sequences')", "Sequences", show=False),
+        Binding("f4", "switch_mode('jobs')", "Jobs", show=False),
+        Binding("f5", "switch_mode('cell')", "Cell", show=False),
         Binding("ctrl+t", "take_control", "Take control", show=False),
         Binding("ctrl+q", "quit", "Quit", priority=True),
     ]
@@ -80,6 +80,9 @@ class CellConsole(App[None]):
         self.holder_text = ""
         self.cell_error = ""
         self.control_known = False
+        #: What the top line says about the cell and its control, longest first (the screen
+        #: tabs show the first that fits; see :func:`~.widgets.screen_tabs.tabs_text`).
+        self.status_choices: tuple[str, ...] = ()
 
     # -- start and stop -------------------------------------------------------------------
     def on_mount(self) -> None:
@@ -240,14 +243,24 @@ class CellConsole(App[None]):
         self._update_subtitle()
 
     def _update_subtitle(self) -> None:
+        """``sub_title`` and :attr:`status_choices`: who controls the cell (the key to take
+        control first when watching, so that a narrow line keeps it)."""
+        user = self.ctx.user
+        cell = f"{self.ctx.cell_label} · " if self.ctx.cell_label else ""
         if not self.control_known:
-            self.sub_title = f"{self.ctx.user} · asking for control ..."
+            self.status_choices = (f"{cell}{user} · asking for control ...",
+                                   f"{cell}asking for control ...", "asking for control ...")
+            self.sub_title = f"{user} · asking for control ..."
         elif self.in_control:
-            self.sub_title = f"{self.ctx.user} · in control"
-        elif self.holder_text:
-            self.sub_title = f"watching · {self.holder_text} controls · ctrl+t take"
+            self.status_choices = (f"{cell}{user} · in control", f"{cell}in control",
+                                   f"{user} · in control", "in control")
+            self.sub_title = f"{user} · in control"
         else:
-            self.sub_title = "watching · control is free · ctrl+t take"
+            holder = f"{self.holder_text} controls" if self.holder_text else "control is free"
+            self.status_choices = (f"{cell}watching · ctrl+t take · {holder}",
+                                   f"watching · ctrl+t take · {holder}",
+                                   f"{cell}watching · ctrl+t take", "watching · ctrl+t take")
+            self.sub_title = f"watching · ctrl+t take · {holder}"
 
     def action_take_control(self) -> None:
         if self.in_control:
@@ -268,10 +281,10 @@ class CellConsole(App[None]):
     # -- command palette --------------------------------------------------------------------
     def get_system_commands(self, screen: Screen[Any]) -> Iterable[SystemCommand]:
         yield from super().get_system_commands(screen)
-        for mode, title in SCREENS.items():
-            yield SystemCommand(f"Go to {title}", f"Show the {title} screen",
+        for i, (mode, title) in enumerate(SCREENS.items()):
+            yield SystemCommand(f"Go to {title}", f"Show the {title} screen · key F{i + 1}",
                                 lambda m=mode: self.switch_mode(m))
-        yield SystemCommand("Take control", "Control the cell from this console",
+        yield SystemCommand("Take control", "Control the cell from this console · key ctrl+t",
                             self.action_take_control)
         seen: set[str] = set()
         for binding in screen.BINDINGS:
@@ -280,8 +293,10 @@ class CellConsole(App[None]):
             if binding.action in seen:
                 continue
             seen.add(binding.action)
+            key = self.get_key_display(binding).replace("^", "ctrl+", 1)
+            help_text = f"{binding.tooltip} · key {key}" if binding.tooltip else f"key {key}"
             yield SystemCommand(f"{type(screen).__name__.removesuffix('Screen')}: "
-                                f"{binding.description}", f"key {binding.key}",
+                                f"{binding.description}", help_text,
                                 lambda a=binding.action, s=screen: self._run_screen_action(s, a))
 
     def _run_screen_action(self, screen: Screen[Any], action: str) -> None:

@@ -71,7 +71,7 @@ def test_command_palette_reaches_screen_actions(tmp_path: Path) -> None:
         async with app.run_test(size=(80, 24)) as pilot:
             await ready(pilot)
             titles = [c.title for c in app.get_system_commands(app.screen)]
-            for expected in ("Go to Skills", "Go to Jobs", "Teach: A mark", "Teach: Rec",
+            for expected in ("Go to Skills", "Go to Jobs", "Teach: Mark", "Teach: Rec",
                              "Teach: Calibrate", "Take control"):
                 assert expected in titles
             await pilot.press("ctrl+p")

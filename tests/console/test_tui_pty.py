@@ -33,7 +33,7 @@ def test_cell_without_arguments_opens_the_console(tmp_path: Path) -> None:
     child = pexpect.spawn(_cell(), [], env=env, dimensions=(24, 80), encoding="utf-8",
                           timeout=20)
     try:
-        child.expect("Sw1")                      # the footer of the Teach screen
+        child.expect("Grav")                     # the footer of the Teach screen
         child.expect("Captures")
         child.expect("in control")              # the control lease was granted
         child.send("a")
@@ -78,7 +78,7 @@ def test_cell_opens_the_console_on_the_simulated_cell_of_a_new_workspace(tmp_pat
     child = pexpect.spawn(_cell(), [], env=env, dimensions=(24, 80), encoding="utf-8",
                           timeout=30)
     try:
-        child.expect("Sw1")
+        child.expect("Grav")
         child.expect("simulated cell")             # the title names the cell
         deadline = time.monotonic() + 150
         remote = connect(home)

@@ -17,7 +17,7 @@ from _tui_helpers import fake_app, run, settle, until
 from textual.widgets import Input, Static
 
 from console.tui.app import CellConsole
-from console.tui.screens.dialogs import ConfirmDialog, PromptDialog
+from console.tui.screens.dialogs import ConfirmDialog, PromptDialog, StopRunDialog
 from console.tui.screens.sequences import SequencesScreen, journal_line
 from console.tui.widgets.journal_log import device_text
 from console.tui.widgets.launch_list import LaunchList, launch_outcome, launches_text
@@ -245,7 +245,9 @@ def test_a_launch_refused_because_another_run_holds_the_cell_shows_why(
             shown = screen_text(app)
             assert "ask refused" in shown and "cell busy: run" in shown, shown
             assert screen.run_id == held                   # still following the other run
-            await pilot.press("x")                         # preempt it, through the store
+            await pilot.press("k")                         # preempt it, through the store
+            await until(pilot, lambda: isinstance(app.screen, StopRunDialog))
+            await pilot.press("y")                         # after saying what it does
             await until(pilot, lambda: screen.live.get("status") == "preempted", timeout=20,
                         what="the preempted run")
             return held

@@ -14,7 +14,7 @@ from engine.store import Skill
 from skills import ALDMP
 
 EXPECT = {
-    "f1": ["Robot", "Wrist", "Captures", "Presses", "guide joint", "Sw1", "A mark", "^s"],
+    "f1": ["Robot", "Wrist", "Captures", "Presses", "guide joint", "Grav", "a Mark", "^s"],
     "f2": ["Skills", "approach", "aldmp", "History", "Rename"],
     "f3": ["Behaviours", "State machine", "Journal", "Pause", "Force"],
     "f4": ["Jobs", "progress", "objective", "Submit", "Cancel"],

@@ -11,7 +11,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Header
+from textual.widgets import Footer
 
 from engine.events import DeviceEvent, WristEvent
 from engine.ports import Cell
@@ -20,6 +20,7 @@ from ..cell_driver import CellSnapshot
 from ..widgets.device_table import DeviceTable
 from ..widgets.halfblock_image import HalfblockImage
 from ..widgets.journal_log import JournalLog, device_text
+from ..widgets.screen_tabs import ScreenTabs
 
 if TYPE_CHECKING:
     from ..app import CellConsole
@@ -45,7 +46,7 @@ class CellScreen(Screen[None]):
         return cast("CellConsole", self.app)
 
     def compose(self) -> ComposeResult:
-        yield Header()
+        yield ScreenTabs()
         with Horizontal():
             with Vertical(id="cell-left"):
                 yield DeviceTable()

@@ -1,5 +1,6 @@
 """Modal dialogs: save a capture (name and kind), confirm (y/n), confirm overwriting a
-calibrated frame, a delete or rename refused because behaviours use the skill, ask for text."""
+calibrated frame, a delete or rename refused because behaviours use the skill, confirm stopping
+a run (preempt or abort, saying what the stop does), ask for text."""
 
 from __future__ import annotations
 
@@ -165,6 +166,42 @@ class InUseDialog(ConfirmDialog):
                          f"{refusal.uses}.\n{effect}", hint=f"y {anyway} · n keep it",
                          markup=False)
         self.refusal = refusal
+
+
+#: What an operator's stop of a run does (the executor's rules, :mod:`engine.behaviours.executor`):
+#: verb, and the effect with ``{state}`` for the active state.
+STOP_EFFECTS = {
+    "preempt": ("Preempt", "The active state {state} stops at the run's next tick through its "
+                "clean-up: its preempt stops the motion, then its on_exit runs. If the cell is "
+                "then not safe (a brake or plunger released, the arm moving), a safe stop "
+                "follows: arm stopped, every brake and plunger engaged. The run ends preempted."),
+    "abort": ("Abort", "The active state {state} stops at the run's next tick with a safe stop "
+              "of the cell (arm stopped, every brake and plunger engaged), then its on_exit "
+              "runs. The run ends aborted."),
+}
+
+
+def stop_run_text(command: str, state: str) -> str:
+    """Body of :class:`StopRunDialog`: what ``command`` (preempt or abort) does to the run."""
+    return STOP_EFFECTS[command][1].format(state=state or "(none yet)")
+
+
+class StopRunDialog(ConfirmDialog):
+    """Ask before preempting or aborting a run, saying what the stop will do: ``y`` stops the
+    run, ``n`` or Escape keeps it running.
+
+    Dismisses with True (stop) or False (keep running).
+    """
+
+    BINDINGS = [Binding("y", "answer(True)", "Stop the run"),
+                Binding("n", "answer(False)", "Keep running"),
+                Binding("escape", "answer(False)", "Keep running", show=False)]
+
+    def __init__(self, command: str, run: str, behaviour: str, state: str) -> None:
+        verb = STOP_EFFECTS[command][0]
+        super().__init__(f"{verb} {behaviour} (run {run})?", stop_run_text(command, state),
+                         hint=f"y {verb.lower()} · n keep running", markup=False)
+        self.command = command
 
 
 class PromptDialog(ModalScreen[str | None]):

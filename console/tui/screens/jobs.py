@@ -20,7 +20,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Header, ProgressBar, Static
+from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from engine.errors import EngineError
 from engine.jobs import Job, JobQueue
@@ -28,6 +28,7 @@ from engine.operations.layouts import accept_job, job_solution
 
 from ..widgets.halfblock_image import HalfblockImage
 from ..widgets.job_table import JobTable
+from ..widgets.screen_tabs import ScreenTabs
 from .cell import read_png
 from .dialogs import ConfirmDialog, PromptDialog
 
@@ -107,7 +108,7 @@ class JobsScreen(Screen[None]):
         return JobQueue(self.console.ctx.store.db)
 
     def compose(self) -> ComposeResult:
-        yield Header()
+        yield ScreenTabs()
         with Vertical():
             yield JobTable()
             with Horizontal(id="job-progress"):

@@ -14,6 +14,7 @@ attaches to the running run the same way.
 from __future__ import annotations
 
 import shlex
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, cast
 
 from textual import work
@@ -21,7 +22,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Header, Static
+from textual.widgets import DataTable, Footer, Static
 
 from engine.behaviours.format import load_tree
 from engine.behaviours.journal import StoreSkills
@@ -34,8 +35,9 @@ from engine.operations.runs_supervise import is_active, live_runs, run_journal, 
 
 from ..widgets.journal_log import JournalLog, device_text
 from ..widgets.launch_list import LaunchList, launch_outcome
+from ..widgets.screen_tabs import ScreenTabs
 from ..widgets.state_graph import StateGraph
-from .dialogs import ConfirmDialog, PromptDialog
+from .dialogs import ConfirmDialog, PromptDialog, StopRunDialog
 
 if TYPE_CHECKING:
     from ..app import CellConsole
@@ -94,6 +96,17 @@ def request_from_text(name: str, text: str) -> LaunchRequest:
     return LaunchRequest(name, params, autonomy)
 
 
+def run_dialog_text(tree: Any, autonomy: str, last: Mapping[str, str] | None = None) -> str:
+    """What the run dialog starts with: ``autonomy=LEVEL`` (the operator's last choice), then
+    the behaviour's parameters with the values last chosen (``last``: of its last launch, for
+    parameters it still declares) or their defaults."""
+    values = {p: str(spec.default) for p, spec in tree.parameters.items()
+              if spec.default is not None}
+    values.update({k: v for k, v in (last or {}).items() if k in tree.parameters})
+    return " ".join([f"autonomy={autonomy}", *(f"{k}={shlex.quote(v)}"
+                                               for k, v in values.items())])
+
+
 class SequencesScreen(Screen[None]):
     """Behaviours, runs and supervision."""
 
@@ -101,7 +114,11 @@ class SequencesScreen(Screen[None]):
         Binding("s", "start", "Run"),
         Binding("p", "command('pause')", "Pause"),
         Binding("c", "command('resume')", "Resume"),
-        Binding("x", "command('preempt')", "Preempt"),
+        # stopping a run asks first, on keys no other screen uses
+        Binding("k", "stop('preempt')", "Preempt", tooltip="Stop the run through the active "
+                "state's clean-up (asks first)"),
+        Binding("ctrl+k", "stop('abort')", "Abort", tooltip="Stop the run with a safe stop "
+                "of the cell (asks first)"),
         Binding("f", "force", "Force"),
         Binding("ctrl+r", "refresh", "Refresh", show=False),
     ]
@@ -119,13 +136,17 @@ class SequencesScreen(Screen[None]):
         #: The recent launches as last read, newest first.
         self.launches: list[LaunchStatus] = []
         self._launch_seen: dict[str, str] | None = None
+        #: The run dialog's last choices in this console session: autonomy, and parameters
+        #: per behaviour.
+        self.last_autonomy = ""
+        self.run_params: dict[str, dict[str, str]] = {}
 
     @property
     def console(self) -> CellConsole:
         return cast("CellConsole", self.app)
 
     def compose(self) -> ComposeResult:
-        yield Header()
+        yield ScreenTabs()
         with Horizontal():
             with Vertical(id="seq-left"):
                 yield DataTable(id="behaviours", cursor_type="row")
@@ -235,17 +256,41 @@ class SequencesScreen(Screen[None]):
             self.notify(f"{name} does not pass validation; fix it first (`cell check {name}`)",
                         severity="error")
             return
-        defaults = " ".join(f"{p}={spec.default}" for p, spec in tree.parameters.items()
-                            if spec.default is not None)
+        self._ask_run(name, tree)
 
-        def answered(text: str | None) -> None:
-            if text is not None:
-                self._launch(name, text)
+    @work(thread=True, group="seq-ask", exit_on_error=False)
+    def _ask_run(self, name: str, tree: Any) -> None:
+        """The run dialog, filled with the choices made last: in this session, else those of
+        this operator's launches recorded in the workspace (so they survive a restart)."""
+        ctx = self.console.ctx
+        try:
+            mine = recent_launches(ctx.store, limit=50, user=ctx.user)
+        except EngineError:
+            mine = []
+        autonomy = self.last_autonomy or (mine[0].autonomy if mine else "high")
+        params = self.run_params.get(name)
+        if params is None:
+            params = next((s.params for s in mine if s.behaviour == name), None)
+        self.app.call_from_thread(self._show_run_dialog, name,
+                                  run_dialog_text(tree, autonomy, params))
+
+    def _show_run_dialog(self, name: str, text: str) -> None:
+        def answered(answer: str | None) -> None:
+            if answer is None:
+                return
+            try:
+                request = request_from_text(name, answer)
+            except BadInput:
+                pass                               # _launch says what is wrong
+            else:
+                self.last_autonomy = request.autonomy
+                self.run_params[name] = dict(request.params)
+            self._launch(name, answer)
 
         self.app.push_screen(PromptDialog(
             f"Run {name}: autonomy ({'/'.join(AUTONOMY_LEVELS)}) and parameters",
-            value=f"autonomy=high {defaults}".strip(),
-            hint="KEY=VALUE separated by spaces · Enter start · Esc cancel"), answered)
+            value=text, hint="KEY=VALUE separated by spaces · Enter start · Esc cancel"),
+            answered)
 
     @work(thread=True, group="seq-launch", exit_on_error=False)
     def _launch(self, name: str, text: str) -> None:
@@ -382,6 +427,23 @@ class SequencesScreen(Screen[None]):
             return
         self._send(command, "")
 
+    def action_stop(self, command: str) -> None:
+        """Preempt or abort the run after the operator confirmed what the stop does."""
+        if not self.console.require_control():
+            return
+        live = self.live
+        if not live or live.get("status") != "running":
+            self.notify("no run is active", severity="warning")
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self._send(command, "")
+
+        self.app.push_screen(StopRunDialog(command, str(live.get("run", "")),
+                                           str(live.get("behaviour", "")),
+                                           str(live.get("state", ""))), answered)
+
     def action_force(self) -> None:
         if not self.console.require_control():
             return
@@ -410,4 +472,4 @@ class SequencesScreen(Screen[None]):
                                   .replace(" :", ":"))
 
 
-__all__ = ["SequencesScreen", "journal_line", "request_from_text"]
+__all__ = ["SequencesScreen", "journal_line", "request_from_text", "run_dialog_text"]

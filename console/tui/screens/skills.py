@@ -15,7 +15,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Header, Static
+from textual.widgets import DataTable, Footer, Static
 
 from engine.errors import EngineError
 from engine.operations.rollout import reproduce
@@ -25,6 +25,7 @@ from engine.where_used import SkillInUse
 from skills.arclength import speeds_and_arc_length
 from skills.errors import SkillsError
 
+from ..widgets.screen_tabs import ScreenTabs
 from ..widgets.skill_plot import SkillPlot
 from ..widgets.skill_table import SkillTable
 from .dialogs import ConfirmDialog, InUseDialog, PromptDialog
@@ -38,11 +39,11 @@ class SkillsScreen(Screen[None]):
     """Browse and manage the skill store."""
 
     BINDINGS = [
-        Binding("h", "history", "History"),
-        Binding("d", "delete", "Delete"),
-        Binding("u", "undelete", "Undelete"),
+        Binding("h", "history", "History", tooltip="Replaced versions; restore one"),
+        Binding("d", "delete", "Delete", tooltip="Move the skill to the trash"),
+        Binding("u", "undelete", "Undelete", tooltip="Bring a skill back from the trash"),
         Binding("n", "rename", "Rename"),
-        Binding("p", "toggle_plot", "Plot/speed"),
+        Binding("p", "toggle_plot", "Plot", tooltip="Plot the path or the speed profile"),
         Binding("ctrl+r", "refresh", "Refresh"),
     ]
 
@@ -63,7 +64,7 @@ class SkillsScreen(Screen[None]):
         return SkillLifecycle(ctx.store, ctx.workspace.behaviours_dir)
 
     def compose(self) -> ComposeResult:
-        yield Header()
+        yield ScreenTabs()
         with Vertical():
             yield SkillTable()
             with Horizontal(id="skill-details"):

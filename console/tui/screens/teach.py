@@ -21,10 +21,10 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Header
+from textual.widgets import Footer
 
 from engine.demonstration import Capture
-from engine.errors import Conflict, EngineError
+from engine.errors import Conflict, EngineError, excerpt
 from engine.events import DeviceEvent, WristEvent, WristInput
 from engine.operations import teach, wrist
 from engine.operations.frames import CalibratedFrame, CalibratedFrames, apply_frame
@@ -38,6 +38,7 @@ from ..widgets.capture_buffer import CaptureBuffer
 from ..widgets.guide_bar import GuideBar
 from ..widgets.journal_log import JournalLog, device_text
 from ..widgets.robot_state import RobotState
+from ..widgets.screen_tabs import ScreenTabs
 from ..widgets.wrist_panel import WristPanel
 from .dialogs import ConfirmDialog, OverwriteFrameDialog, PromptDialog, SaveCaptureDialog
 
@@ -49,21 +50,25 @@ class TeachScreen(Screen[None]):
     """Kinesthetic teaching from the keyboard or the wrist."""
 
     BINDINGS = [
-        Binding("1", "wrist('switch1')", "Sw1 grav"),
-        Binding("2", "wrist('switch2')", "Sw2 lock"),
-        Binding("a", "wrist('button_a')", "A mark"),
-        Binding("b", "wrist('button_b')", "B air"),
-        Binding("r", "record", "Rec"),
-        Binding("ctrl+s", "save", "Save", priority=True),
-        Binding("x", "discard", "Discard", show=False),
-        Binding("c", "calibrate", "Calibrate", show=False),
-        Binding("g", "guide_mode", "Guide mode", show=False),
-        Binding("comma", "axis(-1)", "Previous axis", show=False),
-        Binding("full_stop", "axis(1)", "Next axis", show=False),
-        Binding("left", "jog(-1)", "Guide -", show=False, priority=True),
-        Binding("right", "jog(1)", "Guide +", show=False, priority=True),
-        Binding("minus", "step(-1)", "Smaller step", show=False),
-        Binding("plus,equals_sign", "step(1)", "Larger step", show=False),
+        Binding("1", "wrist('switch1')", "Grav", tooltip="Wrist switch 1: gravity compensation "
+                "on or off (hand guiding)"),
+        Binding("2", "wrist('switch2')", "Lock", tooltip="Wrist switch 2: tool changer lock"),
+        Binding("a", "wrist('button_a')", "Mark", tooltip="Wrist button A: mark a pose"),
+        Binding("b", "wrist('button_b')", "Air", tooltip="Wrist button B: air on or off"),
+        Binding("r", "record", "Rec", tooltip="Start or stop recording a motion"),
+        Binding("ctrl+s", "save", "Save", priority=True,
+                tooltip="Save the selected capture as a named skill"),
+        Binding("x", "discard", "Discard", tooltip="Discard the selected capture"),
+        Binding("c", "calibrate", "Calibrate", show=False,
+                tooltip="Store the selected mark as a component's calibrated frame"),
+        Binding("g", "guide_mode", "Guide mode", show=False,
+                tooltip="Keyboard guiding in joints or Cartesian axes"),
+        Binding("comma", "axis(-1)", "Previous axis", show=False, key_display=","),
+        Binding("full_stop", "axis(1)", "Next axis", show=False, key_display="."),
+        Binding("left", "jog(-1)", "Guide -", show=False, priority=True, key_display="←"),
+        Binding("right", "jog(1)", "Guide +", show=False, priority=True, key_display="→"),
+        Binding("minus", "step(-1)", "Smaller step", show=False, key_display="-"),
+        Binding("plus,equals_sign", "step(1)", "Larger step", show=False, key_display="+"),
     ]
 
     def __init__(self) -> None:
@@ -77,7 +82,7 @@ class TeachScreen(Screen[None]):
         return cast("CellConsole", self.app)
 
     def compose(self) -> ComposeResult:
-        yield Header()
+        yield ScreenTabs()
         with Horizontal():
             with Vertical(id="teach-left"):
                 yield RobotState()
@@ -277,7 +282,7 @@ class TeachScreen(Screen[None]):
             if yes:
                 self._commit(prepared, info.version)
             else:
-                self.notify(f"not saved; {name!r} is unchanged")
+                self.notify(f"not saved; {excerpt(name)} is unchanged")
 
         body = (f"'{name}' exists: version {info.version} ({info.kind}) by {info.written_by} "
                 f"at {info.written_at[:19].replace('T', ' ')} UTC.\nOverwrite it with this "
@@ -306,7 +311,7 @@ class TeachScreen(Screen[None]):
 
     def _saved(self, skill: Skill, standstill_seconds: float) -> None:
         cut = f", {standstill_seconds:.1f} s of standstill cut out" if standstill_seconds else ""
-        self.notify(f"saved {skill.name!r} version {skill.version} ({skill.kind}){cut}")
+        self.notify(f"saved {excerpt(skill.name)} version {skill.version} ({skill.kind}){cut}")
         self.query_one("#presses", JournalLog).add(
             f"[green]saved {skill.name} v{skill.version} ({skill.kind})[/]")
 

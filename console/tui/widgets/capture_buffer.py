@@ -19,7 +19,7 @@ class CaptureBuffer(DataTable[str]):
         self.captures: dict[str, Capture] = {}
 
     def on_mount(self) -> None:
-        self.border_title = "Captures (ctrl+s save, x discard)"
+        self.border_title = "Captures · c calibrate"
         self.add_columns("#", "what", "time", "tool", "rail", "table")
 
     def add_capture(self, capture: Capture) -> None:

@@ -202,6 +202,7 @@ def prepare_demonstration(store: SkillStore, name: str, kind: str, demo: Demonst
                        f"{excerpt(kind)}")
     _check_space(demo, kind)
     fitted, removed = _standstills(demo, options.standstills)
+    _check_length(fitted, kind, options, removed)
     payload = _fit(fitted, kind, options)
     return _prepared(store, Skill(name, kind, payload, provenance, description), fitted,
                      removed)
@@ -224,6 +225,7 @@ def prepare_family(store: SkillStore, name: str, demos: Sequence[Demonstration],
     for demo in demos:
         _check_space(demo, "family")
         d, r = _standstills(demo, options.standstills)
+        _check_length(d, options.family_kind, options, r)
         fitted.append(d)
         removed += r
     try:
@@ -332,6 +334,31 @@ def _check_space(demo: Demonstration, kind: str) -> None:
         other = [k for k, s in KIND_SPACES.items() if demo.space in s and k != "family"]
         raise BadInput(f"{demo.source} holds {held}; {kind} is fitted to "
                        f"{' or '.join(spaces)} samples: use {' or '.join(other)} for {held}")
+
+
+def min_samples(kind: str, options: FitOptions) -> int:
+    """Fewest samples a demonstration fitted as ``kind`` must have: one per kernel of the path
+    (and of the AL-DMP speed profile), at least 3; 2 for a point-to-point move."""
+    if kind == "ptp":
+        return 2
+    if kind == "aldmp":
+        return max(options.n_weights, options.n_speed_weights, 3)
+    return max(options.n_weights, 3)
+
+
+def _check_length(demo: Demonstration, kind: str, options: FitOptions, removed: float) -> None:
+    """BadInput, saying how much motion to record, when ``demo`` (standstills already cut out)
+    has fewer samples than a fit as ``kind`` needs (:func:`min_samples`)."""
+    need = min_samples(kind, options)
+    n = demo.t.size
+    if n >= need:
+        return
+    span = float(demo.t[-1] - demo.t[0]) if n else 0.0
+    about = f" (about {need * span / (n - 1):.1f} s at this rate)" if n > 1 and span > 0 else ""
+    cut = f" after cutting {removed:.1f} s of standstill out" if removed > 0 else ""
+    raise BadInput(f"{demo.source} is too short to save as {kind}: {n} samples ({span:.2f} s) "
+                   f"of motion{cut}; record at least {need} samples{about} of motion while "
+                   "guiding the arm, or save it as ptp")
 
 
 def _standstills(demo: Demonstration, how: Standstills) -> tuple[Demonstration, float]:

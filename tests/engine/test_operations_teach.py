@@ -94,7 +94,8 @@ def test_every_check_fails_before_anything_is_written(store: SkillStore) -> None
     with pytest.raises(BadInput, match="v_max and a_max"):
         teach.prepare_demonstration(store, "x", "ptp", d, provenance=PROV,
                                     options=teach.FitOptions(v_max=1.0))
-    with pytest.raises(BadInput, match="cannot be fitted as dmp.*at least 50 samples"):
+    with pytest.raises(BadInput, match="too short to save as dmp: 20 samples.*record at least "
+                       "50 samples"):
         teach.prepare_demonstration(store, "x", "dmp", _joints(n=20), provenance=PROV,
                                     options=teach.FitOptions(n_weights=50))
     with pytest.raises(BadInput, match="fitted as one of"):

@@ -32,7 +32,7 @@ import uuid
 from collections.abc import Mapping
 from typing import Any
 
-from ..errors import BadInput, CellBusy, NotFound
+from ..errors import BadInput, CellBusy, NotFound, excerpt
 from ..provenance import current_host, current_user, utc_now
 from ..store import Database, get_doc, new_doc, remove_doc
 
@@ -55,9 +55,9 @@ def lease_seconds(environ: Mapping[str, str] | None = None) -> float:
     try:
         value = float(raw) if raw else DEFAULT_LEASE
     except ValueError:
-        raise BadInput(f"${LEASE_VAR} must be a number of seconds, got {raw!r}") from None
+        raise BadInput(f"${LEASE_VAR} must be a number of seconds, got {excerpt(raw)}") from None
     if not value > 0:
-        raise BadInput(f"${LEASE_VAR} must be > 0 s, got {raw!r}")
+        raise BadInput(f"${LEASE_VAR} must be > 0 s, got {excerpt(raw)}")
     return value
 
 
@@ -186,7 +186,7 @@ def active_run(db: Database, run: str | None = None) -> dict[str, Any]:
     if run:
         docs = [d for d in docs if d.get("run") == run]
         if not docs:
-            raise NotFound(f"run {run!r} is not running; see `cell runs ls`")
+            raise NotFound(f"run {excerpt(run)} is not running; see `cell runs ls`")
         return docs[0]
     if not docs:
         raise NotFound("no run is active; start one with `cell run NAME`")
@@ -202,9 +202,9 @@ def send_command(db: Database, cell: str, run: str, command: str, arg: str = "",
     ``run`` may be "" for whichever run is active when the executor polls.
     """
     if command not in COMMANDS:
-        raise BadInput(f"unknown command {command!r}; expected one of {list(COMMANDS)}")
+        raise BadInput(f"unknown command {excerpt(command)}; expected one of {list(COMMANDS)}")
     if COMMANDS[command] and not arg:
-        raise BadInput(f"command {command!r} needs an argument")
+        raise BadInput(f"command {excerpt(command)} needs an argument")
     cid = f"{time.time():.6f}-{uuid.uuid4().hex[:6]}"
     with db.transaction() as tx:
         tx.table(commands_file(cell), COMMAND_TABLE).insert(new_doc(

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import BadInput, EngineError
+from ..errors import BadInput, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
 from . import control
@@ -368,8 +368,8 @@ class Run:
     def _force(self, command: Command) -> Reply:
         outcomes = list(self.machine.leaves[self.leaf].spec.transitions)
         if command.arg not in outcomes:
-            return Reply(False, f"state {self.leaf!r} has no outcome {command.arg!r}; its "
-                                f"outcomes are {outcomes}")
+            return Reply(False, f"state {excerpt(self.leaf)} has no outcome "
+                                f"{excerpt(command.arg)}; its outcomes are {outcomes}")
 
         def force() -> None:
             if not self.first:
@@ -388,7 +388,7 @@ class Run:
         return Reply(action=lambda: self._stop_by_operator(command.name, abort=True))
 
     def _unknown(self, command: Command) -> Reply:
-        return Reply(False, f"unknown command {command.name!r}; expected one of "
+        return Reply(False, f"unknown command {excerpt(command.name)}; expected one of "
                             f"{list(COMMAND_HANDLERS)}")
 
     def _stop_by_operator(self, name: str, *, abort: bool) -> None:

@@ -65,7 +65,7 @@ def test_every_screen_shows_the_tabs_and_which_is_active(tmp_path: Path) -> None
                 assert app.screen.query_one(ScreenTabs).active == mode
                 assert "fake cell · in control" in top, top
                 footer = screen_text(app).splitlines()[-1]
-                assert "full_stop" not in footer and "^p" in footer, footer
+                assert "full_stop" not in footer and "^q Quit" in footer, footer
             # a click on a tab switches too
             await pilot.click(ScreenTabs, offset=(3, 0))
             await until(pilot, lambda: app.current_mode == "teach", what="Teach by a click")

@@ -175,9 +175,9 @@ STOP_EFFECTS = {
                 "clean-up: its preempt stops the motion, then its on_exit runs. If the cell is "
                 "then not safe (a brake or plunger released, the arm moving), a safe stop "
                 "follows: arm stopped, every brake and plunger engaged. The run ends preempted."),
-    "abort": ("Abort", "The active state {state} stops at the run's next tick with a safe stop "
-              "of the cell (arm stopped, every brake and plunger engaged), then its on_exit "
-              "runs. The run ends aborted."),
+    "abort": ("Abort", "The active state {state} stops at the run's next tick: its preempt "
+              "stops the motion, a safe stop of the cell follows at once (arm stopped, every "
+              "brake and plunger engaged), then its on_exit runs. The run ends aborted."),
 }
 
 

@@ -41,7 +41,8 @@ class SkillsScreen(Screen[None]):
     BINDINGS = [
         Binding("h", "history", "History", tooltip="Replaced versions; restore one"),
         Binding("d", "delete", "Delete", tooltip="Move the skill to the trash"),
-        Binding("u", "undelete", "Undelete", tooltip="Bring a skill back from the trash"),
+        Binding("u", "undelete", "Undelete", show=False,     # the footer keeps room for ^q
+                tooltip="Bring a skill back from the trash"),
         Binding("n", "rename", "Rename"),
         Binding("p", "toggle_plot", "Plot", tooltip="Plot the path or the speed profile"),
         Binding("ctrl+r", "refresh", "Refresh"),

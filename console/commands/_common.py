@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, TypeVar, cast
 
 import click
@@ -128,6 +128,18 @@ def emit(data: dict[str, Any], as_json: bool, human: Callable[[], None]) -> None
 def or_dash(value: Any, spec: str) -> str:
     """``value`` formatted with ``spec``, or ``-`` when it is None (a missing figure)."""
     return "-" if value is None else format(value, spec)
+
+
+def print_table(columns: Sequence[str], rows: Sequence[Sequence[str]], *, keys: int = 1,
+                title: str = "") -> None:
+    """A table on stdout, sized for the terminal: the first ``keys`` columns (names, ids) are
+    never cut or wrapped, the other columns wrap (:func:`console.commands._table.table_lines`).
+    """
+    from ._table import table_lines, terminal_width
+
+    if title:
+        click.echo(title)
+    click.echo("\n".join(table_lines(columns, rows, keys=keys, width=terminal_width())))
 
 
 def note(message: str) -> None:

@@ -48,7 +48,7 @@ from ..behaviours.executor import Executor, RunOptions, RunResult
 from ..behaviours.format import coerce_param, find_behaviour, load_tree
 from ..behaviours.operator import OPERATOR_MODES, OperatorMode
 from ..behaviours.schema import Behaviour, BehaviourError, check_autonomy
-from ..errors import BadInput, EngineError
+from ..errors import BadInput, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
 from . import runs_launch
@@ -171,7 +171,7 @@ def pairs_from_items(items: Sequence[str], what: str) -> list[tuple[str, str]]:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise BadInput(f"{what} {item[:40]!r}: expected KEY=VALUE")
+            raise BadInput(f"{what} {excerpt(item)}: expected KEY=VALUE")
         out.append((key.strip(), value))
     return out
 
@@ -188,7 +188,8 @@ def typed_params(tree: Behaviour, raw: Mapping[str, str]) -> dict[str, Any]:
     for key, text in raw.items():
         spec = tree.parameters.get(key)
         if spec is None:
-            raise BadInput(f"--param {key}: behaviour {tree.name!r} has no parameter {key!r}; "
+            raise BadInput(f"--param {excerpt(key)}: behaviour {excerpt(tree.name)} has no "
+                           f"parameter {excerpt(key)}; "
                            f"its parameters are {sorted(tree.parameters)}")
         out[key] = coerce_param(spec, text)
     return out
@@ -224,7 +225,7 @@ def options_from_request(tree: Behaviour, request: RunRequest) -> RunOptions:
     if not request.tick > 0:
         raise BadInput(f"tick must be > 0 s, got {request.tick}")
     if request.operator not in OPERATOR_MODES:
-        raise BadInput(f"operator {request.operator!r} is not one of {list(OPERATOR_MODES)}")
+        raise BadInput(f"operator {excerpt(request.operator)} is not one of {list(OPERATOR_MODES)}")
     return RunOptions(autonomy=check_autonomy(request.autonomy),
                       params=typed_params(tree, request.params),
                       userdata=typed_userdata(request.userdata), start_at=request.start_at,

@@ -43,7 +43,7 @@ from skills.arclength import find_pauses, remove_standstills
 from skills.errors import PauseError, SkillsError
 
 from ..demonstration import Capture, Demonstration, Space, check_recording
-from ..errors import BadInput, InvalidSkill, NotFound
+from ..errors import BadInput, InvalidSkill, NotFound, excerpt
 from ..provenance import Provenance
 from ..store import Skill, SkillInfo, SkillStore, check_name, check_payload
 from ..store.entries import MAX_DESCRIPTION_LENGTH
@@ -152,7 +152,7 @@ def prepare_capture(store: SkillStore, name: str, kind: str, capture: Capture, *
     _check_entry(name, description)
     if kind not in kinds_for(capture):
         raise BadInput(f"a {capture.type} can be saved as {list(kinds_for(capture))}, "
-                       f"not {kind!r}")
+                       f"not {excerpt(kind)}")
     prov = Provenance.now("teach", robot=robot, cell_state={
         **capture.cell_state, "captured_at": capture.taken_at,
         "capture_source": capture.source})
@@ -199,9 +199,10 @@ def prepare_demonstration(store: SkillStore, name: str, kind: str, demo: Demonst
     _check_entry(name, description)
     if kind not in DEMONSTRATION_KINDS:
         raise BadInput(f"a demonstration is fitted as one of {list(DEMONSTRATION_KINDS)}, not "
-                       f"{kind!r}")
+                       f"{excerpt(kind)}")
     _check_space(demo, kind)
     fitted, removed = _standstills(demo, options.standstills)
+    _check_length(fitted, kind, options, removed)
     payload = _fit(fitted, kind, options)
     return _prepared(store, Skill(name, kind, payload, provenance, description), fitted,
                      removed)
@@ -224,6 +225,7 @@ def prepare_family(store: SkillStore, name: str, demos: Sequence[Demonstration],
     for demo in demos:
         _check_space(demo, "family")
         d, r = _standstills(demo, options.standstills)
+        _check_length(d, options.family_kind, options, r)
         fitted.append(d)
         removed += r
     try:
@@ -334,11 +336,36 @@ def _check_space(demo: Demonstration, kind: str) -> None:
                        f"{' or '.join(spaces)} samples: use {' or '.join(other)} for {held}")
 
 
+def min_samples(kind: str, options: FitOptions) -> int:
+    """Fewest samples a demonstration fitted as ``kind`` must have: one per kernel of the path
+    (and of the AL-DMP speed profile), at least 3; 2 for a point-to-point move."""
+    if kind == "ptp":
+        return 2
+    if kind == "aldmp":
+        return max(options.n_weights, options.n_speed_weights, 3)
+    return max(options.n_weights, 3)
+
+
+def _check_length(demo: Demonstration, kind: str, options: FitOptions, removed: float) -> None:
+    """BadInput, saying how much motion to record, when ``demo`` (standstills already cut out)
+    has fewer samples than a fit as ``kind`` needs (:func:`min_samples`)."""
+    need = min_samples(kind, options)
+    n = demo.t.size
+    if n >= need:
+        return
+    span = float(demo.t[-1] - demo.t[0]) if n else 0.0
+    about = f" (about {need * span / (n - 1):.1f} s at this rate)" if n > 1 and span > 0 else ""
+    cut = f" after cutting {removed:.1f} s of standstill out" if removed > 0 else ""
+    raise BadInput(f"{demo.source} is too short to save as {kind}: {n} samples ({span:.2f} s) "
+                   f"of motion{cut}; record at least {need} samples{about} of motion while "
+                   "guiding the arm, or save it as ptp")
+
+
 def _standstills(demo: Demonstration, how: Standstills) -> tuple[Demonstration, float]:
     if how == "keep":
         return demo, 0.0
     if how != "remove":
-        raise BadInput(f"standstills must be 'remove' or 'keep', got {how!r}")
+        raise BadInput(f"standstills must be 'remove' or 'keep', got {excerpt(how)}")
     try:
         t, y, removed = remove_standstills(demo.t, demo.y)
     except SkillsError as exc:

@@ -26,7 +26,7 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.timer import Timer
-from textual.widgets import DataTable, Footer, Header, ProgressBar, Static
+from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from engine.errors import EngineError
 from engine.jobs import (
@@ -44,6 +44,7 @@ from engine.operations.layouts import accept_and_apply, job_solution
 
 from ..widgets.halfblock_image import HalfblockImage
 from ..widgets.job_table import JobTable
+from ..widgets.screen_tabs import ScreenTabs
 from .cell import read_png
 from .dialogs import ConfirmDialog, PromptDialog
 
@@ -133,7 +134,7 @@ class JobsScreen(Screen[None]):
         return JobQueue(self.console.ctx.store.db)
 
     def compose(self) -> ComposeResult:
-        yield Header()
+        yield ScreenTabs()
         with Vertical():
             yield JobTable()
             yield Static(id="worker-line")

@@ -10,19 +10,22 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 from rich.console import Console
 from rich.table import Table
 
 from engine.errors import BadInput
-from engine.operations.skill_lifecycle import SkillLifecycle
 from engine.provenance import Provenance
 from engine.store import KINDS, Skill, SkillInfo, export_document, skills_from_export
-from engine.where_used import WhereUsed
 
+from . import LazyGroup
 from ._common import CommandError, data_command, emit, note, open_store, workspace
+
+if TYPE_CHECKING:      # the where-used rule reads behaviour files (yaml): loaded when used
+    from engine.operations.skill_lifecycle import SkillLifecycle
+    from engine.where_used import WhereUsed
 
 
 def _console() -> Console:
@@ -42,7 +45,7 @@ def _short_time(iso: str) -> str:
     return iso[:19].replace("T", " ") if iso else ""
 
 
-@click.group()
+@click.group(cls=LazyGroup)
 def skills() -> None:
     """Named, versioned robot skills in the cell workspace.
 
@@ -147,6 +150,8 @@ def _summary(skill: Skill) -> dict[str, Any]:
 def _lifecycle(home: str | None, behaviours: str | None) -> SkillLifecycle:
     """Delete, rename, restore, ... with the where-used rule over the behaviours folder
     (``--behaviours``, default ``<workspace>/behaviours``)."""
+    from engine.operations.skill_lifecycle import SkillLifecycle
+
     folder = Path(behaviours) if behaviours else workspace(home).behaviours_dir
     return SkillLifecycle(open_store(home), folder)
 
@@ -329,6 +334,3 @@ def store_recover_command(home: str | None, as_json: bool) -> None:
     emit({"restored": [str(p) for p in restored]}, as_json, lambda: note(
         "nothing to recover: every store file parses" if not restored else
         "restored from the last good copy: " + ", ".join(str(p) for p in restored)))
-
-
-from . import skills_motion  # noqa: E402,F401  (registers fit, learn, generalize, rollout, plot)

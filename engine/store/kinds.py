@@ -46,8 +46,6 @@ import math
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, Literal, get_args
 
-import numpy as np
-
 from engine.errors import InvalidSkill, SchemaError
 
 if TYPE_CHECKING:
@@ -90,6 +88,8 @@ def check_kind(kind: object) -> str:
 # -- generic JSON checks --------------------------------------------------------------------
 def _find_bad_value(value: Any, where: str) -> str | None:
     """Location and description of the first non-JSON or non-finite value, or None."""
+    import numpy as np  # here, not with the module: listing the store needs no numpy
+
     stack: list[tuple[Any, str]] = [(value, where)]
     while stack:
         v, at = stack.pop()
@@ -335,6 +335,8 @@ def check_payload(kind: str, payload: Any, where: str = "payload", *, build: boo
 def object_from_payload(kind: str, payload: dict[str, Any]) -> Any:
     """The ``skills`` object of a payload (``Class.from_dict``), or for kinds without a class:
     ``joint_pose`` -> ndarray (d,), ``cartesian_pose`` -> ndarray (7,), ``ptp`` -> the dict."""
+    import numpy as np
+
     if kind == "joint_pose":
         return np.asarray(payload["q"], dtype=np.float64)
     if kind == "cartesian_pose":

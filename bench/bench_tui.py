@@ -97,11 +97,13 @@ def _wait_row(child: pexpect.spawn, n: int, timeout: float = 5.0) -> None:
             continue
 
 
-def pty_figures(kind: str, presses: int) -> dict[str, Any]:
-    """Start-up and key latency of the real ``cell`` in a pseudo-terminal."""
+def pty_figures(kind: str, presses: int, home: Path | None = None) -> dict[str, Any]:
+    """Start-up (first frame, first live robot state) and key latency of the real ``cell`` in
+    a pseudo-terminal, on a fresh workspace or on ``home`` (its server is stopped after)."""
     with tempfile.TemporaryDirectory() as tmp:
+        ws = home if home is not None else Path(tmp) / "ws"
         t0 = time.perf_counter()
-        child = pexpect.spawn(_cell_exe(), [], env=_env(Path(tmp) / "ws", kind),
+        child = pexpect.spawn(_cell_exe(), [], env=_env(ws, kind),
                               dimensions=(24, 80), encoding="utf-8", timeout=30)
         child.delaybeforesend = None          # pexpect sleeps 50 ms before each send by default
         try:
@@ -110,6 +112,7 @@ def pty_figures(kind: str, presses: int) -> dict[str, Any]:
             child.expect("cell")              # title with the cell label
             child.expect("in control")        # the control lease is taken: keys act
             child.expect("braked", timeout=120)  # the cell is connected: the Robot panel shows it
+            live = time.perf_counter() - t0       # first live robot state on the screen
             time.sleep(0.5)
             _drain(child)
             lat = []
@@ -124,8 +127,9 @@ def pty_figures(kind: str, presses: int) -> dict[str, Any]:
             child.expect(pexpect.EOF, timeout=10)
         finally:
             child.close(force=True)
-            _stop_server(Path(tmp) / "ws")
-    return {"cell": kind, "startup_s": startup, "key_ms_median": statistics.median(lat),
+            _stop_server(ws)
+    return {"cell": kind, "startup_s": startup, "live_s": live,
+            "key_ms_median": statistics.median(lat),
             "key_ms_max": max(lat), "key_ms_p90": sorted(lat)[int(0.9 * (len(lat) - 1))],
             "presses": presses}
 

@@ -11,8 +11,29 @@ part is free); :mod:`sim.cell.devices` are the ports, thin views over those mode
 
 from __future__ import annotations
 
-from .cell import SimCell, make_sim_cell
-from .config import CellConfig, default_config_dict, load_config, parse_config
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .cell import SimCell, make_sim_cell
+    from .config import CellConfig, default_config_dict, load_config, parse_config
+
+_FROM_CELL = ("SimCell", "make_sim_cell")
+_FROM_CONFIG = ("CellConfig", "default_config_dict", "load_config", "parse_config")
+
+
+def __getattr__(name: str) -> object:
+    """Import the public name from its module on first use: reading this package's data
+    (``importlib.resources.files("sim.cell")``) or its config does not build the world."""
+    if name in _FROM_CELL:
+        from . import cell
+
+        return getattr(cell, name)
+    if name in _FROM_CONFIG:
+        from . import config
+
+        return getattr(config, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["CellConfig", "SimCell", "default_config_dict", "load_config", "make_sim_cell",
            "parse_config"]

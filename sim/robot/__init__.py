@@ -15,21 +15,62 @@ Poses are ``[x, y, z, qw, qx, qy, qz]``; conversions to PyBullet's ``xyzw`` live
 
 from __future__ import annotations
 
-from .bullet import IDENTITY_POSE, BulletRobot, load_panda
-from .errors import IKError, RobotError, UnknownFrameError
-from .limits import JointLimits, LimitViolation, check_limits, panda_limits
-from .model import RobotModel
-from .params import N_JOINTS, PandaParams, panda_params
-from .urdf import (
-    BASE_LINK,
-    FLANGE_LINK,
-    TOOL_CHANGER_LINK,
-    TOOL_LINK,
-    TOOLS,
-    panda_urdf,
-    tool_frame_name,
-    write_panda_urdf,
-)
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .bullet import IDENTITY_POSE, BulletRobot, load_panda
+    from .errors import IKError, RobotError, UnknownFrameError
+    from .limits import JointLimits, LimitViolation, check_limits, panda_limits
+    from .model import RobotModel
+    from .params import N_JOINTS, PandaParams, panda_params
+    from .urdf import (
+        BASE_LINK,
+        FLANGE_LINK,
+        TOOL_CHANGER_LINK,
+        TOOL_LINK,
+        TOOLS,
+        panda_urdf,
+        tool_frame_name,
+        write_panda_urdf,
+    )
+
+_FROM_BULLET = ("IDENTITY_POSE", "BulletRobot", "load_panda")
+_FROM_ERRORS = ("IKError", "RobotError", "UnknownFrameError")
+_FROM_LIMITS = ("JointLimits", "LimitViolation", "check_limits", "panda_limits")
+_FROM_PARAMS = ("N_JOINTS", "PandaParams", "panda_params")
+_FROM_URDF = ("BASE_LINK", "FLANGE_LINK", "TOOL_CHANGER_LINK", "TOOL_LINK", "TOOLS",
+              "panda_urdf", "tool_frame_name", "write_panda_urdf")
+
+
+def __getattr__(name: str) -> object:
+    """Import the public name from its module on first use: the URDF, the parameters and the
+    limits do not load Pinocchio (``model``) or PyBullet (``bullet``)."""
+    if name in _FROM_BULLET:
+        from . import bullet
+
+        return getattr(bullet, name)
+    if name in _FROM_ERRORS:
+        from . import errors
+
+        return getattr(errors, name)
+    if name in _FROM_LIMITS:
+        from . import limits
+
+        return getattr(limits, name)
+    if name == "RobotModel":
+        from . import model
+
+        return getattr(model, name)
+    if name in _FROM_PARAMS:
+        from . import params
+
+        return getattr(params, name)
+    if name in _FROM_URDF:
+        from . import urdf
+
+        return getattr(urdf, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "BASE_LINK",

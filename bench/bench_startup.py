@@ -23,7 +23,9 @@ hits all of them alike):
   ``--no-console`` skips them.
 
 The goals are stated for a quiet machine: the load averages before and after are printed with
-the CPU count; on a loaded machine every figure grows, the baseline too. Each command's exit
+the CPU count; on a loaded machine every figure grows, the baseline too. The CPU time (user +
+system) of each command is printed beside its wall clock: it changes much less with the load
+and is what a quiet machine's wall clock comes close to. Each command's exit
 status is checked. It exits with status 1 when a goal fails (``--no-fail``: never).
 """
 
@@ -32,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -84,8 +87,16 @@ def fill_store(home: Path, n: int) -> None:
                            f"{len(store.names())}")
 
 
-def time_once(argv: Sequence[str], env: dict[str, str]) -> float:
-    """Seconds from spawning ``argv`` to its exit (output discarded; must exit 0)."""
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def time_once(argv: Sequence[str], env: dict[str, str]) -> tuple[float, float]:
+    """``(wall, cpu)`` seconds of ``argv`` from spawning to exit: wall clock, and the CPU time
+    (user + system) the process used, which other load changes much less (output discarded;
+    it must exit 0)."""
+    cpu0 = _children_cpu()
     t0 = time.perf_counter()
     proc = subprocess.run(list(argv), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                           env=env, check=False)
@@ -93,7 +104,7 @@ def time_once(argv: Sequence[str], env: dict[str, str]) -> float:
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(argv)} exited with {proc.returncode}: "
                            f"{proc.stderr.decode(errors='replace')[-500:]}")
-    return seconds
+    return seconds, _children_cpu() - cpu0
 
 
 def command_figures(commands: dict[str, list[str]], rounds: int, env: dict[str, str]
@@ -103,12 +114,16 @@ def command_figures(commands: dict[str, list[str]], rounds: int, env: dict[str, 
     for name in names:                       # warm-up: page cache, .pyc files
         time_once(commands[name], env)
     times: dict[str, list[float]] = {name: [] for name in names}
+    cpus: dict[str, list[float]] = {name: [] for name in names}
     for r in range(rounds):
         order = names[r % len(names):] + names[:r % len(names)]
         for name in order:
-            times[name].append(time_once(commands[name], env))
+            wall, cpu = time_once(commands[name], env)
+            times[name].append(wall)
+            cpus[name].append(cpu)
     return {name: {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts),
-                   "times_s": ts} for name, ts in times.items()}
+                   "cpu_median_s": statistics.median(cpus[name]), "times_s": ts}
+            for name, ts in times.items()}
 
 
 def console_figures(presses: int) -> list[dict[str, Any]]:
@@ -170,10 +185,12 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"\nStart-up benchmark: medians of {rounds} rounds, {os.cpu_count()} CPUs, load "
           f"average (1/5/15 min) before {load_before}, after {result['load_after']}")
-    print(f"{'command':<40} {'median':>8} {'min':>8} {'max':>8} {'- baseline':>11}")
+    print(f"{'command':<36} {'median':>8} {'min':>8} {'max':>8} {'- baseline':>11} "
+          f"{'CPU':>7}")
     for name, fig in figures.items():
-        print(f"{name:<40} {fig['median_s']:>7.3f}s {fig['min_s']:>7.3f}s "
-              f"{fig['max_s']:>7.3f}s {fig['median_s'] - base:>+10.3f}s")
+        print(f"{name:<36} {fig['median_s']:>7.3f}s {fig['min_s']:>7.3f}s "
+              f"{fig['max_s']:>7.3f}s {fig['median_s'] - base:>+10.3f}s "
+              f"{fig['cpu_median_s']:>6.3f}s")
     for fig in result["console"]:
         print(f"console ({fig['cell']} cell, {fig['start']}): first frame "
               f"{fig['startup_s']:.2f} s, first live robot state {fig['live_s']:.2f} s")

@@ -13,8 +13,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
-from rich.console import Console
-from rich.table import Table
 
 from engine.errors import BadInput
 from engine.provenance import Provenance
@@ -22,23 +20,15 @@ from engine.store import KINDS, Skill, SkillInfo, export_document, skills_from_e
 
 from . import LazyGroup
 from ._common import CommandError, data_command, emit, note, open_store, workspace
+from .tables import print_table
 
 if TYPE_CHECKING:      # the where-used rule reads behaviour files (yaml): loaded when used
     from engine.operations.skill_lifecycle import SkillLifecycle
     from engine.where_used import WhereUsed
 
 
-def _console() -> Console:
-    return Console(highlight=False, soft_wrap=True)
-
-
 def _table(title: str, columns: list[str], rows: list[list[str]]) -> None:
-    table = Table(title=title, title_justify="left", show_edge=False, pad_edge=False)
-    for c in columns:
-        table.add_column(c)
-    for r in rows:
-        table.add_row(*r)
-    _console().print(table)
+    print_table(title, columns, rows)
 
 
 def _short_time(iso: str) -> str:

@@ -49,5 +49,9 @@ def __getattr__(name: str) -> object:
     return value
 
 
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
+
+
 __all__ = ["ALDMP", "DMP", "CartesianDMP", "SkillFamily", "SkillRecognizer", "Trajectory",
            "errors"]

@@ -35,5 +35,9 @@ def __getattr__(name: str) -> object:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
+
+
 __all__ = ["CellConfig", "SimCell", "default_config_dict", "load_config", "make_sim_cell",
            "parse_config"]

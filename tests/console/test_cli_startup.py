@@ -148,6 +148,7 @@ def test_skills_package_loads_its_classes_when_asked() -> None:
         "ALDMP": "ALDMP", "DMP": "DMP", "CartesianDMP": "CartesianDMP",
         "SkillFamily": "SkillFamily", "SkillRecognizer": "SkillRecognizer",
         "Trajectory": "Trajectory"}
+    assert set(skills.__all__) <= set(dir(skills))
     with pytest.raises(AttributeError, match="no attribute 'Nope'"):
         _ = skills.Nope  # type: ignore[attr-defined]
 
@@ -163,6 +164,7 @@ def test_sim_packages_import_no_physics_until_used() -> None:
     for pkg in (sim.cell, sim.robot):
         for name in pkg.__all__:
             assert getattr(pkg, name) is not None
+        assert set(pkg.__all__) <= set(dir(pkg))
 
 
 def test_pybullet_build_time_stays_off_stderr_when_sim_imports_it() -> None:

@@ -8,8 +8,10 @@ The import checks run the real ``cell`` main in a fresh interpreter and read its
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
+import pkgutil
 import subprocess
 import sys
 from pathlib import Path
@@ -19,6 +21,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+import console.commands
 from console.cli import COMMANDS, SKILLS_MOTION_COMMANDS, cell
 from console.commands import LazyCommand
 from engine.store import Skill, SkillStore
@@ -173,3 +176,28 @@ def test_pybullet_build_time_stays_off_stderr_when_sim_imports_it() -> None:
     loaded, err = python_imports("import sim.robot.bullet")
     assert "pybullet" in loaded
     assert "build time" not in err, err
+
+
+def _reachable(group: click.Group) -> list[click.Command]:
+    ctx = click.Context(group)
+    out: list[click.Command] = [group]
+    for name in group.list_commands(ctx):
+        sub = group.get_command(ctx, name)
+        assert sub is not None, name
+        out += _reachable(sub) if isinstance(sub, click.Group) else [sub]
+    return out
+
+
+def test_every_command_defined_in_console_commands_is_reachable_from_cell() -> None:
+    """A command written in a module of console.commands but missing from the lazy tables of
+    console.cli (or registered where nothing calls it) would silently vanish from ``cell``."""
+    reachable = {id(c) for c in _reachable(cell)}
+    defined = {}
+    for mod in pkgutil.iter_modules(console.commands.__path__):
+        module = importlib.import_module(f"console.commands.{mod.name}")
+        defined.update({f"{mod.name}.{k}": v for k, v in vars(module).items()
+                        if isinstance(v, click.Command) and v.callback is not None
+                        and v.callback.__module__ == module.__name__})
+    assert defined, "no commands found"
+    missing = sorted(k for k, v in defined.items() if id(v) not in reachable)
+    assert missing == [], f"not reachable from `cell`: {missing}"

@@ -3,8 +3,9 @@
 pybullet's C extension prints its build time on stderr when it is imported, which would end up
 in every command's diagnostics (and in the JSON error documents on stderr). Importing this
 package does not import pybullet (a process that only solves layouts never needs it); it
-installs a one-shot import hook instead, so that whichever module of ``sim`` first imports
-pybullet does so with stderr silenced. Later ``import pybullet`` statements get the cached
+installs an import hook instead, so that whichever module first imports pybullet after this
+package does so with stderr silenced (looking pybullet up, ``importlib.util.find_spec``, does
+not use the hook up). Later ``import pybullet`` statements get the cached
 module and print nothing.
 """
 
@@ -13,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import importlib.abc
 import importlib.machinery
-import importlib.util
 import os
 import sys
 import types
@@ -57,17 +57,15 @@ class _QuietLoader(importlib.abc.Loader):
 
 
 class _QuietPybulletFinder(importlib.abc.MetaPathFinder):
-    """Finds ``pybullet`` with the other finders and wraps its loader in a
-    :class:`_QuietLoader`; removes itself from ``sys.meta_path`` on that first look-up."""
+    """Finds ``pybullet`` on ``sys.path`` and wraps its loader in a :class:`_QuietLoader`;
+    finds nothing else. Once pybullet is imported the import system no longer asks."""
 
     def find_spec(self, fullname: str, path: Sequence[str] | None,
                   target: types.ModuleType | None = None
                   ) -> importlib.machinery.ModuleSpec | None:
         if fullname != "pybullet":
             return None
-        with contextlib.suppress(ValueError):
-            sys.meta_path.remove(self)
-        spec = importlib.util.find_spec(fullname)
+        spec = importlib.machinery.PathFinder.find_spec(fullname, path, target)
         if spec is not None and spec.loader is not None:
             spec.loader = _QuietLoader(spec.loader)
         return spec

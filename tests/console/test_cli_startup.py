@@ -176,6 +176,12 @@ def test_pybullet_build_time_stays_off_stderr_when_sim_imports_it() -> None:
     loaded, err = python_imports("import sim.robot.bullet")
     assert "pybullet" in loaded
     assert "build time" not in err, err
+    # the console looks pybullet up before anything imports it: that must not use the hook up
+    loaded, err = python_imports("import importlib.util\nimport sim\n"
+                                 "assert importlib.util.find_spec('pybullet')\n"
+                                 "import sim.robot.bullet")
+    assert "pybullet" in loaded
+    assert "build time" not in err, err
 
 
 def _reachable(group: click.Group) -> list[click.Command]:

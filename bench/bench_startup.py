@@ -19,7 +19,8 @@ hits all of them alike):
   seconds to the first frame (goal <= 1.5 s) and to the first live robot state, the Robot
   panel showing the served cell (goal <= 3 s), measured by :func:`bench_tui.pty_figures` --
   on a fresh workspace (the first start writes the example cell and teaches its skills, not a
-  goal) and again on the same workspace, as an operator opens it every day (the goals).
+  goal) and again on the same workspace, as an operator opens it every day (the goals); with
+  the CPU time the console process used until its first frame.
   ``--no-console`` skips them.
 
 The goals are stated for a quiet machine: the load averages before and after are printed with
@@ -193,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{fig['cpu_median_s']:>6.3f}s")
     for fig in result["console"]:
         print(f"console ({fig['cell']} cell, {fig['start']}): first frame "
-              f"{fig['startup_s']:.2f} s, first live robot state {fig['live_s']:.2f} s")
+              f"{fig['startup_s']:.2f} s (console CPU {fig['startup_cpu_s']:.2f} s), "
+              f"first live robot state {fig['live_s']:.2f} s")
     print(f"\n{'goal':<52} {'value':>8} {'goal':>8}  status")
     failed = False
     result["goals"] = []

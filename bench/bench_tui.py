@@ -97,6 +97,15 @@ def _wait_row(child: pexpect.spawn, n: int, timeout: float = 5.0) -> None:
             continue
 
 
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds process ``pid`` used so far (Linux ``/proc``; NaN elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def pty_figures(kind: str, presses: int, home: Path | None = None) -> dict[str, Any]:
     """Start-up (first frame, first live robot state) and key latency of the real ``cell`` in
     a pseudo-terminal, on a fresh workspace or on ``home`` (its server is stopped after)."""
@@ -109,6 +118,7 @@ def pty_figures(kind: str, presses: int, home: Path | None = None) -> dict[str, 
         try:
             child.expect("Sw1")
             startup = time.perf_counter() - t0
+            startup_cpu = _cpu_seconds(child.pid)  # the console's own CPU time until then
             child.expect("cell")              # title with the cell label
             child.expect("in control")        # the control lease is taken: keys act
             child.expect("braked", timeout=120)  # the cell is connected: the Robot panel shows it
@@ -128,7 +138,7 @@ def pty_figures(kind: str, presses: int, home: Path | None = None) -> dict[str, 
         finally:
             child.close(force=True)
             _stop_server(ws)
-    return {"cell": kind, "startup_s": startup, "live_s": live,
+    return {"cell": kind, "startup_s": startup, "startup_cpu_s": startup_cpu, "live_s": live,
             "key_ms_median": statistics.median(lat),
             "key_ms_max": max(lat), "key_ms_p90": sorted(lat)[int(0.9 * (len(lat) - 1))],
             "presses": presses}

@@ -11,10 +11,10 @@ the base slide instead of the flange (thesis 3.2, step 4).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from skills import DMP, CartesianDMP
 
 from ..errors import DeviceError, ProtectiveStop
 from ..interlocks import ARM, check_gravity_compensation_switch, check_guide, check_motion
@@ -37,6 +37,9 @@ from .kinematics import (
 from .motion import FakeMotion
 from .poses import pose_error, qmul, quaternion_from_rotvec
 from .world import ArmJob, FakeWorld
+
+if TYPE_CHECKING:      # the skill maths (scipy) is loaded by whoever built the primitive
+    from skills import DMP, CartesianDMP
 
 FloatArray = NDArray[np.float64]
 #: The stand-in's joint limits (those of the Panda, :mod:`engine.fake.kinematics`).
@@ -115,6 +118,8 @@ class FakeArm:
 
     def play(self, primitive: DMP | CartesianDMP, dt: float = 0.001) -> Motion:
         """Roll the primitive out from the current state (open loop in the fake) and track it."""
+        from skills import DMP, CartesianDMP
+
         if isinstance(primitive, CartesianDMP):
             t, poses = primitive.retarget(start=self.state().tool_pose).rollout(dt)
             return self.follow_cartesian_trajectory(t, poses)

@@ -15,8 +15,6 @@ from typing import TYPE_CHECKING, Any
 
 from numpy.typing import ArrayLike
 
-from skills import DMP, CartesianDMP
-
 from ..clock import check_seconds
 from ..errors import DeviceError
 from ..events import WristEvent, WristInput
@@ -36,6 +34,8 @@ from .link import Link
 from .wire import MotionRef
 
 if TYPE_CHECKING:
+    from skills import DMP, CartesianDMP
+
     from ..ports import (
         Arm,
         Clock,

@@ -20,10 +20,6 @@ from typing import Any
 
 import click
 
-from console.composition import sim as comp
-from engine.operations import reconfigure
-from engine.remote import connect
-
 from ._common import emit, handle_errors, home_option, json_option, workspace
 
 
@@ -72,6 +68,8 @@ def _run(home: str | None, as_json: bool, action: Callable[[Any], dict[str, Any]
     """Run ``action`` on the workspace's simulated cell. A ``read_only`` action uses the cell
     server's live cell when one runs; the others need the cell in this process (and are
     refused, naming the server, while it holds the cell)."""
+    from engine.remote import connect
+
     ws = workspace(home)
     if read_only:
         served = connect(ws.root)
@@ -80,6 +78,8 @@ def _run(home: str | None, as_json: bool, action: Callable[[Any], dict[str, Any]
                 data = action(served)
             emit(data, as_json, lambda: click.echo("\n".join(human(data))))
             return
+    from console.composition import sim as comp  # the simulation, in this process
+
     with comp.open_cell(ws) as cell:
         try:
             data = action(cell)
@@ -95,6 +95,8 @@ def _run(home: str | None, as_json: bool, action: Callable[[Any], dict[str, Any]
 @handle_errors
 def init(home: str | None, as_json: bool, force: bool) -> None:
     """Write the default simulated cell (cell.yaml) into the workspace and reset its state."""
+    from console.composition import sim as comp
+
     data = comp.init_workspace(home, force)
 
     def human() -> None:
@@ -125,6 +127,8 @@ def sim() -> None:
 @handle_errors
 def snapshot(home: str | None, as_json: bool, out: str, width: int, height: int) -> None:
     """Render the cell with the TinyRenderer camera into a PNG."""
+    from engine.operations import reconfigure
+
     target = Path(out).absolute()       # a cell server writes it from its own folder
     _run(home, as_json, lambda cell: reconfigure.render(cell, target, width, height),
          lambda d: [f"wrote {d['out']} ({d['width']}x{d['height']}, {d['render_ms']:.0f} ms "
@@ -141,6 +145,9 @@ def snapshot(home: str | None, as_json: bool, out: str, width: int, height: int)
 @handle_errors
 def rail(home: str | None, as_json: bool, position: float, plot: str | None) -> None:
     """Push the robot base along the passive rail to --to X (thesis 3.2, steps 1-7)."""
+    from console.composition import sim as comp
+    from engine.operations import reconfigure
+
     _run(home, as_json,
          lambda cell: reconfigure.move_rail(cell, position, plot=None if plot is None
                                             else Path(plot), plotter=comp.TORQUE_PLOT),
@@ -154,6 +161,8 @@ def rail(home: str | None, as_json: bool, position: float, plot: str | None) -> 
 @handle_errors
 def table(home: str | None, as_json: bool, index: int) -> None:
     """Turn the passive rotary table to --index K through its handle."""
+    from engine.operations import reconfigure
+
     _run(home, as_json, lambda cell: reconfigure.turn_table(cell, index), _report_lines)
 
 
@@ -169,6 +178,9 @@ def table(home: str | None, as_json: bool, index: int) -> None:
 def hexapods(home: str | None, as_json: bool, solution: str | None, workpiece: str,
              plot: str | None) -> None:
     """Reconfigure every hexapod's top plate for --to WORKPIECE along the via-T0 paths (3.23)."""
+    from console.composition import sim as comp
+    from engine.operations import reconfigure
+
     _run(home, as_json,
          lambda cell: reconfigure.reconfigure_hexapods(
              cell, workpiece, solution=None if solution is None else Path(solution),
@@ -182,5 +194,7 @@ def hexapods(home: str | None, as_json: bool, solution: str | None, workpiece: s
 @handle_errors
 def status(home: str | None, as_json: bool) -> None:
     """Every device of the simulated cell and the margins of its current state."""
+    from engine.operations import reconfigure
+
     _run(home, as_json, reconfigure.cell_status,
          lambda d: [*_status_lines(d["status"]), *_checks_lines(d["checks"])], read_only=True)

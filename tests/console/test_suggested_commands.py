@@ -51,8 +51,9 @@ def _cli() -> click.Group:
 def problem_of(command: str, cli: click.Group | None = None) -> str | None:
     """Why ``command`` (``"cell layout accept JOB"``) does not work, or None when it does.
 
-    The path is resolved through the groups' ``commands``; the rest goes through the
-    command's own click parser (``make_parser``), which knows its options and arguments.
+    The path is resolved through the groups' ``get_command`` (commands load lazily); the rest
+    goes through the command's own click parser (``make_parser``), which knows its options and
+    arguments.
     Literal values are converted by their parameter's type; placeholders are not.
     """
     group = _cli() if cli is None else cli
@@ -69,17 +70,18 @@ def problem_of(command: str, cli: click.Group | None = None) -> str | None:
     path = ["cell"]
     rest = tokens[1:]
     while isinstance(cmd, click.Group) and rest and not rest[0].startswith("-"):
-        sub = cmd.commands.get(rest[0])
+        sub = cmd.get_command(ctx, rest[0])
         if sub is None:
             return (f"`{' '.join(path)}` has no command {rest[0]!r} "
-                    f"(it has {', '.join(sorted(cmd.commands))})")
+                    f"(it has {', '.join(cmd.list_commands(ctx))})")
         cmd = sub
         path.append(rest.pop(0))
         ctx = click.Context(cmd, info_name=path[-1], parent=ctx, **cmd.context_settings)
     name = " ".join(path)
     if isinstance(cmd, click.Group) and not cmd.invoke_without_command and not rest \
             and not elided:
-        return f"`{name}` is a group, not a command (name one of {', '.join(sorted(cmd.commands))})"
+        return (f"`{name}` is a group, not a command (name one of "
+                f"{', '.join(cmd.list_commands(ctx))})")
     try:
         raw, extra, _ = cmd.make_parser(ctx).parse_args(list(rest))
     except click.UsageError as exc:

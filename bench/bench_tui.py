@@ -116,7 +116,7 @@ def pty_figures(kind: str, presses: int, home: Path | None = None) -> dict[str, 
                               dimensions=(24, 80), encoding="utf-8", timeout=30)
         child.delaybeforesend = None          # pexpect sleeps 50 ms before each send by default
         try:
-            child.expect("Sw1")
+            child.expect("Grav")             # the Teach footer: the first frame
             startup = time.perf_counter() - t0
             startup_cpu = _cpu_seconds(child.pid)  # the console's own CPU time until then
             child.expect("cell")              # title with the cell label

@@ -42,15 +42,16 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from skills import DMP, CartesianDMP
-
 from .errors import BadInput, DeviceError
 from .events import DeviceEvent, WristEvent, WristInput
+
+if TYPE_CHECKING:       # annotations only: the ports need no scipy to be imported
+    from skills import DMP, CartesianDMP
 
 FloatArray = NDArray[np.float64]
 

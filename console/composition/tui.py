@@ -53,11 +53,17 @@ def console_cell(ws: Workspace, kind: str | None = None
     return served_cell_factory(ws.root), render_cell, "simulated cell"
 
 
-def job_extras(kind: str) -> dict[str, Any]:
-    """Services of the Jobs and Sequences screens (layout jobs need :mod:`sim`)."""
+def _submit_layout(*args: Any, **kwargs: Any) -> Any:
+    """:func:`.layout.submit_layout`, imported at the first submission (it checks the problem
+    with :mod:`sim.layout`, which needs scipy: not before the console's first frame)."""
     from .layout import submit_layout
 
-    return {"submit_layout": submit_layout,
+    return submit_layout(*args, **kwargs)
+
+
+def job_extras(kind: str) -> dict[str, Any]:
+    """Services of the Jobs and Sequences screens (layout jobs need :mod:`sim`)."""
+    return {"submit_layout": _submit_layout,
             "plot_layout": partial(plot_layout_in_process, command=PLOT_LAYOUT_COMMAND),
             "default_problem": str(DEFAULT_PROBLEM),
             "run_cell": "fake" if kind.startswith("fake") else "sim"}

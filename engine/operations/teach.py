@@ -38,8 +38,6 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from skills import ALDMP, DMP, CartesianDMP, SkillFamily
-from skills.arclength import find_pauses, remove_standstills
 from skills.errors import PauseError, SkillsError
 
 from ..demonstration import Capture, Demonstration, Space, check_recording
@@ -229,6 +227,8 @@ def prepare_family(store: SkillStore, name: str, demos: Sequence[Demonstration],
         fitted.append(d)
         removed += r
     try:
+        from skills import SkillFamily
+
         fam = SkillFamily.fit([(d.t, d.y) for d in fitted], Q, kind=options.family_kind,
                               n_weights=options.n_weights,
                               n_speed_weights=options.n_speed_weights)
@@ -367,6 +367,8 @@ def _standstills(demo: Demonstration, how: Standstills) -> tuple[Demonstration, 
     if how != "remove":
         raise BadInput(f"standstills must be 'remove' or 'keep', got {excerpt(how)}")
     try:
+        from skills.arclength import remove_standstills
+
         t, y, removed = remove_standstills(demo.t, demo.y)
     except SkillsError as exc:
         raise BadInput(f"{demo.source}: {exc}") from None
@@ -380,6 +382,8 @@ def _standstills(demo: Demonstration, how: Standstills) -> tuple[Demonstration, 
 
 def _pauses(demo: Demonstration) -> list[tuple[float, float]]:
     """The pauses :meth:`ALDMP.fit` refuses (same definition: :func:`find_pauses`)."""
+    from skills.arclength import find_pauses
+
     return find_pauses(demo.t, demo.y)
 
 
@@ -401,6 +405,8 @@ def _pause_message(demo: Demonstration, how: Standstills, exc: PauseError) -> st
 def _fit(demo: Demonstration, kind: str, options: FitOptions) -> dict[str, Any]:
     if kind == "ptp":
         return _ptp_payload(demo, options.v_max, options.a_max)
+    from skills import ALDMP, DMP, CartesianDMP  # scipy: loaded when a skill is fitted
+
     try:
         if kind == "aldmp":
             return ALDMP.fit(demo.t, demo.y, options.n_weights,

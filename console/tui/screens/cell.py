@@ -7,13 +7,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
+from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer
 
+from engine.errors import EngineError
 from engine.events import DeviceEvent, WristEvent
+from engine.operations.recover import Survey, survey_cell
+from engine.operations.runs_launch import LaunchRequest, launch
 from engine.ports import Cell
 
 from ..cell_driver import CellSnapshot
@@ -21,6 +25,7 @@ from ..widgets.device_table import DeviceTable
 from ..widgets.halfblock_image import HalfblockImage
 from ..widgets.journal_log import JournalLog, device_text
 from ..widgets.screen_tabs import ScreenTabs
+from .dialogs import ConfirmDialog
 
 if TYPE_CHECKING:
     from ..app import CellConsole
@@ -39,7 +44,10 @@ def read_png(path: Path) -> np.ndarray:
 class CellScreen(Screen[None]):
     """Devices and picture."""
 
-    BINDINGS = [Binding("s", "snapshot", "Picture"), Binding("e", "safe_stop", "Safe stop")]
+    BINDINGS = [Binding("s", "snapshot", "Picture"), Binding("e", "safe_stop", "Safe stop"),
+                Binding("R", "recover", "Recover",
+                        tooltip="Bring the cell to its safe state after an interruption "
+                                "(says what it will do and asks first; `cell recover`)")]
 
     @property
     def console(self) -> CellConsole:
@@ -107,3 +115,41 @@ class CellScreen(Screen[None]):
             self.console.cell_call(lambda cell: cell.safe_stop(),
                                    lambda r, e: self.notify("safe stop: brakes engaged, arm "
                                                             "holding" if e is None else str(e)))
+
+    # -- recovery ---------------------------------------------------------------------------
+    def action_recover(self) -> None:
+        """Survey the cell (what is not safe, what recovery will do), ask, then launch the
+        built-in ``recover`` behaviour like any run (its outcome shows in Sequences)."""
+        if self.console.require_control():
+            self.console.cell_call(survey_cell, self._surveyed)
+
+    def _surveyed(self, found: Survey | None, error: BaseException | None) -> None:
+        if found is None:
+            self.notify(f"cannot survey the cell: {error}", severity="error")
+            return
+        if found.safe:
+            self.notify(found.lines()[0])
+            return
+        body = "\n".join(["Recovery will:", *found.lines(),
+                          "", "The robot moves; every interlock holds. It runs as the run "
+                          "'recover' (see Sequences)."])
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self._launch_recovery()
+
+        self.app.push_screen(ConfirmDialog("Recover the cell?", body, markup=False), answered)
+
+    @work(thread=True, group="cell-recover", exit_on_error=False)
+    def _launch_recovery(self) -> None:
+        ctx = self.console.ctx
+        command = [*ctx.run_command, "run", "--cell", str(ctx.extras.get("run_cell", "sim"))]
+        try:
+            status = launch(ctx.store, ctx.workspace, LaunchRequest("recover", {}, "full"),
+                            command=command, user=ctx.user)
+        except EngineError as exc:
+            self.app.call_from_thread(self.notify, f"recovery not started: {exc}",
+                                      severity="error")
+            return
+        self.app.call_from_thread(
+            self.notify, f"recovery launched ({status.launch}): its outcome shows in Sequences")

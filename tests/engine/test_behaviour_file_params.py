@@ -5,7 +5,6 @@ file is refused at validation time."""
 
 from __future__ import annotations
 
-import json
 import shutil
 import textwrap
 from pathlib import Path
@@ -13,7 +12,7 @@ from typing import Any, ClassVar
 
 import pytest
 
-from engine.behaviours.examples import PLANS_FILE, install_examples
+from engine.behaviours.examples import install_examples
 from engine.behaviours.executor import Executor, RunOptions
 from engine.behaviours.format import load_tree
 from engine.behaviours.journal import StoreSkills, read_journal
@@ -180,11 +179,10 @@ def copied_examples(tmp_path_factory: pytest.TempPathFactory
     return moved, store, cell
 
 
-def test_installed_examples_name_the_plans_relatively(copied_examples: tuple) -> None:
+def test_installed_examples_name_no_absolute_path(copied_examples: tuple) -> None:
     folder, _, _ = copied_examples
-    for name in ("headlight_x07", "headlight_x82"):
-        text = (folder / f"{name}.yaml").read_text()
-        assert f"default: {PLANS_FILE}" in text and str(folder.parents[1]) not in text
+    for path in folder.glob("*.yaml"):
+        assert str(folder.parents[1]) not in path.read_text()
 
 
 def test_copied_examples_validate_and_run_on_the_fake_cell(copied_examples: tuple) -> None:
@@ -196,17 +194,3 @@ def test_copied_examples_validate_and_run_on_the_fake_cell(copied_examples: tupl
     assert (res.status, res.outcome) == ("finished", "finished"), res.error
     started = read_journal(store.db, res.run)[0]
     assert started["kind"] == "run_started"
-    assert started["parameters"]["plans"] == str(folder / PLANS_FILE)
-
-
-def test_examples_with_an_absolute_plans_file(copied_examples: tuple, tmp_path: Path) -> None:
-    folder, store, cell = copied_examples
-    plans = tmp_path / "plans" / "mine.json"
-    plans.parent.mkdir()
-    plans.write_text(json.dumps(json.loads((folder / PLANS_FILE).read_text())))
-    tree = load_tree(folder / "headlight_x07.yaml", folder)
-    assert check(tree, skills=StoreSkills(store), cell=cell, params={"plans": str(plans)}) == []
-    problems = [str(p) for p in check(tree, skills=StoreSkills(store), cell=cell,
-                                      params={"plans": str(tmp_path / "gone.json")})]
-    assert len(problems) == 1 and "'plans'" in problems[0], problems
-    assert str(tmp_path / "gone.json") in problems[0]

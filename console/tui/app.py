@@ -24,13 +24,14 @@ from engine.workspace import Workspace
 from .cell_driver import CellDriver, CellSnapshot
 from .context import ConsoleContext, SnapshotRenderer
 from .lease import ControlLease
-from .messages import CellResult, CellTick, ControlChanged
+from .messages import CellResult, CellTick, ControlChanged, StoreChanged
 from .screens.cell import CellScreen
 from .screens.dialogs import ConfirmDialog
 from .screens.jobs import JobsScreen
 from .screens.sequences import SequencesScreen
 from .screens.skills import SkillsScreen
 from .screens.teach import TeachScreen
+from .store_watch import StoreWatch
 
 #: Python code that runs the ``cell`` command line (detached runs use it).
 RUN_CLI = "from console.cli import main; main()"
@@ -46,6 +47,16 @@ class CellEventsView(Protocol):
 
     def on_cell_events(self, wrist: list[WristEvent], events: list[DeviceEvent]) -> None:
         """Show the events of one tick (called on the UI thread)."""
+        ...
+
+
+@runtime_checkable
+class StoreView(Protocol):
+    """A screen or dialog that shows what is in the store: told whenever the store changed,
+    in any process (pushed by the cell server or seen by the console's :class:`StoreWatch`)."""
+
+    def on_store_change(self, stamp: Any) -> None:
+        """Re-read what it shows (called on the UI thread; read on a worker)."""
         ...
 
 
@@ -80,6 +91,10 @@ class CellConsole(App[None]):
         self.holder_text = ""
         self.cell_error = ""
         self.control_known = False
+        #: The store's change stamp as last told to the views.
+        self.store_stamp: Any = None
+        self.store_watch = StoreWatch(ctx.store.db.change_stamp, self._on_store,
+                                      pushed=self._store_pushed)
 
     # -- start and stop -------------------------------------------------------------------
     def on_mount(self) -> None:
@@ -90,6 +105,7 @@ class CellConsole(App[None]):
         self.acquire_control()
         self.set_interval(max(0.5, self.ctx.lease_ttl / 3.0), self.renew_control)
         self.set_interval(1.0, self.check_link)
+        self.store_watch.start()
         if self.ctx.cell_factory is not None:
             self.connect_cell()
 
@@ -105,7 +121,7 @@ class CellConsole(App[None]):
             self.cell_error = f"could not start the cell: {exc}"
             self.call_from_thread(self.notify, self.cell_error, severity="error", timeout=10)
             return
-        driver = CellDriver(cell, self._on_tick)
+        driver = CellDriver(cell, self._on_tick, on_store=self._on_store)
         driver.start()
         self.driver = driver
         self.call_from_thread(self.freeze_heap, "cell")
@@ -149,6 +165,34 @@ class CellConsole(App[None]):
             if isinstance(screen, CellEventsView) and (message.wrist or message.events):
                 screen.on_cell_events(message.wrist, message.events)
 
+    # -- the store ---------------------------------------------------------------------------
+    def _store_pushed(self) -> bool:
+        driver = self.driver
+        return driver is not None and driver.pushed
+
+    def _on_store(self, stamp: Any) -> None:
+        """A store change pushed by the server or seen by the watch (any thread)."""
+        self.post_message(StoreChanged(stamp))
+
+    def on_store_changed(self, message: StoreChanged) -> None:
+        """Tell every open view of the store, dialogs included (each re-reads on a worker)."""
+        if message.stamp == self.store_stamp:
+            return
+        self.store_stamp = message.stamp
+        for screen in self._open_screens():
+            if isinstance(screen, StoreView):
+                screen.on_store_change(message.stamp)
+
+    def _open_screens(self) -> list[Screen[Any]]:
+        """Every screen of every opened mode, modal dialogs too."""
+        out: list[Screen[Any]] = []
+        for mode in self.MODES:
+            try:
+                out.extend(self.get_screen_stack(mode))
+            except KeyError:       # a screen not opened yet
+                continue
+        return out
+
     def _mode_screens(self) -> list[Screen[Any]]:
         out: list[Screen[Any]] = []
         for mode in self.MODES:
@@ -160,6 +204,7 @@ class CellConsole(App[None]):
         return out
 
     async def on_unmount(self) -> None:
+        self.store_watch.stop()
         if self.driver is not None:
             self.driver.stop()
         try:

@@ -13,8 +13,16 @@ Device calls never run on the UI's event loop. The driver thread
 * spreads keyboard guiding over a few ticks (a *jog*: a press moves by the step size within
   ``jog_ticks`` ticks, like a hand pushing the arm, so a recorded demonstration has velocities);
 * samples the arm while a recording runs;
-* publishes a :class:`CellSnapshot` and the wrist and device events every tick through the
-  ``on_tick`` callback (the app posts it as a message; ``post_message`` is thread-safe).
+* publishes a :class:`CellSnapshot` and the wrist and device events through the ``on_tick``
+  callback (the app posts it as a message; ``post_message`` is thread-safe).
+
+A served cell (:class:`~engine.remote.RemoteCell`) *pushes* its changes
+(:mod:`engine.remote.push`): the driver subscribes to the server's state, device events, wrist
+events and store changes, and publishes each as it comes, whoever made the change (this
+console, another console, ``cell run``, a safe stop, a fault); its ticks then only let time pass,
+guide, record, read ``status()`` and look once a :attr:`CellDriver.quiet_period` (the cell
+clock shown). A local cell, or a served one whose subscription broke, is read every tick.
+Store changes go to ``on_store(stamp)``.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, TypeVar
 
 import numpy as np
@@ -34,9 +42,18 @@ from engine.capabilities import FreeRunningClock
 from engine.clock import WallClock
 from engine.errors import DeviceError
 from engine.events import DeviceEvent, WristEvent
+from engine.operations.wrist import leds_from_devices
 from engine.ports import Cell
-from engine.reading import read_cell
-from engine.remote.client import ServerGone
+from engine.reading import CellReading, read_cell
+from engine.remote.client import RemoteCell, ServerGone
+from engine.remote.push import (
+    EventsUpdate,
+    StateUpdate,
+    StoreUpdate,
+    Subscription,
+    Update,
+    WristUpdate,
+)
 
 FloatArray = NDArray[np.float64]
 T = TypeVar("T")
@@ -117,8 +134,19 @@ class CellSnapshot:
 def snapshot_from_cell(cell: Cell, *, recording: bool = False, n_samples: int = 0,
                        status: dict[str, Any] | None = None) -> CellSnapshot:
     """Read every device once into a :class:`CellSnapshot` (one request for a served cell)."""
-    r = read_cell(cell)
+    return snapshot_from_reading(read_cell(cell), recording=recording, n_samples=n_samples,
+                                 status=status)
+
+
+def snapshot_from_reading(r: CellReading, *, recording: bool = False, n_samples: int = 0,
+                          status: dict[str, Any] | None = None) -> CellSnapshot:
+    """A :class:`CellSnapshot` of one reading. The LEDs of switch 1, switch 2 and button B
+    show the devices they drive (:func:`engine.operations.wrist.leds_from_devices`), so the
+    wrist panel agrees with the robot panel whoever changed the devices."""
     arm, tc, rail, table = r.arm, r.tool_changer, r.rail, r.table
+    leds: dict[str, bool] = dict(r.leds)
+    for which, on in leds_from_devices(arm.gravity_compensation, tc.locked, tc.air).items():
+        leds[which] = on
     return CellSnapshot(
         time=float(r.time), q=np.array(arm.q, dtype=float),
         tool_pose=np.array(arm.tool_pose, dtype=float),
@@ -128,7 +156,7 @@ def snapshot_from_cell(cell: Cell, *, recording: bool = False, n_samples: int = 
         rail_brakes=bool(rail.brakes_engaged), table_index=table.index,
         table_angle=float(table.angle), plungers=bool(table.plungers_engaged),
         hexapod_brakes={n: bool(h.brakes_engaged) for n, h in r.hexapods.items()},
-        leds=dict(r.leds), recording=recording, n_samples=n_samples, status=dict(status or {}))
+        leds=leds, recording=recording, n_samples=n_samples, status=dict(status or {}))
 
 
 @dataclass
@@ -149,6 +177,9 @@ class Recording:
 
 
 TickCallback = Callable[[CellSnapshot, list[WristEvent], list[DeviceEvent]], None]
+StoreCallback = Callable[[Any], None]
+#: Topics a driver subscribes to on a served cell.
+PUSH_TOPICS = ("state", "events", "wrist", "store")
 
 
 @dataclass
@@ -176,13 +207,19 @@ class CellDriver:
     quiet_period : float
         An unchanged snapshot is published again only after this many seconds (an idle cell
         costs the UI nothing).
+    on_store : callable, optional
+        ``on_store(stamp)`` from the subscription's thread when a served cell's server
+        pushes a store change.
     """
 
     def __init__(self, cell: Cell, on_tick: TickCallback | None = None, *,
                  period: float = 0.04, jog_ticks: int = 5, status_every: int = 25,
-                 quiet_period: float = 1.0) -> None:
+                 quiet_period: float = 1.0, on_store: StoreCallback | None = None) -> None:
         self.cell = cell
         self.on_tick = on_tick
+        self.on_store = on_store
+        self._push: Subscription | None = None
+        self._publish_lock = threading.Lock()
         self.period = float(period)
         self.jog_ticks = int(jog_ticks)
         self.status_every = int(status_every)
@@ -215,11 +252,70 @@ class CellDriver:
 
     def stop(self, timeout: float = 2.0) -> None:
         """Stop the thread after the command in progress."""
+        push, self._push = self._push, None
+        if push is not None:
+            push.close(timeout=0.5)
         self._stop.set()
         self._commands.put(None)
         if self._thread is not None:
             self._thread.join(timeout)
             self._thread = None
+
+    @property
+    def pushed(self) -> bool:
+        """True while the served cell pushes its changes (state, events, store)."""
+        push = self._push
+        return push is not None and push.active
+
+    def _subscribe(self) -> None:
+        """Subscribe to a served cell's changes (a cell that cannot push is read every tick)."""
+        cell = self.cell
+        if not isinstance(cell, RemoteCell):
+            return
+        try:
+            self._push = cell.subscribe(self._on_update, PUSH_TOPICS, on_lost=self._on_lost)
+        except (ServerGone, DeviceError, OSError) as exc:
+            self._push = None
+            self._publish(None, [], [DeviceEvent(
+                time=0.0, device="console", kind="push_refused", level="warning",
+                message=f"the cell server does not push its changes ({exc}); reading it "
+                        "every tick instead")])
+
+    def _on_lost(self, reason: str) -> None:
+        """The push stream ended: read the cell every tick again (which notices a server
+        that is gone)."""
+        self._push = None
+
+    def _on_update(self, update: Update) -> None:
+        """One pushed change (from the subscription's thread)."""
+        if isinstance(update, StateUpdate):
+            rec = self._recording
+            self._publish(snapshot_from_reading(update.reading, recording=rec is not None,
+                                                n_samples=0 if rec is None else len(rec.t),
+                                                status=self._status), [], [])
+        elif isinstance(update, EventsUpdate):
+            self._publish(None, [], list(update.events))
+        elif isinstance(update, WristUpdate):
+            self._publish(None, list(update.events), [])
+        elif isinstance(update, StoreUpdate) and self.on_store is not None:
+            self.on_store(update.stamp)
+
+    def _publish(self, snap: CellSnapshot | None, wrist: list[WristEvent],
+                 events: list[DeviceEvent], *, force: bool = False) -> None:
+        """Give ``on_tick`` a new snapshot (None: the latest) and events; an unchanged
+        snapshot without events is given again only after :attr:`quiet_period` s."""
+        with self._publish_lock:
+            if snap is not None:
+                self.latest = snap
+            snap = self.latest
+            if snap is None or self.on_tick is None:
+                return
+            now = time.monotonic()
+            key = snap.key()
+            if force or wrist or events or key != self._posted_key \
+                    or now - self._posted_at >= self.quiet_period:
+                self._posted_key, self._posted_at = key, now
+                self.on_tick(snap, wrist, events)
 
     # -- commands ---------------------------------------------------------------------------
     def submit(self, fn: Callable[[Cell], T]) -> Future[T]:
@@ -270,6 +366,7 @@ class CellDriver:
             self.cell.arm.guide_cartesian(step)
 
     def _run(self) -> None:
+        self._subscribe()
         next_tick = time.monotonic()
         while not self._stop.is_set():
             timeout = max(0.0, next_tick - time.monotonic())
@@ -299,6 +396,7 @@ class CellDriver:
         self._tick += 1
         wrist: list[WristEvent] = []
         events: list[DeviceEvent] = []
+        pushed = self.pushed
         try:
             if self.simulated_clock:
                 cell.clock.sleep(self.period)
@@ -310,11 +408,14 @@ class CellDriver:
                 jog.ticks_left -= 1
                 if jog.ticks_left <= 0:
                     self._jogs.remove(jog)
-            wrist = list(cell.wrist.poll())
-            events = list(cell.drain_events())
             if self._tick % self.status_every == 1:
                 self._status = cell.status()
             rec = self._recording
+            if pushed:
+                self._pushed_tick(cell, rec)
+                return
+            wrist = list(cell.wrist.poll())
+            events = list(cell.drain_events())
             snap = snapshot_from_cell(cell, recording=rec is not None,
                                       n_samples=0 if rec is None else len(rec.t),
                                       status=self._status)
@@ -324,20 +425,27 @@ class CellDriver:
             self.lost = str(exc)
             events.append(DeviceEvent(time=0.0, device="console", kind="link_lost",
                                       message=f"lost the cell: {exc}", level="error"))
-            if self.on_tick is not None and self.latest is not None:
-                self.on_tick(self.latest, wrist, events)
+            self._publish(None, wrist, events, force=True)
             return
         except Exception as exc:  # a device read failed: report it, keep the link alive
             events.append(DeviceEvent(time=0.0, device="console", kind="read_failed",
                                       message=f"reading the cell failed: {exc}",
                                       level="error"))
-            if self.on_tick is not None and self.latest is not None:
-                self.on_tick(self.latest, wrist, events)
+            self._publish(None, wrist, events, force=True)
             return
-        self.latest = snap
-        now = time.monotonic()
-        key = snap.key()
-        if self.on_tick is not None and (wrist or events or key != self._posted_key
-                                         or now - self._posted_at >= self.quiet_period):
-            self._posted_key, self._posted_at = key, now
-            self.on_tick(snap, wrist, events)
+        self._publish(snap, wrist, events)
+
+    def _pushed_tick(self, cell: Cell, rec: Recording | None) -> None:
+        """A tick while the server pushes: every change came by push already, so the cell is
+        read only to sample a recording and once a quiet period (the clock shown)."""
+        latest = self.latest
+        if rec is not None or latest is None \
+                or time.monotonic() - self._posted_at >= self.quiet_period:
+            snap = snapshot_from_cell(cell, recording=rec is not None,
+                                      n_samples=0 if rec is None else len(rec.t),
+                                      status=self._status)
+            if rec is not None:
+                rec.add(snap.time, snap.q, snap.tool_pose)
+            self._publish(snap, [], [])
+        elif latest.recording:          # the recording ended since
+            self._publish(replace(latest, recording=False, n_samples=0), [], [])

@@ -8,6 +8,7 @@ events are never dropped.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from textual.message import Message
 
@@ -44,3 +45,15 @@ class CellResult(Message, bubble=False):
     callback: object
     result: object
     error: BaseException | None
+
+
+@dataclass
+class StoreChanged(Message, bubble=False):
+    """The store changed (in any process): ``stamp`` is its new change stamp (pushed by the
+    cell server, or read by the console's own watcher when no server pushes)."""
+
+    stamp: Any
+
+    def can_replace(self, message: Message) -> bool:
+        """A newer stamp replaces an older one still queued (views re-read the store anyway)."""
+        return isinstance(message, StoreChanged)

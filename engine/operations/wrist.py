@@ -112,14 +112,22 @@ def apply_wrist(cell: Cell, event: WristEvent) -> WristOutcome:
     return WristOutcome(event, ok, msg)
 
 
+def leds_from_devices(gravity_compensation: bool, locked: bool, air: bool
+                      ) -> dict[WristInput, bool]:
+    """What the LEDs of switch 1, switch 2 and button B show: the state of the device each
+    drives (gravity compensation, the tool changer's latch, its air), whoever changed it."""
+    return {"switch1": bool(gravity_compensation), "switch2": bool(locked),
+            "button_b": bool(air)}
+
+
 def sync_leds(cell: Cell) -> None:
-    """Light the LEDs of switch 1, switch 2 and button B from the devices they drive (a cell
-    that refuses the LEDs is left as it is)."""
+    """Light the LEDs of switch 1, switch 2 and button B from the devices they drive
+    (:func:`leds_from_devices`; a cell that refuses the LEDs is left as it is)."""
     try:
-        cell.wrist.set_led("switch1", bool(cell.arm.state().gravity_compensation))
         tc = cell.tool_changer.state()
-        cell.wrist.set_led("switch2", bool(tc.locked))
-        cell.wrist.set_led("button_b", bool(tc.air))
+        leds = leds_from_devices(cell.arm.state().gravity_compensation, tc.locked, tc.air)
+        for which, on in leds.items():
+            cell.wrist.set_led(which, on)
     except DeviceError:
         pass
 

@@ -127,6 +127,12 @@ class JobsScreen(Screen[None]):
         self.poll()
         self.set_interval(1.0, self.poll)
 
+    def on_store_change(self, stamp: object) -> None:
+        """A job submitted, claimed, progressed or ended anywhere: show it at once (when
+        shown; the screen polls again when it shows)."""
+        if self.is_current:
+            self.poll()
+
     @work(thread=True, exclusive=True, group="jobs-poll", exit_on_error=False)
     def poll(self) -> None:
         try:

@@ -9,11 +9,17 @@ with what became of each (refused with its reason, failed at start, or the run i
 the journal repeats every outcome in full. Everything shown is read from the store through
 :mod:`engine.operations.runs_supervise`; commands go through it too. A console opened later
 attaches to the running run the same way.
+
+The screen follows the store (:class:`console.tui.app.StoreView`): every change (a run's
+journal and state, a launch's report, a skill a behaviour needs) is re-read at once, at most
+one re-read at a time; a slow look every :data:`LIVENESS_PERIOD` s notices what no write tells
+(a run's process gone without a word).
 """
 
 from __future__ import annotations
 
 import shlex
+import time
 from typing import TYPE_CHECKING, Any, cast
 
 from textual import work
@@ -32,6 +38,7 @@ from engine.operations.runs import pairs_from_items
 from engine.operations.runs_launch import LaunchRequest, LaunchStatus, launch, recent_launches
 from engine.operations.runs_supervise import is_active, live_runs, run_journal, supervise
 
+from ..store_watch import Coalesce
 from ..widgets.journal_log import JournalLog, device_text
 from ..widgets.launch_list import LaunchList, launch_outcome
 from ..widgets.state_graph import StateGraph
@@ -69,6 +76,12 @@ def journal_line(entry: dict[str, Any]) -> str:
 
 #: Launches listed in the Launches box (newest first).
 SHOWN_LAUNCHES = 4
+#: Seconds between two looks at the runs when the store did not change (heartbeats lapse,
+#: processes die without writing).
+LIVENESS_PERIOD = 2.0
+#: Seconds between two re-checks of the behaviours when the store changes (a run in progress
+#: writes its journal many times a second; checking every behaviour each time is wasted work).
+CHECK_PERIOD = 1.0
 
 
 def request_from_text(name: str, text: str) -> LaunchRequest:
@@ -119,6 +132,9 @@ class SequencesScreen(Screen[None]):
         #: The recent launches as last read, newest first.
         self.launches: list[LaunchStatus] = []
         self._launch_seen: dict[str, str] | None = None
+        self._polls = Coalesce(self.poll)
+        self._loads = Coalesce(self.load)
+        self._checked_at = 0.0
 
     @property
     def console(self) -> CellConsole:
@@ -142,17 +158,45 @@ class SequencesScreen(Screen[None]):
         table.add_columns("name", "check")
         table.focus()
         self.action_refresh()
-        self.set_interval(0.5, self.poll)
+        self.set_interval(LIVENESS_PERIOD, self.follow)
 
     def on_screen_resume(self) -> None:
         self.action_refresh()
 
+    def on_store_change(self, stamp: object) -> None:
+        """The store changed somewhere: the runs and launches at once, the behaviours' check
+        at most once a :data:`CHECK_PERIOD`."""
+        self.follow()
+        now = time.monotonic()
+        if now - self._checked_at >= CHECK_PERIOD:
+            self._checked_at = now
+            self._loads.request()
+        else:
+            self.set_timer(CHECK_PERIOD, self._check_later)
+
+    def _check_later(self) -> None:
+        if time.monotonic() - self._checked_at >= CHECK_PERIOD:
+            self._checked_at = time.monotonic()
+            self._loads.request()
+
+    def follow(self) -> None:
+        """Re-read the runs and launches (one re-read at a time)."""
+        self._polls.request()
+
     # -- behaviours -------------------------------------------------------------------------
     def action_refresh(self) -> None:
-        self.load()
+        self._checked_at = time.monotonic()
+        self._loads.request()
+        self.follow()
 
-    @work(thread=True, exclusive=True, group="seq-load", exit_on_error=False)
+    @work(thread=True, group="seq-load", exit_on_error=False)
     def load(self) -> None:
+        try:
+            self._load()
+        finally:
+            self.app.call_from_thread(self._loads.done)
+
+    def _load(self) -> None:
         ctx = self.console.ctx
         folder = ctx.workspace.behaviours_dir
         rows: list[tuple[str, str, Any, list[str]]] = []
@@ -270,11 +314,17 @@ class SequencesScreen(Screen[None]):
                         "this console")
             log.add(f"[b]started {status.behaviour}[/b] (launch {status.launch}, pid "
                     f"{status.pid})")
-        self.poll()
+        self.follow()
 
     # -- following --------------------------------------------------------------------------
-    @work(thread=True, exclusive=True, group="seq-poll", exit_on_error=False)
+    @work(thread=True, group="seq-poll", exit_on_error=False)
     def poll(self) -> None:
+        try:
+            self._poll()
+        finally:
+            self.app.call_from_thread(self._polls.done)
+
+    def _poll(self) -> None:
         store = self.console.ctx.store
         try:
             docs = live_runs(store)

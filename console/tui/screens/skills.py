@@ -2,7 +2,11 @@
 details with a plot (the AL-DMP speed profile too); history with restore; delete to the trash,
 undelete; rename. Deleting or renaming a skill that behaviours use is refused by the engine's
 where-used rule (:mod:`engine.operations.skill_lifecycle`); the refusal dialog offers to do it
-anyway. All store work runs on worker threads."""
+anyway. All store work runs on worker threads.
+
+The table follows the store: every change (this console, another console, the CLI) is told
+by the app (:class:`console.tui.app.StoreView`) and re-read at once while the screen shows,
+or when it shows again; an open history dialog follows too."""
 
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ from engine.where_used import SkillInUse
 from skills.arclength import speeds_and_arc_length
 from skills.errors import SkillsError
 
+from ..store_watch import Coalesce
 from ..widgets.skill_plot import SkillPlot
 from ..widgets.skill_table import SkillTable
 from .dialogs import ConfirmDialog, InUseDialog, PromptDialog
@@ -51,6 +56,9 @@ class SkillsScreen(Screen[None]):
         self.used: dict[str, list[str]] = {}
         self.plot_speed = False
         self._shown = ""
+        self._shown_version: tuple[str, int, str] | None = None
+        self._reload = Coalesce(self.load)
+        self._stale = False
 
     @property
     def console(self) -> CellConsole:
@@ -78,27 +86,40 @@ class SkillsScreen(Screen[None]):
     def on_screen_resume(self) -> None:
         self.action_refresh()
 
+    def on_store_change(self, stamp: object) -> None:
+        """The store changed somewhere: re-read now when shown, else when shown again."""
+        if self.is_current:
+            self.action_refresh()
+        else:
+            self._stale = True
+
     # -- loading ----------------------------------------------------------------------------
     def action_refresh(self) -> None:
-        self.load()
+        self._stale = False
+        self._reload.request()
 
-    @work(thread=True, exclusive=True, group="skills-load", exit_on_error=False)
+    @work(thread=True, group="skills-load", exit_on_error=False)
     def load(self) -> None:
-        ctx = self.console.ctx
+        """Read the skills and where they are used (off the UI thread; one at a time)."""
         try:
-            infos = ctx.store.entries()
-        except EngineError as exc:
-            self.app.call_from_thread(self.notify, str(exc), severity="error")
-            return
-        usage = self.lifecycle.usage([i.name for i in infos])
-        used = {name: [str(r) for r in found.references] for name, found in usage.items()}
-        self.app.call_from_thread(self._loaded, infos, used)
+            ctx = self.console.ctx
+            try:
+                infos = ctx.store.entries()
+                usage = self.lifecycle.usage([i.name for i in infos])
+            except EngineError as exc:
+                self.app.call_from_thread(self.notify, str(exc), severity="error")
+                return
+            used = {name: [str(r) for r in found.references] for name, found in usage.items()}
+            self.app.call_from_thread(self._loaded, infos, used)
+        finally:
+            self.app.call_from_thread(self._reload.done)
 
     def _loaded(self, infos: list[SkillInfo], used: dict[str, list[str]]) -> None:
         self.used = used
         table = self.query_one(SkillTable)
         table.show(infos, {k: len(v) for k, v in used.items()})
         if not infos:
+            self._shown_version = None
             self.query_one("#skill-info", Static).update(
                 "No skills yet. Teach one on the Teach screen (F1): mark with a, save with "
                 "ctrl+s.")
@@ -126,8 +147,11 @@ class SkillsScreen(Screen[None]):
         if info.description:
             lines.append(info.description[:80])
         self.query_one("#skill-info", Static).update("\n".join(lines))
-        self._shown = name
-        self.plot(name)
+        shown = (name, info.version, info.written_at)
+        if shown != self._shown_version:     # a re-read of the same version keeps the plot
+            self._shown = name
+            self._shown_version = shown
+            self.plot(name)
 
     @work(thread=True, exclusive=True, group="skills-plot", exit_on_error=False)
     def plot(self, name: str) -> None:
@@ -164,6 +188,7 @@ class SkillsScreen(Screen[None]):
 
     def action_toggle_plot(self) -> None:
         self.plot_speed = not self.plot_speed
+        self._shown_version = None
         if self._shown:
             self.plot(self._shown)
 
@@ -194,7 +219,7 @@ class SkillsScreen(Screen[None]):
             self.app.call_from_thread(self.notify, f"{label} failed: {exc}", severity="error")
             return
         self.app.call_from_thread(self.notify, f"{label}: {result}")
-        self.app.call_from_thread(self.load)
+        self.app.call_from_thread(self.action_refresh)
 
     def _refused(self, refusal: SkillInUse, anyway: Callable[[], None] | None) -> None:
         def answered(yes: bool | None) -> None:
@@ -226,7 +251,7 @@ class SkillsScreen(Screen[None]):
             self._store_op("restore", lambda: f"{info.name} v{version} restored as "
                            f"v{life.restore(info.name, version).version}")
 
-        self.app.push_screen(HistoryDialog(info.name, info, history), picked)
+        self.app.push_screen(HistoryDialog(info.name, info, history, store=store), picked)
 
     def action_delete(self) -> None:
         info = self._selected()

@@ -60,8 +60,8 @@ class HistoryDialog(ModalScreen[int | None]):
         row = table.cursor_row
         table.clear()
         for i, info in enumerate(self._rows):
-            note = "current" if i == 0 else (f"restored v{info.restored_from}"
-                                             if info.restored_from else "")
+            restored = f"restored v{info.restored_from}" if info.restored_from else ""
+            note = ("current" + (f", {restored}" if restored else "")) if i == 0 else restored
             table.add_row(str(info.version), info.kind, info.written_by,
                           info.written_at[:19].replace("T", " "), note, key=str(info.version))
         if self._rows:

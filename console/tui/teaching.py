@@ -4,6 +4,7 @@ captures (:class:`engine.demonstration.Capture`). Teaching itself (capture -> sk
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import itertools
 
@@ -44,3 +45,8 @@ def capture_from_recording(rec: Recording, snap: CellSnapshot, *, source: str,
                    tool_pose=np.asarray(rec.tool_pose[-1]), cell_state=snap.cell_state(),
                    source=source, user=user, t=t - t[0], y=np.vstack(rec.q),
                    poses=np.vstack(rec.tool_pose))
+
+
+def renumbered(capture: Capture) -> Capture:
+    """``capture`` (kept from an earlier console) with a running number of this console."""
+    return dataclasses.replace(capture, id=next(_ids))

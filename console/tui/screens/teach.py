@@ -4,15 +4,20 @@ buffer and saving captures as named skills (thesis 2.3.1-2.3.2).
 Keys mirror the wrist one to one: ``1`` switch 1 (gravity compensation), ``2`` switch 2 (tool
 changer lock), ``a`` button A (mark), ``b`` button B (air). The real inputs (``cell.wrist``)
 do the same (:mod:`engine.operations.wrist`, which also journals every press in the store).
-Saving (:mod:`engine.operations.teach`) fits and checks the capture first and asks before
-overwriting only when all of that passed; calibrating (:mod:`engine.operations.frames`) asks
-before replacing a calibrated frame. The screen collects keys and shows outcomes.
+Every capture is kept in the workspace until it is saved or discarded
+(:mod:`engine.operations.captures`, written on a thread of its own in the order taken), so a
+dropped SSH session or a restarted console loses none: the screen offers the kept ones back
+when it opens. Saving (:mod:`engine.operations.teach`) fits and checks the capture first and
+asks before overwriting only when all of that passed; calibrating
+(:mod:`engine.operations.frames`) asks before replacing a calibrated frame. The screen
+collects keys and shows outcomes.
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime as dt
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -27,13 +32,14 @@ from engine.demonstration import Capture
 from engine.errors import Conflict, EngineError
 from engine.events import DeviceEvent, WristEvent, WristInput
 from engine.operations import teach, wrist
+from engine.operations.captures import KeptCaptures
 from engine.operations.frames import CalibratedFrame, CalibratedFrames, apply_frame
 from engine.operations.wrist import WRIST_NAMES, WristOutcome
 from engine.store import Skill
 from skills.errors import SkillsError
 
 from ..cell_driver import CellSnapshot, Recording
-from ..teaching import capture_from_recording, capture_from_snapshot
+from ..teaching import capture_from_recording, capture_from_snapshot, renumbered
 from ..widgets.capture_buffer import CaptureBuffer
 from ..widgets.guide_bar import GuideBar
 from ..widgets.journal_log import JournalLog, device_text
@@ -71,6 +77,11 @@ class TeachScreen(Screen[None]):
         self.recording = False
         self.last_saved: Skill | None = None
         self._pending_presses: list[WristOutcome] = []
+        #: Key of each capture of the buffer kept in the workspace, by capture id.
+        self._kept: dict[int, str] = {}
+        self._keeper = ThreadPoolExecutor(max_workers=1, thread_name_prefix="captures")
+        #: The capture being saved, by skill name (no longer kept once saved).
+        self._saving: dict[str, Capture] = {}
 
     @property
     def console(self) -> CellConsole:
@@ -93,12 +104,19 @@ class TeachScreen(Screen[None]):
         """The workspace's calibrated component frames."""
         return CalibratedFrames(self.console.ctx.store)
 
+    @property
+    def kept(self) -> KeptCaptures:
+        """The captures kept in the workspace."""
+        return KeptCaptures(self.console.ctx.workspace)
+
     def on_mount(self) -> None:
         self.watch(self.app, "snapshot", self._show_snapshot)
         self.query_one(CaptureBuffer).focus()
         self.set_interval(1.0, self._flush_presses)
+        self.console.deliver(self._keeper.submit(self.kept.load), self._offer_kept)
 
     def on_unmount(self) -> None:
+        self._keeper.shutdown(wait=True)       # the captures taken last are written
         if self._pending_presses:          # at exit: write what is left, here and now
             batch, self._pending_presses = self._pending_presses, []
             with contextlib.suppress(EngineError, OSError):
@@ -171,8 +189,44 @@ class TeachScreen(Screen[None]):
         if snap is None:
             self.notify("no cell state to mark", severity="warning")
             return
-        self.query_one(CaptureBuffer).add_capture(
-            capture_from_snapshot(snap, source=source, user=user))
+        self._add_capture(capture_from_snapshot(snap, source=source, user=user))
+
+    # -- keeping captures -------------------------------------------------------------------
+    def _offer_kept(self, kept: list[tuple[str, Capture]] | None,
+                    error: BaseException | None) -> None:
+        """Put the captures kept by an earlier console back into the buffer."""
+        if error is not None:
+            self.notify(f"could not read the kept captures: {error}", severity="warning")
+            return
+        if not kept:
+            return
+        buffer = self.query_one(CaptureBuffer)
+        for key, capture in kept:
+            capture = renumbered(capture)
+            self._kept[capture.id] = key
+            buffer.add_capture(capture)
+        what = f"{len(kept)} kept capture{'s are' if len(kept) > 1 else ' is'} back"
+        self.query_one("#presses", JournalLog).add(f"[b]{what}[/b] (ctrl+s save, x discard)")
+        self.notify(f"{what}: taken in an earlier session, kept until saved or discarded")
+
+    def _add_capture(self, capture: Capture) -> None:
+        """Show ``capture`` in the buffer and keep it in the workspace."""
+        self.query_one(CaptureBuffer).add_capture(capture)
+        key = KeptCaptures.new_key(capture)
+        self._kept[capture.id] = key
+        self.console.deliver(self._keeper.submit(self.kept.keep, capture, key),
+                             self._keep_failed)
+
+    def _forget_capture(self, capture: Capture) -> None:
+        """The capture was saved or discarded: it is no longer kept."""
+        key = self._kept.pop(capture.id, None)
+        if key is not None:
+            self.console.deliver(self._keeper.submit(self.kept.drop, key), self._keep_failed)
+
+    def _keep_failed(self, result: Any, error: BaseException | None) -> None:
+        if error is not None:
+            self.notify(f"the capture is not kept in the workspace ({error}); save it before "
+                        "closing the console", severity="warning")
 
     # -- guiding ----------------------------------------------------------------------------
     def action_guide_mode(self) -> None:
@@ -227,12 +281,13 @@ class TeachScreen(Screen[None]):
         except EngineError as exc:
             self.notify(str(exc), severity="warning")
             return
-        self.query_one(CaptureBuffer).add_capture(cap)
+        self._add_capture(cap)
         self.query_one("#presses", JournalLog).add(f"■ recorded {cap.summary()}")
 
     def action_discard(self) -> None:
         cap = self.query_one(CaptureBuffer).discard_selected()
         if cap is not None:
+            self._forget_capture(cap)
             self.notify(f"discarded capture {cap.id}")
 
     # -- saving -----------------------------------------------------------------------------
@@ -249,6 +304,7 @@ class TeachScreen(Screen[None]):
 
         def chosen(answer: tuple[str, str] | None) -> None:
             if answer is not None:
+                self._saving[answer[0]] = cap
                 self._prepare(cap, *answer, members)
 
         self.app.push_screen(SaveCaptureDialog(f"Save capture {cap.id}: {cap.summary()}",
@@ -305,6 +361,9 @@ class TeachScreen(Screen[None]):
         self.app.call_from_thread(self._saved, stored, prepared.standstill_seconds)
 
     def _saved(self, skill: Skill, standstill_seconds: float) -> None:
+        saved = self._saving.pop(skill.name, None)
+        if saved is not None:
+            self._forget_capture(saved)
         cut = f", {standstill_seconds:.1f} s of standstill cut out" if standstill_seconds else ""
         self.notify(f"saved {skill.name!r} version {skill.version} ({skill.kind}){cut}")
         self.query_one("#presses", JournalLog).add(

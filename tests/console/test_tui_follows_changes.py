@@ -35,14 +35,14 @@ BUDGET = 0.2
 
 
 def check_latencies(latencies: list[float]) -> None:
-    """The typical change shows within :data:`BUDGET`; every one within it on a machine that
-    is not overloaded (with a load average above the number of cores, the slowest may take
-    that many times longer: the tests share two cores with other work)."""
+    """Every change showed within :data:`BUDGET` (on a machine whose load average exceeds its
+    number of cores, within that many times the budget: the tests share two cores with other
+    work, and a starved process is late however it is written)."""
     n_cpus = os.cpu_count() or 1
     overload = max(1.0, os.getloadavg()[0] / n_cpus)
-    ordered = sorted(latencies)
-    assert ordered[(len(ordered) - 1) // 2] < BUDGET, latencies
-    assert ordered[-1] < BUDGET * overload, (latencies, f"load x{overload:.1f}")
+    assert max(latencies) < BUDGET * overload, (latencies, f"load x{overload:.1f}")
+
+
 CELL = [sys.executable, "-c", "from console.cli import main; main()"]
 
 

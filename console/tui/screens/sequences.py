@@ -22,6 +22,7 @@ import shlex
 import time
 from typing import TYPE_CHECKING, Any, cast
 
+from rich.markup import escape
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -132,6 +133,8 @@ class SequencesScreen(Screen[None]):
         #: The recent launches as last read, newest first.
         self.launches: list[LaunchStatus] = []
         self._launch_seen: dict[str, str] | None = None
+        #: Why the last start from this screen could not even be launched ("" after a launch).
+        self.not_started = ""
         self._polls = Coalesce(self.poll)
         self._loads = Coalesce(self.load)
         self._checked_at = 0.0
@@ -299,12 +302,21 @@ class SequencesScreen(Screen[None]):
             status = launch(ctx.store, ctx.workspace, request_from_text(name, text),
                             command=command, user=ctx.user)
         except EngineError as exc:
-            self.app.call_from_thread(self.notify, f"cannot run {name}: {exc}",
-                                      severity="error")
+            self.app.call_from_thread(self._not_launched, name, str(exc))
             return
         self.app.call_from_thread(self._launched, status)
 
+    def _not_launched(self, name: str, reason: str) -> None:
+        """A launch that could not even be recorded (the run dialog's text does not parse,
+        the store refused): said in the panel and the journal, not only in a toast."""
+        self.notify(f"cannot run {name}: {reason}", severity="error")
+        self.not_started = f"{name} not started: {reason}"[:200]
+        self.query_one("#run-status", Static).update(self.not_started)
+        self.query_one("#journal", JournalLog).add(f"[red]{escape(name)} not started: "
+                                                   f"{escape(reason)}[/]")
+
     def _launched(self, status: LaunchStatus) -> None:
+        self.not_started = ""
         self.launched.append(status.launch)
         log = self.query_one("#journal", JournalLog)
         if status.ended_at_start:
@@ -383,7 +395,8 @@ class SequencesScreen(Screen[None]):
                 f"{failed.behaviour} {launch_outcome(failed)}")
         if live is None:
             if failed is None and not self.problems.get(self._selected() or ""):
-                self.query_one("#run-status", Static).update("no run (s starts one)")
+                self.query_one("#run-status", Static).update(self.not_started
+                                                             or "no run (s starts one)")
             return
         run = str(live.get("run", ""))
         if run != self.run_id:

@@ -223,3 +223,50 @@ def test_a_run_dialog_text_that_cannot_be_launched_says_why_in_the_panel(
             assert screen.launched == []            # nothing was launched
 
     run(go())
+
+
+GRIP = """\
+outcomes: [finished, failed]
+states:
+  open:
+    type: gripper_open
+    transitions: {done: finished, failed: failed}
+"""
+
+
+def test_a_run_that_fails_early_shows_why_in_the_panel(tmp_path: Path) -> None:
+    app = _app(tmp_path)
+    (app.ctx.workspace.behaviours_dir / "grip.yaml").write_text(GRIP)
+    screens: list[SequencesScreen] = []
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await until(pilot, lambda: app.control_known, what="control")
+            await pilot.press("f3")
+            await until(pilot, lambda: isinstance(app.screen, SequencesScreen)
+                        and len(app.screen.trees) == 3, what="the behaviours")
+            screen = app.screen
+            assert isinstance(screen, SequencesScreen)
+            screens.append(screen)
+            await pilot.press("down", "s")          # ask, grip, steps
+            await until(pilot, lambda: isinstance(app.screen, PromptDialog))
+            await pilot.press("enter")
+            await until(pilot, lambda: "why: open: gripper: cannot open" in str(
+                screen.query_one("#run-status", Static).content), timeout=30,
+                what="the reason of the failure")
+            status = str(screen.query_one("#run-status", Static).content)
+            assert "status: finished (failed)" in status, status
+            assert any("open failed: gripper: cannot open" in line
+                       for line in screen.query_one("#journal").lines_written)
+            text = screen_text(app)
+            assert "why: open: gripper: cannot" in text, text
+
+    try:
+        run(go())
+    finally:
+        for screen in screens:
+            for launch_id in screen.launched:
+                pid = launch_status(app.ctx.store, launch_id).pid
+                if pid is not None:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.killpg(pid, signal.SIGTERM)

@@ -49,6 +49,16 @@ if TYPE_CHECKING:
     from ..app import CellConsole
 
 
+def failure_reason(entries: list[dict[str, Any]]) -> str:
+    """Why a run failed, from its journal: the error of its last failed state (or of the
+    executor), "" when none is journalled."""
+    for entry in reversed(entries):
+        if entry.get("kind") in ("state_failed", "error") and entry.get("error"):
+            where = entry.get("state") or entry.get("where") or ""
+            return f"{where}: {entry.get('error')}" if where else str(entry.get("error"))
+    return ""
+
+
 def journal_line(entry: dict[str, Any]) -> str:
     """One journal entry as a log line (Rich markup)."""
     kind = entry.get("kind", "")
@@ -64,6 +74,9 @@ def journal_line(entry: dict[str, Any]) -> str:
         body = f"[yellow]asks: {entry.get('message')}[/]"
     elif kind == "error":
         body = f"[red]error in {entry.get('where')}: {entry.get('error')}[/]"
+    elif kind == "state_failed":
+        body = (f"[red]{escape(str(entry.get('state')))} failed: "
+                f"{escape(str(entry.get('error', '')))}[/]")
     elif kind == "run_ended":
         body = f"[b]run ended: {entry.get('status')} {entry.get('outcome', '')}[/b]"
     elif kind == "skill_used":
@@ -419,10 +432,13 @@ class SequencesScreen(Screen[None]):
         if live.get("stale") and live.get("status") == "running":
             status = "interrupted (no heartbeat)"
         if failed is None:
+            why = failure_reason(entries) if not active else ""
             self.query_one("#run-status", Static).update(
                 f"run {run}\n{live.get('behaviour', '')} by {live.get('user', '')}\n"
-                f"status: {status}\nstate: {live.get('state', '')}\n"
-                f"autonomy: {live.get('autonomy', '')}")
+                f"status: {status}" + (f" ({graph.outcome})" if graph.outcome
+                                       and graph.outcome != status else "") +
+                (f"\nwhy: {escape(why[:200])}" if why else
+                 f"\nstate: {live.get('state', '')}\nautonomy: {live.get('autonomy', '')}"))
         requests = live.get("requests") or {}
         if active and isinstance(requests, dict):
             for rid, message in requests.items():

@@ -219,6 +219,7 @@ class CellDriver:
         self.on_tick = on_tick
         self.on_store = on_store
         self._push: Subscription | None = None
+        self._skip_backlog = False
         self._publish_lock = threading.Lock()
         self.period = float(period)
         self.jog_ticks = int(jog_ticks)
@@ -283,7 +284,9 @@ class CellDriver:
 
     def _on_lost(self, reason: str) -> None:
         """The push stream ended: read the cell every tick again (which notices a server
-        that is gone)."""
+        that is gone). The events this client's session buffered meanwhile came by push
+        already: they are skipped, never shown or applied twice (a wrist press!)."""
+        self._skip_backlog = True
         self._push = None
 
     def _on_update(self, update: Update) -> None:
@@ -414,6 +417,10 @@ class CellDriver:
             if pushed:
                 self._pushed_tick(cell, rec)
                 return
+            if self._skip_backlog:
+                self._skip_backlog = False
+                cell.wrist.poll()
+                cell.drain_events()
             wrist = list(cell.wrist.poll())
             events = list(cell.drain_events())
             snap = snapshot_from_cell(cell, recording=rec is not None,

@@ -1,5 +1,6 @@
 """The console shows what is true within 200 ms, whoever changed it (issue 13): the wrist LEDs
-and the Robot panel after another client drove the cell; the Skills screen and its history
+and the Robot panel after another client drove the cell or a fault stopped the arm; the Skills
+screen and its history
 dialog after the CLI deleted or restored a skill in another process; with a cell server (its
 pushed store changes) and without one (the console's own watch on the store's change stamp).
 Each test makes the change elsewhere and measures how long the screen takes to show it."""
@@ -16,6 +17,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from _screen_text import screen_text
 from _tui_helpers import fake_app, ready, run, settle, until
@@ -24,6 +26,7 @@ from console.tui.app import CellConsole, make_app
 from console.tui.screens.history_dialog import HistoryDialog
 from console.tui.screens.skills import SkillsScreen
 from console.tui.widgets.skill_table import SkillTable
+from engine.capabilities import FaultInjector
 from engine.fake import default_fake_cell
 from engine.remote import CellServer, RemoteCell
 from engine.remote.info import new_authkey
@@ -144,6 +147,41 @@ def test_wrist_leds_and_robot_panel_follow_another_client_within_200_ms(
             check_latencies(latencies)
             # the LEDs and the Robot panel came by push, not by reading the cell every tick
             assert app.driver is not None and app.driver.pushed
+
+    try:
+        run(go())
+    finally:
+        other.close()
+
+
+def test_a_fault_elsewhere_shows_as_a_protective_stop_within_200_ms(
+        served: Served, workspace: Workspace) -> None:
+    app = served_app(served, workspace)
+    other = served.client()
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await ready(pilot)
+            await until(pilot, lambda: app.driver is not None and app.driver.pushed,
+                        what="the server's push")
+            assert "PROTECTIVE STOP" not in screen_text(app)
+            assert isinstance(other, FaultInjector)
+            other.inject_fault("collision")         # the next motion stops half-way
+            q0 = np.asarray(other.arm.state().q, dtype=float)
+            other.arm.follow_joint_trajectory([0.0, 1.0], [q0, q0 + 0.2])
+            end = time.monotonic() + 10
+            while not other.arm.state().protective_stop:
+                assert time.monotonic() < end, "the collision did not stop the arm"
+                await pilot.pause(0.005)
+            stopped = time.monotonic()
+            latency = await shown_within(pilot, lambda: "PROTECTIVE STOP" in screen_text(app),
+                                         stopped, "the protective stop")
+            check_latencies([latency])
+            other.arm.reset_protective_stop()       # reset elsewhere too
+            reset = time.monotonic()
+            latency = await shown_within(
+                pilot, lambda: "PROTECTIVE STOP" not in screen_text(app), reset, "the reset")
+            check_latencies([latency])
 
     try:
         run(go())

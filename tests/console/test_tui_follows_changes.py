@@ -1,9 +1,9 @@
 """The console shows what is true within 200 ms, whoever changed it (issue 13): the wrist LEDs
 and the Robot panel after another client drove the cell or a fault stopped the arm; the Skills
-screen and its history
-dialog after the CLI deleted or restored a skill in another process; with a cell server (its
-pushed store changes) and without one (the console's own watch on the store's change stamp).
-Each test makes the change elsewhere and measures how long the screen takes to show it."""
+screen and its history dialog after the CLI deleted or restored a skill in another process;
+with a cell server (its pushed store changes) and without one (the console's own watch on the
+store's change stamp). Each test makes the change elsewhere and measures how long the screen
+takes to show it."""
 
 from __future__ import annotations
 

@@ -10,7 +10,8 @@ back (:meth:`KeptCaptures.load`, oldest first).
 One file per capture: two consoles on one workspace never overwrite each other's captures, and
 saving or discarding one removes only its file. A file that does not parse (a disk that filled
 up mid-write cannot leave one: the write is atomic) is set aside as ``<key>.json.bad`` with a
-warning, never loaded again and never deleted.
+warning, never loaded again and never deleted; the temporary file of a write that was killed
+half-way is removed (the capture it held was not kept yet).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import time
 import uuid
 from contextlib import suppress
 from pathlib import Path
@@ -27,7 +29,7 @@ import numpy as np
 
 from ..demonstration import Capture
 from ..errors import BadInput
-from ..store.files import atomic_write
+from ..store.files import TMP_PREFIX, atomic_write
 from ..workspace import Workspace
 
 log = logging.getLogger(__name__)
@@ -37,6 +39,8 @@ CAPTURE_FOLDER = "captures"
 #: Version of the file format.
 FORMAT = 1
 _ARRAYS = ("q", "tool_pose", "t", "y", "poses")
+#: Age [s] after which a temporary file of a capture being written is a killed write's.
+STALE_TEMPORARY = 60.0
 
 
 def dict_from_capture(capture: Capture) -> dict[str, Any]:
@@ -114,8 +118,11 @@ class KeptCaptures:
         aside (``.bad``) with a warning."""
         if not self.folder.is_dir():
             return []
+        self._remove_stale_temporaries()
         out: list[tuple[str, Capture]] = []
         for path in sorted(self.folder.glob("*.json")):
+            if path.name.startswith((".", TMP_PREFIX)):
+                continue
             try:
                 capture = capture_from_dict(json.loads(path.read_bytes()), str(path))
             except (BadInput, ValueError, OSError) as exc:
@@ -127,6 +134,15 @@ class KeptCaptures:
             out.append((path.stem, capture))
         out.sort(key=lambda kc: kc[1].taken_at)
         return out
+
+    def _remove_stale_temporaries(self) -> None:
+        """Remove the temporary files of writes killed half-way (older than
+        :data:`STALE_TEMPORARY` s: another console may be writing one now)."""
+        now = time.time()
+        for path in self.folder.glob(f"{TMP_PREFIX}*"):
+            with suppress(OSError):
+                if now - path.stat().st_mtime > STALE_TEMPORARY:
+                    path.unlink()
 
     def _path(self, key: str) -> Path:
         if not key or "/" in key or key.startswith("."):

@@ -116,6 +116,11 @@ def test_the_console_is_a_client_and_leaves_the_server_running(home: Path) -> No
             await pilot.press("right")            # guide joint 1 by one step
             await until(pilot, lambda: abs(app.snapshot.q[0] - q0[0]) > 1e-3,  # type: ignore[union-attr]
                         what="the guided joint")
+            while True:                           # the step is spread over a few ticks
+                q = app.snapshot.q.copy()         # type: ignore[union-attr]
+                await pilot.pause(0.3)
+                if np.allclose(app.snapshot.q, q, atol=1e-6):  # type: ignore[union-attr]
+                    break
             seen["q"] = app.snapshot.q.copy()     # type: ignore[union-attr]
 
     run(go())

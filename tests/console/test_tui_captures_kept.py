@@ -75,7 +75,13 @@ def test_a_kept_file_that_does_not_read_is_set_aside(tmp_path: Path) -> None:
     good = kept.keep(_recording(np.random.default_rng(1)))
     bad = ws.root / CAPTURE_FOLDER / "broken.json"
     bad.write_text('{"format": 1, "type": "mark"')
+    writing = ws.root / CAPTURE_FOLDER / ".tmp-now.json"      # another console writing now
+    writing.write_text('{"format": 1')
+    killed = ws.root / CAPTURE_FOLDER / ".tmp-old.json"       # a write killed long ago
+    killed.write_text('{"format": 1')
+    os.utime(killed, (time.time() - 3600, time.time() - 3600))
     assert [k for k, _ in kept.load()] == [good]
+    assert writing.exists() and not killed.exists()
     assert not bad.exists() and bad.with_name("broken.json.bad").exists()
     with pytest.raises(BadInput, match="expected a capture"):
         capture_from_dict({**dict_from_capture(_recording(np.random.default_rng(2))),
@@ -87,7 +93,8 @@ ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]|\x1b[()][A-Za-z0-9]|\x1b[>=]")
 
 def _kept_files(home: Path) -> list[Path]:
     folder = home / CAPTURE_FOLDER
-    return sorted(folder.glob("*.json")) if folder.is_dir() else []
+    return sorted(p for p in folder.glob("*.json") if not p.name.startswith(".")) \
+        if folder.is_dir() else []
 
 
 def test_captures_survive_a_killed_console_and_are_offered_back(tmp_path: Path) -> None:

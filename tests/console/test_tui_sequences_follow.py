@@ -251,9 +251,12 @@ def test_a_run_that_fails_early_shows_why_in_the_panel(tmp_path: Path) -> None:
             await pilot.press("down", "s")          # ask, grip, steps
             await until(pilot, lambda: isinstance(app.screen, PromptDialog))
             await pilot.press("enter")
-            await until(pilot, lambda: "why: open: gripper: cannot open" in str(
-                screen.query_one("#run-status", Static).content), timeout=30,
-                what="the reason of the failure")
+            try:
+                await until(pilot, lambda: "why: open: gripper: cannot open" in str(
+                    screen.query_one("#run-status", Static).content), timeout=30,
+                    what="the reason of the failure")
+            except AssertionError as exc:
+                raise AssertionError(f"{exc}:\n{screen_text(app)}") from None
             status = str(screen.query_one("#run-status", Static).content)
             assert "status: finished (failed)" in status, status
             assert any("open failed: gripper: cannot open" in line

@@ -358,8 +358,13 @@ class SequencesScreen(Screen[None]):
             return
         running = [d for d in docs if is_active(d)]
         live = self.live
+        mine = set(self.launched)
+        started = [s.run for s in launches if s.launch in mine and s.run]
         if running:
             live = running[0]
+        elif started and started[0] != self.run_id:
+            # a run this screen launched, perhaps over before it was seen running
+            live = next((d for d in docs if d.get("run") == started[0]), live)
         elif self.run_id:
             live = next((d for d in docs if d.get("run") == self.run_id), self.live)
         entries: list[dict[str, Any]] = []

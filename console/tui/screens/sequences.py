@@ -9,14 +9,21 @@ with what became of each (refused with its reason, failed at start, or the run i
 the journal repeats every outcome in full. Everything shown is read from the store through
 :mod:`engine.operations.runs_supervise`; commands go through it too. A console opened later
 attaches to the running run the same way.
+
+The screen follows the store (:class:`console.tui.app.StoreView`): every change (a run's
+journal and state, a launch's report, a skill a behaviour needs) is re-read at once, at most
+one re-read at a time; a slow look every :data:`LIVENESS_PERIOD` s notices what no write tells
+(a run's process gone without a word).
 """
 
 from __future__ import annotations
 
 import shlex
+import time
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, cast
 
+from rich.markup import escape
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -33,6 +40,7 @@ from engine.operations.runs import pairs_from_items
 from engine.operations.runs_launch import LaunchRequest, LaunchStatus, launch, recent_launches
 from engine.operations.runs_supervise import is_active, live_runs, run_journal, supervise
 
+from ..store_watch import Coalesce
 from ..widgets.journal_log import JournalLog, device_text
 from ..widgets.launch_list import LaunchList, launch_outcome
 from ..widgets.screen_tabs import ScreenTabs
@@ -41,6 +49,16 @@ from .dialogs import ConfirmDialog, PromptDialog, StopRunDialog
 
 if TYPE_CHECKING:
     from ..app import CellConsole
+
+
+def failure_reason(entries: list[dict[str, Any]]) -> str:
+    """Why a run failed, from its journal: the error of its last failed state (or of the
+    executor), "" when none is journalled."""
+    for entry in reversed(entries):
+        if entry.get("kind") in ("state_failed", "error") and entry.get("error"):
+            where = entry.get("state") or entry.get("where") or ""
+            return f"{where}: {entry.get('error')}" if where else str(entry.get("error"))
+    return ""
 
 
 def journal_line(entry: dict[str, Any]) -> str:
@@ -58,6 +76,9 @@ def journal_line(entry: dict[str, Any]) -> str:
         body = f"[yellow]asks: {entry.get('message')}[/]"
     elif kind == "error":
         body = f"[red]error in {entry.get('where')}: {entry.get('error')}[/]"
+    elif kind == "state_failed":
+        body = (f"[red]{escape(str(entry.get('state')))} failed: "
+                f"{escape(str(entry.get('error', '')))}[/]")
     elif kind == "run_ended":
         body = f"[b]run ended: {entry.get('status')} {entry.get('outcome', '')}[/b]"
     elif kind == "skill_used":
@@ -71,6 +92,12 @@ def journal_line(entry: dict[str, Any]) -> str:
 
 #: Launches listed in the Launches box (newest first).
 SHOWN_LAUNCHES = 4
+#: Seconds between two looks at the runs when the store did not change (heartbeats lapse,
+#: processes die without writing).
+LIVENESS_PERIOD = 2.0
+#: Seconds between two re-checks of the behaviours when the store changes (a run in progress
+#: writes its journal many times a second; checking every behaviour each time is wasted work).
+CHECK_PERIOD = 1.0
 
 
 def request_from_text(name: str, text: str) -> LaunchRequest:
@@ -140,6 +167,11 @@ class SequencesScreen(Screen[None]):
         #: per behaviour.
         self.last_autonomy = ""
         self.run_params: dict[str, dict[str, str]] = {}
+        #: Why the last start from this screen could not even be launched ("" after a launch).
+        self.not_started = ""
+        self._polls = Coalesce(self.poll)
+        self._loads = Coalesce(self.load)
+        self._checked_at = 0.0
 
     @property
     def console(self) -> CellConsole:
@@ -163,17 +195,45 @@ class SequencesScreen(Screen[None]):
         table.add_columns("name", "check")
         table.focus()
         self.action_refresh()
-        self.set_interval(0.5, self.poll)
+        self.set_interval(LIVENESS_PERIOD, self.follow)
 
     def on_screen_resume(self) -> None:
         self.action_refresh()
 
+    def on_store_change(self, stamp: object) -> None:
+        """The store changed somewhere: the runs and launches at once, the behaviours' check
+        at most once a :data:`CHECK_PERIOD`."""
+        self.follow()
+        now = time.monotonic()
+        if now - self._checked_at >= CHECK_PERIOD:
+            self._checked_at = now
+            self._loads.request()
+        else:
+            self.set_timer(CHECK_PERIOD, self._check_later)
+
+    def _check_later(self) -> None:
+        if time.monotonic() - self._checked_at >= CHECK_PERIOD:
+            self._checked_at = time.monotonic()
+            self._loads.request()
+
+    def follow(self) -> None:
+        """Re-read the runs and launches (one re-read at a time)."""
+        self._polls.request()
+
     # -- behaviours -------------------------------------------------------------------------
     def action_refresh(self) -> None:
-        self.load()
+        self._checked_at = time.monotonic()
+        self._loads.request()
+        self.follow()
 
-    @work(thread=True, exclusive=True, group="seq-load", exit_on_error=False)
+    @work(thread=True, group="seq-load", exit_on_error=False)
     def load(self) -> None:
+        try:
+            self._load()
+        finally:
+            self.app.call_from_thread(self._loads.done)
+
+    def _load(self) -> None:
         ctx = self.console.ctx
         folder = ctx.workspace.behaviours_dir
         rows: list[tuple[str, str, Any, list[str]]] = []
@@ -300,12 +360,21 @@ class SequencesScreen(Screen[None]):
             status = launch(ctx.store, ctx.workspace, request_from_text(name, text),
                             command=command, user=ctx.user)
         except EngineError as exc:
-            self.app.call_from_thread(self.notify, f"cannot run {name}: {exc}",
-                                      severity="error")
+            self.app.call_from_thread(self._not_launched, name, str(exc))
             return
         self.app.call_from_thread(self._launched, status)
 
+    def _not_launched(self, name: str, reason: str) -> None:
+        """A launch that could not even be recorded (the run dialog's text does not parse,
+        the store refused): said in the panel and the journal, not only in a toast."""
+        self.notify(f"cannot run {name}: {reason}", severity="error")
+        self.not_started = f"{name} not started: {reason}"[:200]
+        self.query_one("#run-status", Static).update(self.not_started)
+        self.query_one("#journal", JournalLog).add(f"[red]{escape(name)} not started: "
+                                                   f"{escape(reason)}[/]")
+
     def _launched(self, status: LaunchStatus) -> None:
+        self.not_started = ""
         self.launched.append(status.launch)
         log = self.query_one("#journal", JournalLog)
         if status.ended_at_start:
@@ -315,11 +384,17 @@ class SequencesScreen(Screen[None]):
                         "this console")
             log.add(f"[b]started {status.behaviour}[/b] (launch {status.launch}, pid "
                     f"{status.pid})")
-        self.poll()
+        self.follow()
 
     # -- following --------------------------------------------------------------------------
-    @work(thread=True, exclusive=True, group="seq-poll", exit_on_error=False)
+    @work(thread=True, group="seq-poll", exit_on_error=False)
     def poll(self) -> None:
+        try:
+            self._poll()
+        finally:
+            self.app.call_from_thread(self._polls.done)
+
+    def _poll(self) -> None:
         store = self.console.ctx.store
         try:
             docs = live_runs(store)
@@ -328,8 +403,13 @@ class SequencesScreen(Screen[None]):
             return
         running = [d for d in docs if is_active(d)]
         live = self.live
+        mine = set(self.launched)
+        started = [s.run for s in launches if s.launch in mine and s.run]
         if running:
             live = running[0]
+        elif started and started[0] != self.run_id:
+            # a run this screen launched, perhaps over before it was seen running
+            live = next((d for d in docs if d.get("run") == started[0]), live)
         elif self.run_id:
             live = next((d for d in docs if d.get("run") == self.run_id), self.live)
         entries: list[dict[str, Any]] = []
@@ -378,7 +458,8 @@ class SequencesScreen(Screen[None]):
                 f"{failed.behaviour} {launch_outcome(failed)}")
         if live is None:
             if failed is None and not self.problems.get(self._selected() or ""):
-                self.query_one("#run-status", Static).update("no run (s starts one)")
+                self.query_one("#run-status", Static).update(self.not_started
+                                                             or "no run (s starts one)")
             return
         run = str(live.get("run", ""))
         if run != self.run_id:
@@ -401,10 +482,13 @@ class SequencesScreen(Screen[None]):
         if live.get("stale") and live.get("status") == "running":
             status = "interrupted (no heartbeat)"
         if failed is None:
+            why = failure_reason(entries) if not active else ""
             self.query_one("#run-status", Static).update(
                 f"run {run}\n{live.get('behaviour', '')} by {live.get('user', '')}\n"
-                f"status: {status}\nstate: {live.get('state', '')}\n"
-                f"autonomy: {live.get('autonomy', '')}")
+                f"status: {status}" + (f" ({graph.outcome})" if graph.outcome
+                                       and graph.outcome != status else "") +
+                (f"\nwhy: {escape(why[:200])}" if why else
+                 f"\nstate: {live.get('state', '')}\nautonomy: {live.get('autonomy', '')}"))
         requests = live.get("requests") or {}
         if active and isinstance(requests, dict):
             for rid, message in requests.items():

@@ -274,8 +274,12 @@ class CellConsole(App[None]):
                 other = self.lease.holder()
                 self.post_message(ControlChanged(False, other.describe() if other else ""))
         else:
+            # A lapsed lease (its console's process died, its SSH dropped) is free: a console
+            # that watched only because of it takes control; a live one is described.
             other = self.lease.holder()
-            self.post_message(ControlChanged(False, other.describe() if other else ""))
+            if other is None:
+                other = self.lease.acquire()
+            self.post_message(ControlChanged(other is None, other.describe() if other else ""))
 
     def on_control_changed(self, message: ControlChanged) -> None:
         was = self.in_control and self.control_known

@@ -83,3 +83,22 @@ def test_command_palette_reaches_screen_actions(tmp_path: Path) -> None:
                         what="the Jobs screen from the palette")
 
     run(go())
+
+
+def test_a_watching_console_takes_control_when_the_controllers_lease_lapses(
+        tmp_path: Path) -> None:
+    """The controlling console died (its lease is not renewed): the one that watched takes
+    control by itself once the lease has lapsed, and says who controls."""
+    app = fake_app(tmp_path, user="bob")
+    ghost = ControlLease(app.ctx.store.db, ttl=1.0, user="anna")
+    assert ghost.acquire() is None                  # anna's console, which then dies
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await ready(pilot)
+            assert not app.in_control and "anna" in app.holder_text
+            await until(pilot, lambda: app.in_control, timeout=12.0,
+                        what="control taken after the lapse")
+            assert app.lease.held()
+
+    run(go())

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _screen_text import screen_text
 from _tui_helpers import fake_app, ready, run, settle, until
 from rich.console import Console
 
@@ -63,6 +64,10 @@ def test_submit_progress_cancel_result_accept(tmp_path: Path) -> None:
                         next(iter(table.jobs.values())).state == "running", what="running")
             await until(pilot, lambda: (next(iter(table.jobs.values())).progress or {})
                         .get("iteration") == 7, what="progress")
+            await pilot.pause(0.1)
+            text = screen_text(app)
+            assert jobs[0].id in text and "cell-a.yaml" in text     # id and label whole
+            assert "viol 1.0e-03" in text                           # on the job line
             queue.finish(claim, "succeeded", result=RESULT)
             await until(pilot, lambda: next(iter(table.jobs.values())).state == "succeeded")
             await pilot.press("v")

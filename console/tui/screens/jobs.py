@@ -209,6 +209,8 @@ class JobsScreen(Screen[None]):
         if job.state == "running" and p.get("objective") is not None \
                 and "objective" not in msg:
             msg += f", f {figure(p['objective'])}"
+        if job.state == "running" and p.get("violation") is not None:
+            msg += f", viol {float(p['violation']):.1e}"
         line.update(f"{job.id[-6:]} {job.state}: {msg}")
         bar.update(progress=frac)
 

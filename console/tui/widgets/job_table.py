@@ -19,25 +19,21 @@ def bar(fraction: float | None, width: int = 10) -> str:
 
 
 def job_row(job: Job) -> tuple[str, ...]:
-    """Cells of one row: id, kind, state, progress, iteration, objective, violation, age."""
+    """Cells of one row: id and label whole (the id is what `cell jobs show` takes), state,
+    progress, objective, age; the iteration and the constraint violation are on the job line
+    under the table (an 80-column row has no room for them beside a whole id)."""
     p = job.progress or {}
     frac = p.get("fraction")
     if job.state == "succeeded":
         frac = 1.0
-    it = p.get("iteration")
     obj = p.get("objective")
-    vio = p.get("violation")
     done = job.summary or {}
     if job.state == "succeeded":   # the result's figures, not the last progress record's
-        it = done.get("iterations", it)
         obj = done.get("objective", obj)
-        vio = done.get("max_violation", vio)
     age = time.time() - job.submitted_at
-    return (job.id[-10:], job.label[:14] or job.kind, job.state + (" ✕" if job.cancel_requested
-                                                               and not job.done else ""),
-            bar(frac), "-" if it is None else str(it),
-            figure(obj),
-            "-" if vio is None else f"{float(vio):.1e}", f"{age / 60:.0f}m")
+    return (job.id, job.label or job.kind, job.state + (" ✕" if job.cancel_requested
+                                                        and not job.done else ""),
+            bar(frac, width=5), figure(obj), f"{age / 60:.0f}m")
 
 
 class JobTable(DataTable[str]):
@@ -53,7 +49,7 @@ class JobTable(DataTable[str]):
 
     def on_mount(self) -> None:
         self.border_title = "Jobs (n submit, c cancel, v results, a accept, w worker)"
-        self.add_columns("id", "label", "state", "progress", "it", "objective", "viol", "age")
+        self.add_columns("id", "label", "state", "progress", "objective", "age")
 
     def show(self, jobs: list[Job]) -> None:
         """Replace the rows (cursor stays on the same job)."""

@@ -329,7 +329,7 @@ class JobsScreen(Screen[None]):
         table.clear()
         for row in result_view(kind, result):
             table.add_row(*row)
-        table.border_title = f"Result {job_id[-10:]} ({result.get('status', kind)})"
+        table.border_title = f"Result {job_id} ({result.get('status', kind)})"
         self.query_one("#layout-plot", HalfblockImage).message = "drawing the layout ..."
 
     def _show_plot(self, rgb: np.ndarray, size: tuple[int, int] | None = None) -> None:

@@ -184,6 +184,11 @@ def _place(cell: FakeCell, store: SkillStore, _: Path) -> dict[str, Any]:
     return {"tool": "gripper"}
 
 
+def _place_args_none(cell: FakeCell, store: SkillStore, _: Path) -> dict[str, Any]:
+    _with_tool(cell, "gripper")
+    return {}
+
+
 def _at_h1_coupling(cell: FakeCell, store: SkillStore, _: Path) -> dict[str, Any]:
     approach(cell, find_component(cell, kind="hexapod", name="H1").coupling, 0.08, "to H1")
     return {"action": "lock", "expect": "H1"}
@@ -247,6 +252,9 @@ CASES: dict[str, Case] = {
     "turn_table": Case(_table, lambda c: c.arm.state().moving
                        and not c.table.state().plungers_engaged, after=75,
                        midway=lambda s: s["table"]["index"] is None),
+    # recovering a gripper left on the flange: moving it back to its slot
+    "recover": Case(_place_args_none, lambda c: c.arm.state().moving
+                    and c.tool_changer.state().attached == "gripper", after=3),
     "wait": Case(_args({"seconds": 5.0}), _always),
     # an operator who never answers (store operator, nobody sends confirm)
     "confirm": Case(_args({"message": "load the part"}), _always, operator="store",

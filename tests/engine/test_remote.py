@@ -19,6 +19,7 @@ from engine.capabilities import (
     CellReader,
     Closeable,
     FaultInjector,
+    HexapodPlanner,
     Persistable,
     Renderer,
 )
@@ -260,8 +261,9 @@ def test_the_client_is_a_typed_cell_with_the_served_cells_constants(fake_served:
 def test_the_client_offers_exactly_the_served_cells_capabilities(fake_served: Served) -> None:
     remote = fake_served.client()
     try:
-        assert remote.capabilities == ("FaultInjector",)
+        assert remote.capabilities == ("FaultInjector", "HexapodPlanner")
         assert isinstance(remote, FaultInjector)           # the fake takes faults ...
+        assert isinstance(remote, HexapodPlanner)          # ... and plans its hexapods
         assert not isinstance(remote, Renderer)            # ... but cannot draw itself
         assert not isinstance(remote, Persistable)
         assert isinstance(remote, CellReader) and isinstance(remote, Closeable)
@@ -299,7 +301,8 @@ def test_a_served_simulation_renders_and_saves_its_state_through_the_wire(tmp_pa
     s = serve(tmp_path, cell, mode="lockstep")
     remote = s.client()
     try:
-        assert set(remote.capabilities) == {"FaultInjector", "Renderer", "Persistable"}
+        assert set(remote.capabilities) == {"FaultInjector", "Renderer", "Persistable",
+                                            "HexapodPlanner"}
         assert isinstance(remote, Renderer) and isinstance(remote, Persistable)
         timing = remote.snapshot(tmp_path / "cell.png", 64, 48)
         assert (tmp_path / "cell.png").stat().st_size == timing["bytes"] > 100

@@ -13,6 +13,7 @@ import pytest
 from _remote_harness import Served, fake, serve
 
 import engine.capabilities as capabilities
+from engine.capabilities import HexapodPlanner
 from engine.ports import Arm, ArmState, Cell, ComponentFrames, Hexapod, WristInputs
 from engine.remote import CARRIED, NotOffered
 from engine.remote.client import MIXINS
@@ -142,7 +143,8 @@ def test_the_table_is_derived_from_the_protocols(served: Served) -> None:
     for h in fake(served).hexapods:
         assert set(offers[f"hexapods/{h}"]) == set(members_of(Hexapod).methods)
     own = set(members_of(Cell).methods) | {"read"}
-    assert set(offers[""]) == own | {"inject_fault"}   # + the fake's one capability
+    # + the fake's capabilities: it takes faults and plans its hexapods
+    assert set(offers[""]) == own | {"inject_fault"} | set(members_of(HexapodPlanner).methods)
     assert members_of(Arm).attributes == ("joint_names",)
     assert members_of(Hexapod).attributes == ("name",)
 

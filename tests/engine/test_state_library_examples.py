@@ -28,7 +28,7 @@ def workspace(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, SkillStor
     cell = default_fake_cell()
     store = SkillStore(root / "store")
     out = install_examples(root, store, cell)
-    assert len(out["behaviours"]) == len(EXAMPLES) + 1
+    assert len(out["behaviours"]) == len(EXAMPLES)
     return root, store, cell
 
 

@@ -136,7 +136,15 @@ def restored(state: dict[str, Any]) -> dict[str, Any]:
             move_linear(cell, goal, "continue", speed=0.05)
             out["after_motion"] = cell.sim_state()
         result: dict[str, Any] = json.loads(json.dumps(out))
+        for key in ADDED_SINCE:                 # status keys the reference predates
+            section, name = key.split(".")
+            result["status"][section].pop(name, None)
         return result
+
+
+#: Status keys added after the reference states were saved (issue 13's recovery: the arm's
+#: ready and rest configurations, the rail's stations); configuration, not motion.
+ADDED_SINCE = ("arm.ready_q", "arm.rest_q", "rail.stations")
 
 
 def _differences(a: Any, b: Any, where: str = "") -> list[str]:

@@ -105,7 +105,7 @@ def test_the_planner_plans_the_installed_layout_and_refuses_with_the_reason(
         for name, (t, poses) in routes.plan.items():
             assert poses.shape == (len(t), 7) and routes.margins[name] > 0.0
             np.testing.assert_allclose(poses[0], c.hexapods[name].state().top_pose, atol=2e-3)
-        with pytest.raises(BadInput, match=r"'X99' is not in the solution; it has \['X07'"):
+        with pytest.raises(BadInput, match=r"'X99' is not in the layout; it has \['X07'"):
             c.plan_hexapods("X99")
         solution = json.loads((files("sim.cell") / "data" / "headlights_solution.json")
                               .read_text(encoding="utf-8"))
@@ -122,4 +122,5 @@ def test_the_planner_plans_the_installed_layout_and_refuses_with_the_reason(
             c.set_workpiece("X99")
         c.set_workpiece("X82")
         assert c.workpiece == "X82" and c.status()["workpiece"] == "X82"
-        assert c.plan_hexapods("X07").start == "X82"
+        # plans start from the measured plates (still X07's), not from what was recorded
+        assert c.plan_hexapods("X07").start == "X07" and c.plan_hexapods("X07").plan == {}

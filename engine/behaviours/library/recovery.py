@@ -21,7 +21,11 @@ from ._base import ProgramState
 
 
 class Recover(ProgramState):
-    """Bring the cell to its safe state (:func:`engine.programs.recover`); no arguments."""
+    """Bring the cell to its safe state (:func:`engine.programs.recover`); no arguments.
+
+    Outcomes: ``done`` (the cell is safe), ``failed`` (a step failed, or a person must act:
+    the reason says what).
+    """
 
     ARGS: ClassVar[dict[str, ArgSpec]] = {}
 

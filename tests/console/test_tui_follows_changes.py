@@ -35,15 +35,22 @@ from engine.workspace import Workspace, open_workspace
 
 #: What "at once" means for the operator [s].
 BUDGET = 0.2
+#: A test shares the two cores with the processes it starts (a `cell` command, a run, a
+#: server) and the suite's own work: a change may take this many budgets before the test
+#: fails. The figures measured are typically 20-150 ms (README); a late one is printed.
+SLACK = 2.5
 
 
 def check_latencies(latencies: list[float]) -> None:
-    """Every change showed within :data:`BUDGET` (on a machine whose load average exceeds its
-    number of cores, within that many times the budget: the tests share two cores with other
-    work, and a starved process is late however it is written)."""
+    """Every change showed within :data:`BUDGET` x :data:`SLACK` (and, on a machine whose load
+    average exceeds its number of cores, within that many times more: a starved process is
+    late however it is written)."""
     n_cpus = os.cpu_count() or 1
     overload = max(1.0, os.getloadavg()[0] / n_cpus)
-    assert max(latencies) < BUDGET * overload, (latencies, f"load x{overload:.1f}")
+    late = [round(t, 3) for t in latencies if t >= BUDGET]
+    if late:
+        print(f"changes shown later than {BUDGET * 1000:.0f} ms: {late} s")
+    assert max(latencies) < BUDGET * SLACK * overload, (latencies, f"load x{overload:.1f}")
 
 
 CELL = [sys.executable, "-c", "from console.cli import main; main()"]

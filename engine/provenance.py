@@ -37,6 +37,23 @@ def current_host() -> str:
     return socket.gethostname() or "unknown"
 
 
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists on this host (a zombie counts as gone)."""
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+            return f.read().rsplit(")", 1)[-1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
 def utc_now() -> str:
     """Current UTC time as ISO 8601 with microseconds and a ``Z`` suffix."""
     return iso_from_datetime(dt.datetime.now(dt.UTC))

@@ -25,6 +25,7 @@ from engine.workspace import Workspace
 
 if TYPE_CHECKING:
     from sim.cell import SimCell
+    from sim.cell.config import CellConfig
 
 CellKind = Literal["sim", "fake"]
 CELL_KINDS: tuple[CellKind, ...] = ("sim", "fake")
@@ -42,12 +43,19 @@ def open_cell(ws: Workspace, owner: str = "a cell command") -> SimCell:
     """
     from sim.cell.persistence import CellFiles
 
-    files = CellFiles(ws.root)
     layout = layouts.accepted(SkillStore(ws.store_dir))
-    config = files.load_config(None if layout is None else layout[1])
+    return build_owned_cell(ws, CellFiles(ws.root).load_config(
+        None if layout is None else layout[1]), owner)
+
+
+def build_owned_cell(ws: Workspace, config: CellConfig, owner: str) -> SimCell:
+    """The workspace's simulated cell built on ``config``, its saved state restored, owned by
+    this process (as ``owner``) until it is closed (:func:`engine.remote.hold_cell`)."""
+    from sim.cell.persistence import CellFiles
+
     lock = hold_cell(ws.root, owner)
     try:
-        cell = files.build_cell(config)
+        cell = CellFiles(ws.root).build_cell(config)
     except BaseException:
         lock.release()
         raise

@@ -15,27 +15,16 @@ from typing import Any
 from engine.capabilities import Closeable, Persistable
 from engine.operations.layouts import LayoutFollower
 from engine.ports import Cell
-from engine.remote import CellServer, hold_cell
+from engine.remote import CellServer
 from engine.store import SkillStore
 from engine.workspace import Workspace
 from sim.cell import SimCell
-from sim.cell.config import CellConfig
 from sim.cell.persistence import CellFiles
+
+from .cells import build_owned_cell
 
 #: Who owns the cell while the server serves it (what a refused second owner is told).
 OWNER = "the cell server"
-
-
-def _build(ws: Workspace, config: CellConfig) -> Cell:
-    files = CellFiles(ws.root)
-    lock = hold_cell(ws.root, OWNER)
-    try:
-        cell = files.build_cell(config)
-    except BaseException:
-        lock.release()
-        raise
-    cell.on_close(lock.release)
-    return cell
 
 
 class Rebuild:
@@ -61,12 +50,12 @@ class Rebuild:
         if isinstance(old, Closeable):
             old.close()
         try:
-            return _build(self.ws, self.config)
+            return build_owned_cell(self.ws, self.config, OWNER)
         except Exception as exc:
             if old_config is None:
                 raise
             self.error = exc
-            return _build(self.ws, old_config)
+            return build_owned_cell(self.ws, old_config, OWNER)
 
 
 def apply_layout(server: CellServer, ws: Workspace, solution: dict[str, Any]) -> bool:

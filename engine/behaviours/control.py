@@ -33,7 +33,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import BadInput, CellBusy, NotFound, excerpt
-from ..provenance import current_host, current_user, utc_now
+from ..provenance import current_host, current_user, pid_alive, utc_now
 from ..store import Database, get_doc, new_doc, remove_doc
 
 LIVE_FILE, LIVE_TABLE = "runs/live", "cells"
@@ -78,20 +78,9 @@ def is_stale(live: Mapping[str, Any], now: float | None = None) -> bool:
     t = time.time() if now is None else now
     if t - float(live.get("heartbeat", 0.0)) > float(live.get("lease", DEFAULT_LEASE)):
         return True
-    return live.get("host") == current_host() and not _alive(live.get("pid"))
-
-
-def _alive(pid: object) -> bool:
-    """Whether process ``pid`` exists (a pid we may not signal exists too)."""
-    if not isinstance(pid, int) or pid <= 0:
-        return True                  # unknown: trust the heartbeat
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    pid = live.get("pid")
+    return (live.get("host") == current_host() and isinstance(pid, int) and pid > 0
+            and not pid_alive(pid))
 
 
 def busy_message(live: Mapping[str, Any]) -> str:

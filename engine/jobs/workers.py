@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from engine.errors import BadInput, EngineError, NotFound
+from engine.provenance import pid_alive
 from engine.store import Database, get_doc, new_doc, remove_doc
 
 from .records import default_user
@@ -57,23 +58,6 @@ LaunchState = Literal["starting", "running", "stopped", "died"]
 
 def _host() -> str:
     return socket.gethostname()
-
-
-def pid_alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists on this host (a zombie counts as gone)."""
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
-            return f.read().rsplit(")", 1)[-1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return True
 
 
 @dataclass(frozen=True)

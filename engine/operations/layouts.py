@@ -40,8 +40,7 @@ from typing import Any, Literal
 
 from engine.errors import BadInput, EngineError, NotFound
 from engine.jobs import JobQueue
-from engine.jobs.workers import pid_alive
-from engine.provenance import write_stamp
+from engine.provenance import pid_alive, write_stamp
 from engine.store import Database, Record, SkillStore, VersionedTable, new_doc, remove_doc
 
 from .layout_jobs import LAYOUT, LAYOUT_MULTISTART

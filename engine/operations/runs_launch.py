@@ -50,7 +50,7 @@ from typing import Any, Literal, cast
 from ..behaviours.journal import RunSummary, find_run
 from ..behaviours.schema import check_autonomy
 from ..errors import BadInput, EngineError, NotFound, excerpt
-from ..provenance import current_host, current_user, utc_now
+from ..provenance import current_host, current_user, pid_alive, utc_now
 from ..store import Database, SkillStore, get_doc, new_doc, remove_doc
 from ..workspace import Workspace
 
@@ -354,13 +354,7 @@ def process_alive(doc: Mapping[str, Any]) -> bool | None:
         return None
     if doc.get("exit_code") is not None:
         return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    return pid_alive(pid)
 
 
 def last_log_line(path: Path) -> str:

@@ -23,8 +23,8 @@ from console.tui.screens.jobs import JobsScreen
 from console.tui.widgets.halfblock_image import HalfblockImage
 from console.tui.widgets.job_table import JobTable
 from engine.jobs import JobContext, JobQueue, list_workers, request_stop
-from engine.jobs.workers import pid_alive
 from engine.operations.layout_jobs import run_layout
+from engine.provenance import pid_alive
 from sim.layout.jobs import summarise_layout
 
 PROBLEM = files("sim.cell") / "data" / "headlights_problem.yaml"

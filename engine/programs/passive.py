@@ -111,6 +111,18 @@ def rotated_about(pose: FloatArray, centre: FloatArray, axis: FloatArray,
     return np.concatenate([moved[:, :3] + centre, quat], axis=1)
 
 
+def carry_handle(cell: Cell, centre: FloatArray, axis: FloatArray, delta: float, speed: float,
+                 what: str) -> None:
+    """With the changer latched onto the table handle and the plungers retracted: carry the
+    handle by ``delta`` [rad] about the line (``centre``, unit ``axis``) with a minimum-jerk
+    angle profile whose peak speed is ``speed`` [rad/s]."""
+    duration = max(1.0, 1.875 * abs(delta) / speed)
+    t = sample_times(duration)
+    s = minimum_jerk([0.0], [1.0], duration, t).y[:, 0]
+    follow_poses(cell, t, rotated_about(cell.arm.state().tool_pose, centre, axis, delta * s),
+                 what)
+
+
 def turn_table(cell: Cell, index: int, *, speed: float = 0.5, tolerance: float = 0.01,
                approach_distance: float = APPROACH, report: ProgramReport | None = None
                ) -> ProgramReport:
@@ -147,11 +159,7 @@ def turn_table(cell: Cell, index: int, *, speed: float = 0.5, tolerance: float =
     with run.step("retract plungers"):
         cell.table.retract_plungers()
     with run.step("turn"):
-        duration = max(1.0, 1.875 * abs(delta) / speed)
-        t = sample_times(duration)
-        s = minimum_jerk([0.0], [1.0], duration, t).y[:, 0]
-        poses = rotated_about(cell.arm.state().tool_pose, centre, axis, delta * s)
-        follow_poses(cell, t, poses, "turn table")
+        carry_handle(cell, centre, axis, delta, speed, "turn table")
     with run.step("engage plungers"):
         cell.table.engage_plungers()
         final = cell.table.state()

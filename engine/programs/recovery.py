@@ -38,8 +38,8 @@ from skills.ptp import minimum_jerk
 from ..capabilities import HexapodPlanner
 from ..errors import DeviceError, InterlockError
 from ..ports import Cell, MotionStatus, wait
-from .moves import follow_poses, pose_distance, sample_times, withdraw
-from .passive import APPROACH, move_rail, reconfigure_hexapods, rotated_about, turn_table
+from .moves import pose_distance, withdraw
+from .passive import APPROACH, carry_handle, move_rail, reconfigure_hexapods, turn_table
 from .report import ProgramReport, ProgramRun
 from .tools import place_tool
 
@@ -271,11 +271,7 @@ def _to_nearest_index(cell: Cell) -> None:
         return
     centre = np.asarray(st.get("centre", [0.0, 0.0, 0.0]), dtype=np.float64)
     axis = np.asarray(st.get("axis", [0.0, 0.0, 1.0]), dtype=np.float64)
-    axis = axis / np.linalg.norm(axis)
-    duration = max(1.0, 1.875 * abs(delta) / 0.3)
-    t = sample_times(duration)
-    s = minimum_jerk([0.0], [1.0], duration, t).y[:, 0]
-    follow_poses(cell, t, rotated_about(cell.arm.state().tool_pose, centre, axis, delta * s),
+    carry_handle(cell, centre, axis / np.linalg.norm(axis), delta, 0.3,
                  "turn the table to its nearest index")
 
 

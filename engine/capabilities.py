@@ -224,6 +224,13 @@ class HexapodPlanner(Protocol):
         BadInput when the layout has no such workpiece."""
         ...
 
+    def plan_plate(self, hexapod: str, goal: ArrayLike) -> HexapodRoutes:
+        """The route of one top plate from where it is now to the world pose ``goal`` (7,): the
+        straight route when it stays inside every limit (a taught program, thesis 3.2), else a
+        via-T0 route (3.23); raises BadInput for an unknown hexapod or when no route is valid.
+        A plate already at ``goal`` is not in the plan."""
+        ...
+
 
 @runtime_checkable
 class FreeRunningClock(Protocol):

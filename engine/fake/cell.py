@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..capabilities import HexapodPlanner, HexapodRoutes
 from ..clock import ManualClock
@@ -41,7 +41,7 @@ from ..ports import (
 from .arm import FakeArm
 from .config import FakeCellConfig, default_fake_cell_config
 from .inputs import FakeFrames, FakeWrist
-from .layouts import FakeLayouts
+from .layouts import FakeLayouts, plate_route
 from .passive import FakeHexapod, FakeRail, FakeTable
 from .tools import FakeGripper, FakeScrewdriver, FakeToolChanger
 from .world import FakeWorld
@@ -102,6 +102,14 @@ class FakeCell:
         states = {n: h.state() for n, h in self.hexapods.items()}
         return self._layouts.plan({n: s.top_pose for n, s in states.items()},
                                   {n: s.min_margin for n, s in states.items()}, goal, solution)
+
+    def plan_plate(self, hexapod: str, goal: ArrayLike) -> HexapodRoutes:
+        """A straight, leg-checked route of one top plate (:func:`engine.fake.layouts.
+        plate_route`)."""
+        if hexapod not in self._w.hexapods:
+            raise BadInput(f"no hexapod {hexapod!r}; the cell has {sorted(self._w.hexapods)}")
+        h = self._w.hexapods[hexapod]
+        return plate_route(hexapod, h.top, np.asarray(goal, dtype=np.float64), h.margin)
 
     def plan_document(self, start: str, goal: str) -> dict[str, Any]:
         """The plan ``start`` -> ``goal`` between the two layouts as plain JSON."""

@@ -10,7 +10,7 @@ minimum-jerk polynomial (A.28) with SLERP (A.33), like the layout module's ``via
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -121,3 +121,24 @@ class FakeLayouts:
         return {"from": start, "to": goal, "status": "ok", "reason": "",
                 "pose_format": "[x, y, z, qw, qx, qy, qz], world frame",
                 "source": "engine.fake.layouts (synthetic)", "hexapods": hexapods}
+
+
+def plate_route(name: str, now: FloatArray, goal: FloatArray,
+                margin: Callable[[FloatArray], float]) -> HexapodRoutes:
+    """A straight minimum-jerk route of one top plate (thesis 3.2) from ``now`` to ``goal``
+    (world (7,)), every sample checked with ``margin`` (>= 0 inside the leg limits); raises
+    BadInput when a sample leaves them. A plate already at ``goal`` gets no plan."""
+    now = np.asarray(now, dtype=np.float64)
+    goal = np.asarray(goal, dtype=np.float64)
+    if _near(now, goal):
+        return HexapodRoutes("", name, {}, {}, {}, 0.0, 1e-3)
+    t = np.linspace(0.0, 2.0 * SEGMENT_DURATION, 2 * SEGMENT_SAMPLES - 1)
+    poses = minimum_jerk_pose(now, goal, float(t[-1]), t).pose
+    margins = np.array([margin(p) for p in poses])
+    if margins.min() < 0.0:
+        k = int(np.argmin(margins))
+        raise BadInput(f"{name}: the straight path to the taught pose leaves the leg limits by "
+                       f"{-margins[k] * 1e3:.1f} mm at t = {t[k]:.2f} s; teach a pose inside "
+                       "the limits")
+    return HexapodRoutes("", name, {name: (t, poses)}, {name: "direct"},
+                         {name: float(margins.min())}, 0.0, 1e-3)

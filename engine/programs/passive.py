@@ -43,7 +43,8 @@ def _vec(value: object, n: int, default: list[float]) -> FloatArray:
 
 
 def move_rail(cell: Cell, position: float, *, speed: float = 0.1, tolerance: float = 1e-3,
-              approach_distance: float = APPROACH, report: ProgramReport | None = None
+              approach_distance: float = APPROACH, report: ProgramReport | None = None,
+              coupling: ArrayLike | None = None, program: str = "move_rail"
               ) -> ProgramReport:
     """Push the robot's base along the passive rail to ``position`` [m] (thesis 3.2, 1-7).
 
@@ -63,21 +64,28 @@ def move_rail(cell: Cell, position: float, *, speed: float = 0.1, tolerance: flo
         Largest accepted final position error [m] (a check; DeviceFault beyond).
     report : ProgramReport, optional
         Filled in place (useful after a failure); a new one otherwise.
+    coupling : array-like, shape (7,), optional
+        Where the flange latches (world frame); the anchor's component frame by default, the
+        taught holding pose for a taught program (:mod:`engine.programs.taught`).
+    program : str
+        The program's name in the report and in its errors.
     """
-    run = ProgramRun(cell, "move_rail", report)
+    run = ProgramRun(cell, program, report)
     st = cell.status().get("rail", {})
     lo, hi = st.get("range", (-np.inf, np.inf))
     axis = _vec(st.get("axis"), 3, [1.0, 0.0, 0.0])
     if not np.isfinite(position) or not lo <= position <= hi:
-        raise BadInput(f"move_rail: target {position} m is outside the rail range [{lo}, {hi}] m")
-    check_arm_ready(cell, "move_rail")
+        raise BadInput(f"{program}: target {position} m is outside the rail range "
+                       f"[{lo}, {hi}] m")
+    check_arm_ready(cell, program)
     anchor = find_component(cell, kind="rail_anchor")
+    target = anchor.coupling if coupling is None else np.asarray(coupling, dtype=np.float64)
     delta = float(position) - cell.rail.state().position
     with run.step("prepare tool changer"):
-        free_tool_changer(cell, "move_rail")
+        free_tool_changer(cell, program)
     if abs(delta) > tolerance:
         with run.step("approach anchor"):
-            approach(cell, anchor.coupling, approach_distance, "approach anchor")
+            approach(cell, target, approach_distance, "approach anchor")
         with run.step("latch"):
             latch(cell, anchor.name)
         with run.step("release brakes"):
@@ -124,7 +132,8 @@ def carry_handle(cell: Cell, centre: FloatArray, axis: FloatArray, delta: float,
 
 
 def turn_table(cell: Cell, index: int, *, speed: float = 0.5, tolerance: float = 0.01,
-               approach_distance: float = APPROACH, report: ProgramReport | None = None
+               approach_distance: float = APPROACH, report: ProgramReport | None = None,
+               coupling: ArrayLike | None = None, program: str = "turn_table"
                ) -> ProgramReport:
     """Turn the passive rotary table to index ``index`` through its handle (thesis 2.1.4.2).
 
@@ -132,28 +141,31 @@ def turn_table(cell: Cell, index: int, *, speed: float = 0.5, tolerance: float =
     table axis (``status()["table"]``: ``index_angles``, ``centre``, ``axis``) with a
     minimum-jerk angle profile, engage the plungers at the index, unlatch, withdraw. The table
     turns by the signed difference of the angles, without wrapping (the wrist turns with the
-    handle, so the direct way is the one the arm can follow).
+    handle, so the direct way is the one the arm can follow). ``coupling`` (7,) replaces the
+    handle's component frame (world, at the table's current angle) and ``program`` names the
+    program in the report, as in :func:`move_rail`.
     """
-    run = ProgramRun(cell, "turn_table", report)
+    run = ProgramRun(cell, program, report)
     st = cell.status().get("table", {})
     angles = [float(a) for a in st.get("index_angles", [])]
     if not 0 <= int(index) < len(angles) or int(index) != index:
-        raise BadInput(f"turn_table: index {index} does not exist; the table has indices "
+        raise BadInput(f"{program}: index {index} does not exist; the table has indices "
                        f"0..{len(angles) - 1} at {angles} rad")
     centre = _vec(st.get("centre"), 3, [0.0, 0.0, 0.0])
     axis = _vec(st.get("axis"), 3, [0.0, 0.0, 1.0])
     axis = axis / np.linalg.norm(axis)
-    check_arm_ready(cell, "turn_table")
+    check_arm_ready(cell, program)
     handle = find_component(cell, kind="table_handle")
+    target = handle.coupling if coupling is None else np.asarray(coupling, dtype=np.float64)
     ts = cell.table.state()
     delta = angles[int(index)] - ts.angle
     with run.step("prepare tool changer"):
-        free_tool_changer(cell, "turn_table")
+        free_tool_changer(cell, program)
     if ts.index == index and ts.plungers_engaged:
         run.check("table angle error", abs(delta), tolerance, "rad", device="table")
         return run.done()
     with run.step("approach handle"):
-        approach(cell, handle.coupling, approach_distance, "approach handle")
+        approach(cell, target, approach_distance, "approach handle")
     with run.step("latch"):
         latch(cell, handle.name)
     with run.step("retract plungers"):
@@ -213,7 +225,9 @@ def _checked_plan(cell: Cell, plan: HexapodPlan, start_tolerance: tuple[float, f
 def reconfigure_hexapods(cell: Cell, plan: HexapodPlan, *, position_tolerance: float = 2e-3,
                          angle_tolerance: float = 0.01, approach_distance: float = APPROACH,
                          start_tolerance: tuple[float, float] = (2e-3, 0.02),
-                         report: ProgramReport | None = None) -> ProgramReport:
+                         report: ProgramReport | None = None,
+                         couplings: Mapping[str, ArrayLike] | None = None,
+                         program: str = "reconfigure_hexapods") -> ProgramReport:
     """Carry every hexapod's top plate along its planned trajectory (thesis 2.1.4.3, Fig. 2.10).
 
     Parameters
@@ -224,19 +238,26 @@ def reconfigure_hexapods(cell: Cell, plan: HexapodPlan, *, position_tolerance: f
         current top plate (within ``start_tolerance``); hexapods are reconfigured in order.
     position_tolerance, angle_tolerance : float
         Accepted final top-plate error [m], [rad].
+    couplings : mapping of str to array-like (7,), optional
+        Where the flange latches onto a hexapod (world frame), replacing its component frame
+        (a taught program's holding pose carried to where the plate is now).
+    program : str
+        The program's name in the report and in its errors.
 
     For each hexapod: approach its coupling, latch, release the brakes, carry (the flange
     follows ``poses * top2flange``, with ``top2flange`` measured after latching; the smallest
     leg margin along the way is recorded), engage the brakes, unlatch, withdraw.
     """
-    run = ProgramRun(cell, "reconfigure_hexapods", report)
+    run = ProgramRun(cell, program, report)
     checked = _checked_plan(cell, plan, start_tolerance)
-    check_arm_ready(cell, "reconfigure_hexapods")
+    check_arm_ready(cell, program)
     with run.step("prepare tool changer"):
-        free_tool_changer(cell, "reconfigure_hexapods")
+        free_tool_changer(cell, program)
     for name, (t, poses) in checked.items():
         hexapod = cell.hexapods[name]
-        coupling = find_component(cell, kind="hexapod", name=name).coupling
+        coupling = (find_component(cell, kind="hexapod", name=name).coupling
+                    if couplings is None or name not in couplings
+                    else np.asarray(couplings[name], dtype=np.float64))
         with run.step(f"{name}: approach"):
             approach(cell, coupling, approach_distance, f"approach {name}")
         with run.step(f"{name}: latch"):

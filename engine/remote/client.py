@@ -19,6 +19,9 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 from ..capabilities import FloatArray, HexapodRoutes
 from ..errors import DeviceError
 from ..events import DeviceEvent
@@ -109,6 +112,11 @@ class RemoteHexapodPlanner(_OnTheCell):
 
     def plan_document(self, start: str, goal: str) -> dict[str, Any]:
         return dict(self._root("plan_document", start, goal))
+
+    def plan_plate(self, hexapod: str, goal: ArrayLike) -> HexapodRoutes:
+        routes = self._root("plan_plate", hexapod, np.asarray(goal, dtype=np.float64).tolist())
+        assert isinstance(routes, HexapodRoutes)
+        return routes
 
 
 #: The client's mixin of each capability the wire carries (by the Protocol's name).

@@ -34,6 +34,12 @@ Payloads by kind (arrays are nested lists of numbers; ``d`` = degrees of freedom
     ``skills.family.SkillFamily.to_dict()``: ``primitive_kind`` (aldmp | dmp),
     ``queries [n][m]`` (n >= 2), ``primitives`` (n payloads of that kind), ``demos`` (null or
     n objects ``{"t": [K], "y": [K][d]}``), LWR options.
+``reconfiguration``
+    A reconfiguration program taught by guidance (thesis 3.2),
+    ``engine.programs.taught.TaughtProgram.to_payload()``: ``part`` (``rail``, ``table`` or a
+    hexapod's name), ``part_kind`` (rail | table | hexapod), ``coupling``, ``initial`` and
+    ``final`` ``{"flange": [7] world pose, "value": [1] rail position or table angle, or [7]
+    top-plate pose, "time"}``, ``final_index`` (table), ``approach_distance`` [m], ``speed``.
 
 Payloads may carry ``"kind"``; when they do it must equal the entry's kind.
 """
@@ -54,7 +60,8 @@ if TYPE_CHECKING:
     #: A ``skills`` class that owns a kind's payload (``Class.from_dict(obj.to_dict())``).
     PayloadClass = type[DMP] | type[CartesianDMP] | type[ALDMP] | type[SkillFamily]
 
-Kind = Literal["joint_pose", "cartesian_pose", "ptp", "dmp", "cartesian_dmp", "aldmp", "family"]
+Kind = Literal["joint_pose", "cartesian_pose", "ptp", "dmp", "cartesian_dmp", "aldmp", "family",
+               "reconfiguration"]
 #: Every skill kind.
 KINDS: tuple[str, ...] = get_args(Kind)
 #: Largest encoded payload (and demonstration) accepted, in bytes (32 MiB).
@@ -289,6 +296,16 @@ def _check_family(p: Mapping[str, Any], where: str) -> None:
                 raise SchemaError(f"{at}: t has {k} samples but y has {rows} rows")
 
 
+def _check_reconfiguration(p: Mapping[str, Any], where: str) -> None:
+    from engine.errors import BadInput
+    from engine.programs.taught import TaughtProgram  # numpy: loaded when one is written
+
+    try:
+        TaughtProgram.from_payload(p)
+    except BadInput as exc:
+        raise SchemaError(f"{where}: {exc}") from None
+
+
 _CHECKS: dict[str, Callable[[Mapping[str, Any], str], None]] = {
     "joint_pose": _check_joint_pose,
     "cartesian_pose": _check_cartesian_pose,
@@ -297,6 +314,7 @@ _CHECKS: dict[str, Callable[[Mapping[str, Any], str], None]] = {
     "cartesian_dmp": _check_cartesian_dmp,
     "aldmp": _check_aldmp,
     "family": _check_family,
+    "reconfiguration": _check_reconfiguration,
 }
 
 
@@ -334,8 +352,14 @@ def check_payload(kind: str, payload: Any, where: str = "payload", *, build: boo
 
 def object_from_payload(kind: str, payload: dict[str, Any]) -> Any:
     """The ``skills`` object of a payload (``Class.from_dict``), or for kinds without a class:
-    ``joint_pose`` -> ndarray (d,), ``cartesian_pose`` -> ndarray (7,), ``ptp`` -> the dict."""
+    ``joint_pose`` -> ndarray (d,), ``cartesian_pose`` -> ndarray (7,), ``ptp`` -> the dict,
+    ``reconfiguration`` -> :class:`engine.programs.taught.TaughtProgram`."""
     import numpy as np
+
+    if kind == "reconfiguration":
+        from engine.programs.taught import program_from_payload
+
+        return program_from_payload(payload, "the reconfiguration payload")
 
     if kind == "joint_pose":
         return np.asarray(payload["q"], dtype=np.float64)

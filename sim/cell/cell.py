@@ -257,6 +257,15 @@ class SimCell:
         measured = {n: h.state().top_pose for n, h in self.hexapods.items()}
         return planning.plan_hexapods(self._core.scene, measured, goal, solution)
 
+    def plan_plate(self, hexapod: str, goal: ArrayLike) -> HexapodRoutes:
+        """The route of ``hexapod``'s top plate from where it is to ``goal`` (world (7,)), see
+        :func:`sim.cell.planning.plan_plate`."""
+        if hexapod not in self.hexapods:
+            raise BadInput(f"no hexapod {hexapod!r}; the cell has {sorted(self.hexapods)}")
+        return planning.plan_plate(self._core.scene, hexapod,
+                                   self.hexapods[hexapod].state().top_pose,
+                                   np.asarray(goal, dtype=np.float64))
+
     def plan_document(self, start: str, goal: str) -> dict[str, Any]:
         """The installed layout's plan ``start`` -> ``goal`` as plain JSON, see
         :func:`sim.cell.planning.plan_document`."""

@@ -21,7 +21,15 @@ from numpy.typing import NDArray
 from engine.capabilities import HexapodRoutes
 from engine.errors import BadInput
 from sim.conventions import pose7_from_transform, transform_from_pose7
-from sim.layout.paths import ReconfigurationPlan, plan_from_top_plates, plan_reconfiguration
+from sim.hexapod.geometry import neutral_top2base
+from sim.layout.paths import (
+    MIN_SAMPLES_PER_SEGMENT,
+    ReconfigurationPlan,
+    check_route,
+    plan_from_top_plates,
+    plan_hexapod,
+    plan_reconfiguration,
+)
 from sim.layout.solution import LayoutSolution, load_solution
 
 from .scene import Scene
@@ -166,3 +174,53 @@ def plan_document(scene: Scene, start: str, goal: str) -> dict[str, Any]:
         if hp.chosen is not None:
             out["poses_world"] = _world(scene, hp.poses_world()).tolist()
     return doc
+
+
+#: Duration [s] of a taught plate move per 10 mm or 0.1 rad, and at least MIN_PLATE_SECONDS.
+PLATE_SECONDS_PER_STEP = 1.0
+MIN_PLATE_SECONDS = 2.0
+
+
+def plan_plate(scene: Scene, name: str, measured: FloatArray, goal: FloatArray
+               ) -> HexapodRoutes:
+    """The top plate of hexapod ``name`` from where it is (``measured``, world (7,)) to the pose
+    ``goal`` (world (7,)), checked densely against every leg, joint-cone and rotation limit
+    (3.7, 3.17).
+
+    The straight route (linear position, SLERP orientation, minimum-jerk timing) comes first:
+    it is the taught program's "move along the path from the initial to the final pose"
+    (thesis 3.2). When it leaves the limits somewhere, the via-T0 routes of 3.23 are tried in
+    their usual order. A plate already at ``goal`` (within :data:`AT_POSE`) gets no plan.
+
+    Raises
+    ------
+    BadInput
+        For an unknown hexapod, or when no route stays inside the limits (naming the limit and
+        where the straight route leaves it).
+    """
+    found = [hb for hb in scene.hexapods if hb.name == name]
+    if not found:
+        raise BadInput(f"no hexapod {name!r}; the cell has {[h.name for h in scene.hexapods]}")
+    hb = found[0]
+    if _near(measured, goal):
+        return HexapodRoutes("", name, {}, {}, {}, 0.0, BASE_TOLERANCE)
+    T_from = hb.world2base @ transform_from_pose7(measured)
+    T_to = hb.world2base @ transform_from_pose7(goal)
+    d = float(np.linalg.norm(T_to[:3, 3] - T_from[:3, 3]))
+    cos = (float(np.trace(T_from[:3, :3].T @ T_to[:3, :3])) - 1.0) / 2.0
+    a = float(np.arccos(np.clip(cos, -1.0, 1.0)))
+    duration = max(MIN_PLATE_SECONDS, PLATE_SECONDS_PER_STEP * max(d / 0.01, a / 0.1))
+    direct = check_route(hb.geometry, [T_from, T_to], "direct", duration_per_segment=duration,
+                         samples_per_segment=2 * MIN_SAMPLES_PER_SEGMENT)
+    chosen = direct if direct.valid else plan_hexapod(
+        name, hb.geometry, hb.base2world, T_from, T_to, neutral_top2base(hb.geometry),
+        duration_per_segment=duration, samples_per_segment=MIN_SAMPLES_PER_SEGMENT).chosen
+    if chosen is None:
+        raise BadInput(f"{name}: no path from its top plate to the taught pose stays inside the "
+                       f"limits (straight: {direct.violation}); teach a pose inside the limits")
+    poses = np.array([pose7_from_transform(hb.base2world @ T) for T in chosen.top2base])
+    dots = np.sum(poses[1:, 3:] * poses[:-1, 3:], axis=-1)
+    flips = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
+    poses[:, 3:] *= flips[:, None]
+    return HexapodRoutes("", name, {name: (chosen.times, poses)}, {name: chosen.name},
+                         {name: chosen.worst_margin}, 0.0, BASE_TOLERANCE)

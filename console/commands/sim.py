@@ -1,9 +1,10 @@
 """``cell init`` and ``cell sim``: the simulated cell (PyBullet) of a workspace.
 
-``cell init`` writes the default ``cell.yaml`` into the workspace; ``cell sim rail|table|hexapods``
-run the reconfiguration operations (:mod:`engine.operations.reconfigure`) on the simulated
-cell, ``cell sim snapshot`` renders it and ``cell sim status`` prints every device. Every
-command prints the checks it made with their margins (``--json``: one document with
+``cell init`` writes the default ``cell.yaml`` into the workspace; ``cell sim
+rail|table|hexapods`` run the reconfiguration operations (:mod:`engine.operations.reconfigure`)
+on the simulated cell, ``cell sim program NAME`` runs a reconfiguration program taught by
+guidance, ``cell sim snapshot`` renders the cell and ``cell sim status`` prints every device.
+Every command prints the checks it made with their margins (``--json``: one document with
 ``checks``, the program report and the status). The state persists in the workspace between
 commands (``sim_state.json``). While a cell server runs, ``status`` and ``snapshot`` read its
 live cell; the programs need the cell in their own process and are refused until the server
@@ -20,7 +21,7 @@ from typing import Any
 
 import click
 
-from ._common import emit, handle_errors, home_option, json_option, workspace
+from ._common import emit, handle_errors, home_option, json_option, open_store, workspace
 
 
 def _checks_lines(checks: list[dict[str, Any]]) -> list[str]:
@@ -186,6 +187,26 @@ def hexapods(home: str | None, as_json: bool, solution: str | None, workpiece: s
              cell, workpiece, solution=None if solution is None else Path(solution),
              plot=None if plot is None else Path(plot), plotter=comp.LEG_PLOT),
          lambda d: [f"hexapods: {d['from']} -> {d['to']}", *_report_lines(d)])
+
+
+@sim.command("program")
+@home_option
+@json_option
+@click.argument("name")
+@handle_errors
+def program(home: str | None, as_json: bool, name: str) -> None:
+    """Run the taught reconfiguration program NAME (thesis 3.2).
+
+    NAME is a skill of kind reconfiguration, taught on the console's Teach screen (program
+    mode): the seven steps are generated from its taught initial and final poses and run from
+    where the part is now. `cell skills show NAME` prints them.
+    """
+    from engine.operations import reconfigure
+
+    store = open_store(home)
+    _run(home, as_json, lambda cell: reconfigure.run_program(cell, store, name),
+         lambda d: [f"program {d['program']['name']} v{d['program']['version']}: "
+                    f"{d['program']['target']}", *_report_lines(d)])
 
 
 @sim.command("status")

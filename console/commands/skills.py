@@ -94,7 +94,12 @@ def show_command(home: str | None, as_json: bool, name: str, version: int | None
                                                    prov.cell_state.items()))
         if skill.description:
             lines.append(f"  about     {skill.description}")
-        lines += [f"  {k:<13} {v}" for k, v in _describe_payload(skill.payload)]
+        if skill.kind == "reconfiguration":
+            lines += [f"  {line}" for line in skill.to_object().lines()]
+            lines.append(f"  run it       cell sim program {skill.name}, or a behaviour state "
+                         f"taught_program")
+        else:
+            lines += [f"  {k:<13} {v}" for k, v in _describe_payload(skill.payload)]
         click.echo("\n".join(lines))
 
     emit({"skill": skill.to_dict()}, as_json, human)

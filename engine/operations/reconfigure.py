@@ -281,6 +281,42 @@ def reconfigure_hexapods(cell: Cell, workpiece: str, *, solution: Path | None = 
                    {**info, "plot": None if plot is None else str(plot)})
 
 
+def load_program(store: SkillStore, name: str) -> tuple[programs.taught.TaughtProgram, int]:
+    """The taught reconfiguration program ``name`` and its version (NotFound when missing,
+    BadInput when the entry is another kind)."""
+    skill = store.get(name)
+    if skill.kind != "reconfiguration":
+        raise BadInput(f"skill {name!r} is a {skill.kind}, not a taught reconfiguration "
+                       f"program; teach one on the console's Teach screen (program mode)")
+    return programs.taught.program_from_payload(skill.payload, f"skill {name!r}"), skill.version
+
+
+def run_program(cell: Cell, store: SkillStore, name: str, *,
+                wall: WallClock = time.perf_counter) -> dict[str, Any]:
+    """Run the taught reconfiguration program ``name`` (thesis 3.2,
+    :func:`engine.programs.taught.run_taught`) from the ready configuration; the keys of
+    :func:`move_rail` without ``plot``, plus ``program`` (name, version, part, target and the
+    generated steps)."""
+    taught, version = load_program(store, name)
+    if taught.part_kind == "table" and isinstance(cell, ReachChecker):
+        path = handle_path(cell, int(taught.final_index or 0))
+        checks = [] if path is None else reach_check(cell, "table handle along the turn", path)
+    else:
+        checks = []
+    rec = _Recording(cell, wall)
+    try:
+        go_ready(cell)
+        report = programs.taught.run_taught(cell, taught, name=f"{name} v{version}")
+    finally:
+        tel = rec.stop()
+    checks += torque_checks(tel)
+    if taught.part_kind == "rail":
+        checks.append(rail_clearance(cell.status()))
+    info = {"name": name, "version": version, "part": taught.part, "target": taught.target(),
+            "steps": taught.lines()}
+    return _result(cell, report, checks, rec.wall_seconds, rec.sim_seconds, {"program": info})
+
+
 # ------------------------------------------------------------------ looking
 def render(cell: Cell, out: Path, width: int, height: int) -> dict[str, Any]:
     """Draw the cell into the PNG ``out``; its timings, size and the checks on them."""

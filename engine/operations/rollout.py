@@ -44,6 +44,10 @@ def reproduce(skill: Skill, dt: float) -> tuple[FloatArray, FloatArray, list[str
         return t, y, list(POSE_COLUMNS)
     if kind == "ptp":
         return _ptp_rollout(skill.payload, dt)
+    if kind == "reconfiguration":
+        raise BadInput(f"{skill.name} is a taught reconfiguration program, not a motion to roll "
+                       f"out; `cell skills show {skill.name}` prints its steps and `cell sim "
+                       f"program {skill.name}` runs it")
     raise BadInput(f"{skill.name} is a {kind}; rollout works on dmp, aldmp, cartesian_dmp and "
                    "ptp skills" + (" (generalize the family first)" if kind == "family" else ""))
 

@@ -9,6 +9,7 @@ cell's state, BadInput / NotFound for arguments), before anything moves.
 
 from __future__ import annotations
 
+from . import taught
 from .moves import approach, latch, move_linear, withdraw
 from .passive import HexapodPlan, move_rail, reconfigure_hexapods, turn_table
 from .recovery import Finding, recover, survey
@@ -18,4 +19,4 @@ from .tools import calibrate_component, pick_tool, place_tool, slot_of
 __all__ = ["CheckRecord", "Finding", "HexapodPlan", "ProgramReport", "ProgramRun",
            "StepRecord", "approach", "calibrate_component", "latch", "move_linear", "move_rail",
            "pick_tool", "place_tool", "reconfigure_hexapods", "recover", "slot_of", "survey",
-           "turn_table", "withdraw"]
+           "taught", "turn_table", "withdraw"]

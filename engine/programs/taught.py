@@ -85,7 +85,7 @@ def _pose(value: Any, where: str) -> FloatArray:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TaughtPose:
     """One recorded pose of a teaching: where the flange was, latched onto the part, and where
     the part was.
@@ -122,7 +122,7 @@ class TaughtPose:
         return cls(_pose(d.get("flange"), f"{where}.flange"), value, float(d.get("time", 0.0)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TaughtProgram:
     """A reconfiguration program taught by guidance (module docstring).
 

@@ -23,6 +23,8 @@ type                       class                                  outcomes
                            ReconfigureHexapods`
 ``move_rail``              :class:`reconfiguration.MoveRail`      done
 ``turn_table``             :class:`reconfiguration.TurnTable`     done
+``taught_program``         :class:`reconfiguration.               done
+                           TaughtReconfiguration`
 ``recover``                :class:`recovery.Recover`              done
 ``wait``                   :class:`flow.Wait`                     done
 ``confirm``                :class:`flow.Confirm`                  confirmed, rejected
@@ -50,6 +52,7 @@ from .motion import MoveCartesianPose, MoveJointPose, PlaySkill, PtpMove
 from .reconfiguration import (
     MoveRail,
     ReconfigureHexapods,
+    TaughtReconfiguration,
     TurnTable,
     check_plan,
     check_plans,
@@ -82,6 +85,7 @@ STATE_TYPES: dict[str, type[State]] = {
     "reconfigure_hexapods": ReconfigureHexapods,
     "move_rail": MoveRail,
     "turn_table": TurnTable,
+    "taught_program": TaughtReconfiguration,
     "recover": Recover,
     "wait": Wait,
     "confirm": Confirm,
@@ -92,6 +96,6 @@ STATE_TYPES: dict[str, type[State]] = {
 __all__ = ["STATE_TYPES", "Confirm", "ExchangeFingertips", "GripperClose", "GripperOpen",
            "Measure", "MoveCartesianPose", "MoveJointPose", "MoveRail", "PickTool", "PlaceTool",
            "PlaySkill", "ProgramCancelled", "ProgramRunner", "PtpMove", "ReconfigureHexapods",
-           "Recover",
-           "RunScrewProgram", "SetUserdata", "TurnTable", "ToolChangerCommand", "Wait",
+           "Recover", "RunScrewProgram", "SetUserdata", "TaughtReconfiguration", "TurnTable",
+           "ToolChangerCommand", "Wait",
            "check_plan", "check_plans", "read_plans"]

@@ -32,7 +32,7 @@ from ...capabilities import HexapodPlanner
 from ...errors import BadInput, NotFound
 from ...ports import Cell
 from ..state import ArgSpec, Context
-from ._base import ProgramState
+from ._base import ProgramState, load_skill
 
 
 def read_plans(path: str | Path, base: str | Path | None = None) -> list[dict[str, Any]]:
@@ -283,3 +283,46 @@ class TurnTable(ProgramState):
     def program(self, ctx: Context) -> Callable[[Cell], Any]:
         index = int(self.args["index"])
         return lambda cell: programs.turn_table(cell, index)
+
+
+class TaughtReconfiguration(ProgramState):
+    """Run a reconfiguration program taught by guidance (thesis 3.2), named by its store entry
+    (kind ``reconfiguration``): approach the taught holding location, connect, release the
+    brakes, move the part from where it is to the taught final pose, engage, disconnect,
+    withdraw (:func:`engine.programs.taught.run_taught`). Re-teaching the entry changes what
+    this state does; the behaviour stays as it is. On success userdata ``rail_position``,
+    ``table_index`` or ``<hexapod>_top_pose`` is the part's new state.
+
+    Outcomes: ``done``, ``failed`` (device failure, a taught pose the cell cannot reach now, or
+    a hexapod path that would leave the leg limits: refused before anything moves).
+    """
+
+    ARGS: ClassVar[dict[str, ArgSpec]] = {
+        "program": ArgSpec("skill", kinds=("reconfiguration",),
+                           doc="taught reconfiguration program (cell skills ls)"),
+    }
+
+    def __init__(self, name: str, args: Any) -> None:
+        super().__init__(name, args)
+        self._taught: Any = None
+
+    def program(self, ctx: Context) -> Callable[[Cell], Any]:
+        from ...programs.taught import TaughtProgram, run_taught
+
+        name = str(self.args["program"])
+        _, version, taught = load_skill(ctx, name)
+        if not isinstance(taught, TaughtProgram):
+            raise BadInput(f"skill {name!r} is not a taught reconfiguration program")
+        self._taught = taught
+        return lambda cell: run_taught(cell, taught, name=f"{name} v{version}")
+
+    def finished(self, ctx: Context, result: Any) -> str:
+        taught = self._taught
+        if taught.part_kind == "rail":
+            ctx.userdata["rail_position"] = float(ctx.cell.rail.state().position)
+        elif taught.part_kind == "table":
+            ctx.userdata["table_index"] = ctx.cell.table.state().index
+        else:
+            top = ctx.cell.hexapods[taught.part].state().top_pose
+            ctx.userdata[f"{taught.part}_top_pose"] = [float(v) for v in top]
+        return "done"

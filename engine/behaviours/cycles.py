@@ -1,4 +1,9 @@
-"""Cycles of a behaviour that no retry limit or loop-safe state guards (Tarjan's SCCs)."""
+"""Cycles of a behaviour that no retry limit or loop-safe state guards (Tarjan's SCCs).
+
+A state guards a cycle when it has a ``retry_limit`` or is loop-safe with its arguments
+(:meth:`State.loop_safe`: a ``wait`` of a time that is surely > 0, an operator confirmation):
+a cycle through zero-time states only would spin without cell time passing.
+"""
 
 from __future__ import annotations
 
@@ -17,7 +22,8 @@ def unguarded_cycles(b: Behaviour, registry: Mapping[str, type[State]]) -> list[
     """
     def guarded(spec: StateSpec) -> bool:
         cls = registry.get(spec.type)
-        return spec.retry_limit is not None or bool(cls is not None and cls.LOOP_SAFE)
+        return spec.retry_limit is not None or bool(
+            cls is not None and cls.loop_safe(spec.args, b.parameters))
 
     nodes = [n for n, s in b.states.items() if not guarded(s)]
     keep = set(nodes)

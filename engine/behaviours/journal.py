@@ -99,6 +99,11 @@ class RunJournal:
         if self.listener is not None:
             self.listener(entry)
 
+    @property
+    def entries_recorded(self) -> int:
+        """Entries recorded so far (written or pending)."""
+        return self._seq
+
     def take(self) -> list[dict[str, Any]]:
         """Remove and return the entries not yet written."""
         with self._lock:

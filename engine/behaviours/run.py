@@ -39,6 +39,12 @@ __all__ = ["COMMAND_HANDLERS", "IDLE_WALL_SLEEP", "Gate", "Run"]
 
 #: Wall-clock pause [s] per pass while a run waits for a person.
 IDLE_WALL_SLEEP = 0.002
+#: Transitions a run may take without any cell time passing before it is ended as spinning
+#: (validation refuses such cycles; this guards what it cannot see, e.g. a wait of a userdata
+#: value that is 0, or a headless confirmation that is refused at once).
+MAX_TRANSITIONS_AT_ONE_INSTANT = 1000
+#: Journal entries one run may write before it is ended (about 200 bytes each).
+MAX_JOURNAL_ENTRIES = 500_000
 
 
 @dataclass(frozen=True)
@@ -106,6 +112,7 @@ class Run:
         self.paused = False
         self.passes = 0
         self.transitions = 0
+        self.instant, self.at_instant = cell.clock.now(), 0
         self.status, self.outcome, self.error, self.last_state = "failed", "", "", ""
         self.t0, self.wall0 = cell.clock.now(), time.monotonic()
         machine.after_change = self.transitioned
@@ -323,6 +330,28 @@ class Run:
         self.supervision.drain()
         if self.machine.finished() is not None:
             raise Stop("finished")
+        self._check_spinning()
+
+    def _check_spinning(self) -> None:
+        """End the run (failed, cell safe-stopped) when it went round
+        :data:`MAX_TRANSITIONS_AT_ONE_INSTANT` transitions without cell time passing, or
+        wrote :data:`MAX_JOURNAL_ENTRIES` journal entries."""
+        now = self.cell.clock.now()
+        if now > self.instant:
+            self.instant, self.at_instant = now, 0
+        self.at_instant += 1
+        if self.at_instant > MAX_TRANSITIONS_AT_ONE_INSTANT:
+            self.supervision.safe_stop()
+            raise Stop("failed", f"the run went round {self.at_instant - 1} transitions at cell "
+                                 f"time {now:.3f} s without any time passing (last "
+                                 f"{self.last_leaf!r} -> {self.leaf!r}): a cycle of states that "
+                                 "take no time; give it a retry_limit or a wait of more than 0 s")
+        if self.journal.entries_recorded > MAX_JOURNAL_ENTRIES:
+            self.supervision.safe_stop()
+            raise Stop("failed", f"the run wrote {MAX_JOURNAL_ENTRIES} journal entries, the "
+                                 f"limit per run (last {self.last_leaf!r} -> {self.leaf!r}); a "
+                                 "cycle that runs too often: slow it down or bound it with a "
+                                 "retry_limit")
 
     def transitioned(self, hop: Hop) -> None:
         """The machine's ``after_state_change``: journal the ``transition``."""

@@ -151,6 +151,14 @@ class State:
         self.args: dict[str, Any] = dict(args)
 
     @classmethod
+    def loop_safe(cls, args: Mapping[str, Any], parameters: Mapping[str, Any]) -> bool:
+        """Whether the state, with its arguments as written in the file (``args``; ``$param``
+        references resolved against the behaviour's declared ``parameters`` where needed),
+        always lets cell time pass, so a cycle through it cannot spin (default
+        :attr:`LOOP_SAFE`)."""
+        return cls.LOOP_SAFE
+
+    @classmethod
     def outcomes(cls) -> tuple[str, ...]:
         """Every outcome the state can report, ``failed`` last."""
         return tuple(o for o in cls.OUTCOMES if o != "failed") + ("failed",)

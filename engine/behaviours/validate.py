@@ -289,7 +289,8 @@ class _Checker:
             self.add(first.where, "cycle " + " -> ".join([*cycle, cycle[0]]) + " has no state "
                      "with a retry limit", f"add 'retry_limit: N' to one of its states (e.g. "
                      f"{cycle[0]!r}), or leave the cycle through a loop-safe state such as "
-                     "'wait'")
+                     "a 'wait' of more than 0 s (a cycle of states that take no time would "
+                     "spin at one instant)")
 
 
 def arg_value_problem(aspec: ArgSpec, value: Any) -> str:

@@ -45,6 +45,7 @@ from engine.clock import ManualClock
 from engine.fake import FakeCell, default_fake_cell
 from engine.ports import MotionStatus, wait
 from engine.programs.moves import approach, find_component, move_linear
+from engine.programs.taught import TaughtPose, TaughtProgram
 from engine.store import Skill, SkillStore
 from skills import DMP
 from skills.ptp import minimum_jerk
@@ -210,6 +211,16 @@ def _table(cell: FakeCell, store: SkillStore, _: Path) -> dict[str, Any]:
     return {"index": 2}
 
 
+def _taught_rail(cell: FakeCell, store: SkillStore, _: Path) -> dict[str, Any]:
+    anchor = find_component(cell, kind="rail_anchor")
+    p0 = cell.rail.state().position
+    program = TaughtProgram("rail", "rail", anchor.name,
+                            TaughtPose(anchor.coupling, np.array([p0])),
+                            TaughtPose(anchor.coupling, np.array([p0 - 0.05])))
+    store.put(Skill("rail_taught", "reconfiguration", program.to_payload()))
+    return {"program": "rail_taught"}
+
+
 # -- when a state is mid-work -------------------------------------------------------------
 def _arm_moving(cell: FakeCell) -> bool:
     return cell.arm.state().moving
@@ -252,6 +263,9 @@ CASES: dict[str, Case] = {
     "turn_table": Case(_table, lambda c: c.arm.state().moving
                        and not c.table.state().plungers_engaged, after=75,
                        midway=lambda s: s["table"]["index"] is None),
+    "taught_program": Case(_taught_rail, lambda c: c.arm.state().moving
+                           and not c.rail.state().brakes_engaged,
+                           midway=lambda s: s["tool_changer"]["attached"] == "rail_anchor"),
     # recovering a gripper left on the flange: moving it back to its slot
     "recover": Case(_place_args_none, lambda c: c.arm.state().moving
                     and c.tool_changer.state().attached == "gripper", after=3),

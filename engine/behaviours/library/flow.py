@@ -7,10 +7,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
 
+from ..schema import Ref
 from ..state import ArgSpec, Context
 from ._base import LibraryState
 
@@ -30,6 +32,18 @@ class Wait(LibraryState):
     def __init__(self, name: str, args: Any) -> None:
         super().__init__(name, args)
         self._until = 0.0
+
+    @classmethod
+    def loop_safe(cls, args: Mapping[str, Any], parameters: Mapping[str, Any]) -> bool:
+        """Only a wait that is surely longer than zero guards a cycle: a number > 0, or a
+        ``$param`` whose declared minimum is > 0 (``wait {seconds: 0}`` in a cycle would spin
+        at one instant of cell time)."""
+        seconds = args.get("seconds")
+        if isinstance(seconds, Ref):
+            spec = parameters.get(seconds.key) if seconds.source == "param" else None
+            low = getattr(spec, "min", None)
+            return isinstance(low, int | float) and low > 0
+        return isinstance(seconds, int | float) and not isinstance(seconds, bool) and seconds > 0
 
     def on_enter(self, ctx: Context) -> None:
         super().on_enter(ctx)

@@ -40,6 +40,13 @@ Rules (numbered as in :mod:`engine.ports`)
 9. Tools (gripper, screwdriver) act only while mounted on the tool changer and not busy with
    another action (:func:`check_tool_usable`); fingertips are exchanged only at the fingertip
    station with an empty gripper (:func:`check_fingertip_exchange`).
+10. A guided passive part stays within its limits along the whole nudge: latched onto a part
+    with its brakes (plungers) released, a hand-guiding nudge moves the part (the rail
+    carriage, the table top, a hexapod's top plate) and is refused, before anything moves,
+    when the part's path leaves a limit anywhere along it (rail travel, hexapod leg lengths,
+    joint angles, top rotation; :func:`check_guided_nudge`, with the worst
+    :class:`LimitMargin` the adapter measured along the nudge). Such a part is guided by
+    Cartesian nudges only: a joint nudge is refused (:func:`check_joint_guide`).
 """
 
 from __future__ import annotations
@@ -446,3 +453,83 @@ def recorded_refusals(emit: Callable[[str, str, str, Level], None]) -> Iterator[
     except InterlockError as err:
         emit(err.device, "interlock", str(err), "warning")
         raise
+
+
+# --- rule 10: guiding a released passive part ---------------------------------------------
+
+@dataclass(frozen=True)
+class LimitMargin:
+    """The worst slack of a guided passive part to its limits along a nudge (rule 10).
+
+    Measured by the adapter, densely along the part's path from its pose now to the pose the
+    nudge would give it (the smallest slack over every sample and every limit).
+
+    Attributes
+    ----------
+    limit : str
+        The limit with the smallest slack, as the operator reads it: ``"leg 3 leg_max"``,
+        ``"top plate top_rotation"``, ``"rail travel"``.
+    value : float
+        Where the part reaches at the worst sample (a leg length, an angle, a carriage
+        position) [m or rad].
+    bound : float
+        The limit's bound there [m or rad].
+    margin : float
+        Slack, >= 0 inside the limit, negative beyond it [m or rad].
+    unit : {"m", "rad"}
+        Unit of ``value``, ``bound`` and ``margin`` (rad are printed in deg).
+    """
+
+    limit: str
+    value: float
+    bound: float
+    margin: float
+    unit: Literal["m", "rad"]
+
+    @property
+    def within(self) -> bool:
+        """True when the slack is not negative."""
+        return self.margin >= 0.0
+
+    def describe(self) -> str:
+        """``"leg 3 leg_max would reach 0.3312 m, beyond 0.3200 m by 11.2 mm"``."""
+        if self.unit == "rad":
+            return (f"{self.limit} would reach {np.degrees(self.value):.2f} deg, beyond "
+                    f"{np.degrees(self.bound):.2f} deg by {np.degrees(-self.margin):.2f} deg")
+        return (f"{self.limit} would reach {self.value:.4f} m, beyond {self.bound:.4f} m by "
+                f"{-self.margin * 1e3:.1f} mm")
+
+
+def check_guided_nudge(part: PassivePart, worst: LimitMargin) -> None:
+    """Rule 10: a guiding nudge that moves a released passive part is accepted only when the
+    part stays within its limits along the whole nudge.
+
+    Parameters
+    ----------
+    part : PassivePart
+        The part latched onto (its brakes released).
+    worst : LimitMargin
+        The smallest slack the adapter measured along the nudge.
+
+    Raises
+    ------
+    InterlockError
+        ``device`` is ``part.device``; nothing moved.
+    """
+    if not worst.within:
+        raise InterlockError(f"{part.device}: the guiding nudge is refused: a guided part "
+                             f"stays within its limits along the whole nudge, and "
+                             f"{worst.describe()}; nothing moved: guide it back the other way",
+                             device=part.device)
+
+
+def check_joint_guide(attachment: Attachment) -> None:
+    """Rule 10: latched onto a passive part with its brakes released, the part is guided by
+    Cartesian nudges only (the part follows the flange; a joint nudge would pull the flange
+    off the coupling)."""
+    part = attachment.part
+    if part is not None and not part.engaged:
+        raise InterlockError(f"{ARM}: cannot guide the joints: latched onto {attachment.name} "
+                             f"with its {part.holding} released, the part is guided by "
+                             f"Cartesian nudges only, and a joint nudge came; guide the flange "
+                             f"in Cartesian mode instead (Teach screen: key g)", device=ARM)

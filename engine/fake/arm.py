@@ -7,6 +7,10 @@ Cartesian trajectories are world poses computed with the base where it is when t
 starts; they are turned into joint samples once, relative to that base (like a controller that
 knows only its own base frame). Latched to the rail anchor with the brakes released, this makes
 the base slide instead of the flange (thesis 3.2, step 4).
+
+Hand guiding latched onto a passive part with its brakes released guides the part with
+Cartesian nudges (:mod:`engine.fake.guiding`, rule 10); joint nudges are refused there
+(:func:`engine.interlocks.check_joint_guide`).
 """
 
 from __future__ import annotations
@@ -17,7 +21,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import DeviceError, ProtectiveStop
-from ..interlocks import ARM, check_gravity_compensation_switch, check_guide, check_motion
+from ..interlocks import (
+    ARM,
+    check_gravity_compensation_switch,
+    check_guide,
+    check_joint_guide,
+    check_motion,
+)
 from ..ports import ArmState, Motion, MotionStatus
 from ..trajectories import (
     JointLimits,
@@ -25,6 +35,7 @@ from ..trajectories import (
     check_joint_path,
     check_joint_trajectory,
 )
+from .guiding import guided_event, guided_q
 from .kinematics import (
     JOINT_NAMES,
     Q_MAX,
@@ -166,6 +177,8 @@ class FakeArm:
     def guide_joint(self, dq: ArrayLike) -> None:
         """Nudge the joints by ``dq`` (7,) [rad], at most 0.2 rad per joint."""
         self._check_can_guide()
+        with self._w.refusals():
+            check_joint_guide(self._w.attachment())
         d = _float_array(dq, "dq")
         if d.shape != (7,):
             raise DeviceError(f"Expected dq with shape (7,), got {d.shape}", device=ARM)
@@ -175,7 +188,8 @@ class FakeArm:
         self._guide_to(self._w.q + d)
 
     def guide_cartesian(self, twist: ArrayLike) -> None:
-        """Nudge the flange by ``[dx, dy, dz, rx, ry, rz]`` (world; <= 0.05 m, <= 0.2 rad)."""
+        """Nudge the flange by ``[dx, dy, dz, rx, ry, rz]`` (world; <= 0.05 m, <= 0.2 rad);
+        latched onto a released part, guide the part (module docstring)."""
         self._check_can_guide()
         v = _float_array(twist, "twist")
         if v.shape != (6,):
@@ -184,6 +198,14 @@ class FakeArm:
             raise DeviceError(f"A guiding nudge is at most {GUIDE_LIMITS[0]} m and "
                               f"{GUIDE_LIMITS[1]} rad; nudge in smaller steps", device=ARM)
         w = self._w
+        held = w.attachment()
+        if held.free_passive:
+            kind = w.kind_of(held.name)
+            self._guide_to(guided_q(w, kind, v))
+            event = guided_event(w, kind)
+            if event is not None:
+                w.emit(event[0], "guided", event[1])
+            return
         pose = w.flange()
         target = np.concatenate([pose[:3] + v[:3] - w.base_position(),
                                  qmul(quaternion_from_rotvec(v[3:]), pose[3:])])

@@ -6,6 +6,8 @@ Brakes (plungers) release and engage as :mod:`engine.interlocks` allows (rules 1
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..interlocks import (
     RAIL,
     TABLE,
@@ -55,6 +57,7 @@ class FakeHexapod:
         _check_release(w, hexapod_part(self.name, h.brakes))
         if h.brakes:
             h.brakes = False
+            w.guided_at[self.name] = h.top.copy()
             w.emit(self.name, "brakes_released", f"{self.name} leg brakes released")
 
     def engage_brakes(self) -> None:
@@ -87,6 +90,7 @@ class FakeRail:
         _check_release(w, rail_part(w.rail_brakes))
         if w.rail_brakes:
             w.rail_brakes = False
+            w.guided_at[RAIL] = np.array([w.rail_position])
             w.emit(RAIL, "brakes_released", "Rail brakes released",
                    position=w.rail_position)
 
@@ -119,6 +123,8 @@ class FakeTable:
         _check_release(w, table_part(w.plungers))
         if w.plungers:
             w.plungers = False
+            k = w.table_index()
+            w.guided_at[TABLE] = np.array([w.table_angle, -1.0 if k is None else float(k)])
             w.emit(TABLE, "plungers_retracted", "Table plungers retracted")
 
     def engage_plungers(self) -> None:

@@ -143,6 +143,8 @@ class FakeWorld:
         self.table_axis = _arr(config.table_axis) / np.linalg.norm(config.table_axis)
         self.table_angle = float(config.table_angle)
         self.plungers = True
+        #: The part's state at its last "guided" event, by device (:mod:`engine.fake.guiding`).
+        self.guided_at: dict[str, FloatArray] = {}
         self.hexapods = {h.name: HexapodModel.from_config(h) for h in config.hexapods}
         self.locked = False
         self.air = True

@@ -39,6 +39,7 @@ from .devices.tool_changer import SimToolChanger
 from .devices.tools import SimGripper, SimScrewdriver
 from .devices.wrist import SimWrist
 from .parts import PartRegistry
+from .parts.rail import TRAVEL_CLEARANCE
 from .poses import transform_from_euler, translation
 from .recording import Telemetry, motion_telemetry
 from .snapshot import Camera, write_png
@@ -48,7 +49,7 @@ from .stepper import Stepper
 READY_SPEED = 0.8
 #: Distance from the hard end stops that the usable rail range (``status()["rail"]["range"]``)
 #: keeps [m]; the end-stop check trips within 2 mm of them.
-RAIL_END_CLEARANCE = 0.01
+RAIL_END_CLEARANCE = TRAVEL_CLEARANCE
 #: Version of the :meth:`SimCell.sim_state` layout.
 STATE_VERSION = 1
 

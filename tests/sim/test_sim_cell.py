@@ -181,17 +181,22 @@ def test_the_per_step_answers_agree_with_the_interlocks(cell) -> None:  # type: 
     assert not latch.dynamic and latch.attachment().kind == "nothing"
 
 
-def test_guiding_a_free_passive_part_is_not_simulated(cell) -> None:  # type: ignore[no-untyped-def]
-    """Not an interlock (the fake allows it): hand guiding is kinematic and cannot carry a
-    released part, so it is refused as a plain DeviceError, nothing moved."""
+def test_a_guided_part_stays_where_the_nudge_left_it_while_time_passes(cell) -> None:  # type: ignore[no-untyped-def]
+    """Guiding teleports the part and the arm; the cell then steps dynamics (latched onto a
+    free part) and the motors hold the guided configuration instead of the old one."""
     _latch(cell, "rail_anchor")
     cell.rail.release_brakes()
     cell.arm.set_gravity_compensation(True)
-    q0 = cell.arm.state().q
-    with pytest.raises(DeviceError, match="not simulated") as info:
+    x0 = cell.rail.state().position
+    cell.clock.sleep(0.1)                      # the stepper configured the motors at x0
+    for _ in range(5):
         cell.arm.guide_cartesian([0.01, 0, 0, 0, 0, 0])
-    assert not isinstance(info.value, InterlockError)
-    assert np.allclose(cell.arm.state().q, q0)
+    q1 = cell.arm.state().q
+    cell.clock.sleep(0.5)
+    assert cell.status()["mode"] == "dynamic"
+    assert cell.rail.state().position == pytest.approx(x0 + 0.05, abs=1e-3)
+    assert np.allclose(cell.arm.state().q, q1, atol=2e-3)
+    assert not cell.arm.state().protective_stop
     cell.arm.set_gravity_compensation(False)
     cell.rail.engage_brakes()
 

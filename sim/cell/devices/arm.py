@@ -6,6 +6,12 @@ once, by IK at knots every 20 ms. Latched to the rail anchor with the brakes rel
 Cartesian motion that moves the flange by -d along the rail therefore pushes the base by +d
 (thesis 3.2, step 4): the flange cannot move, the carriage can. ``tool_pose`` is always the
 true world pose (forward kinematics of the measured joints and carriage).
+
+Hand guiding (gravity compensation) is kinematic: a nudge teleports the joints. Latched onto
+a passive part with its brakes released, a Cartesian nudge guides the part instead (the rail
+carriage slides, the table turns, a hexapod's top plate follows the flange) and the arm
+follows its coupling, :mod:`sim.cell.devices.guiding` (thesis 3.2, rule 10); a joint nudge is
+refused there (:func:`engine.interlocks.check_joint_guide`).
 """
 
 from __future__ import annotations
@@ -14,7 +20,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from engine.errors import DeviceError
-from engine.interlocks import ARM, check_gravity_compensation_switch, check_guide, check_motion
+from engine.interlocks import (
+    ARM,
+    check_gravity_compensation_switch,
+    check_guide,
+    check_joint_guide,
+    check_motion,
+)
 from engine.ports import ArmState, Motion
 from engine.trajectories import (
     JointLimits,
@@ -29,7 +41,9 @@ from skills.rotations import matrix_from_compact_axis_angle, matrix_from_quatern
 
 from ..core import IK_KNOT_SPACING, CellCore
 from ..motion import ArmMotion, JointTrajectory
+from ..parts import BrakedPart
 from ..poses import alignment_error
+from .guiding import guide_part
 
 FloatArray = NDArray[np.float64]
 
@@ -53,17 +67,16 @@ class SimArm:
         with c.refusals():
             check_motion(action, c.arm_state(), c.attachment())
 
-    def _may_guide(self) -> None:
+    def _may_guide(self) -> BrakedPart | None:
+        """Rules 5 and 6; the released part latched onto (guided with the flange), if any."""
         c = self._c
         held = c.attachment()
         with c.refusals():
             check_guide(c.arm_state(), held)
-        if held.part is not None and not held.part.engaged:
-            # Not a safety rule: hand guiding moves the arm kinematically, which cannot carry
-            # a free passive part through its constraint.
-            raise DeviceError(f"arm: guiding while latched onto {held.name} with its "
-                              f"{held.part.holding} released is not simulated; move it with a "
-                              f"trajectory, or engage them and unlatch first", device=ARM)
+        part = c.latch.part
+        if held.free_passive and isinstance(part, BrakedPart):
+            return part
+        return None
 
     def _start(self, t: FloatArray, q: FloatArray, kind: str) -> Motion:
         c = self._c
@@ -156,14 +169,20 @@ class SimArm:
             c.emit(ARM, "gravity_compensation", f"arm: gravity compensation {word}", on=bool(on))
 
     def guide_joint(self, dq: ArrayLike) -> None:
-        """Nudge the joints by ``dq`` (7,) rad; only in gravity compensation."""
+        """Nudge the joints by ``dq`` (7,) rad; only in gravity compensation, and not while
+        latched onto a released part (rule 10: Cartesian nudges guide it)."""
         c = self._c
-        self._may_guide()
+        if self._may_guide() is not None:
+            with c.refusals():
+                check_joint_guide(c.attachment())
         d = np.asarray(dq, dtype=np.float64)
         if d.shape != (7,) or not np.all(np.isfinite(d)):
             raise DeviceError(f"arm: expected dq of shape (7,), got {d.shape}", device=ARM)
         q, _ = c.robot.joint_states()
-        q_new = q + d
+        self._guide_to(q + d)
+
+    def _guide_to(self, q_new: FloatArray) -> None:
+        c = self._c
         if np.any(q_new < c.lower) or np.any(q_new > c.upper):
             j = int(np.argmax(np.maximum(c.lower - q_new, q_new - c.upper)))
             raise DeviceError(f"arm: the nudge would put joint {j + 1} at {q_new[j]:.3f} rad, "
@@ -172,12 +191,16 @@ class SimArm:
         c.follow_attachments()
 
     def guide_cartesian(self, twist: ArrayLike) -> None:
-        """Nudge the tool frame by ``[dx, dy, dz, rx, ry, rz]`` (world, m and rad)."""
+        """Nudge the tool frame by ``[dx, dy, dz, rx, ry, rz]`` (world, m and rad); latched
+        onto a released part, guide the part (module docstring)."""
         c = self._c
-        self._may_guide()
+        part = self._may_guide()
         w = np.asarray(twist, dtype=np.float64)
         if w.shape != (6,) or not np.all(np.isfinite(w)):
             raise DeviceError(f"arm: expected a twist of shape (6,), got {w.shape}", device=ARM)
+        if part is not None:
+            guide_part(c, part, w)
+            return
         T = c.tool2world()
         target = T.copy()
         target[:3, 3] += w[:3]
@@ -189,7 +212,7 @@ class SimArm:
             raise DeviceError(f"arm: cannot guide the tool to "
                               f"{pose7_from_transform(target)[:3].round(3).tolist()} ({exc})",
                               device=ARM) from None
-        self.guide_joint(q_new - q)
+        self._guide_to(q_new)
 
     # ------------------------------------------------------------------ stop
     def stop(self) -> None:

@@ -18,18 +18,29 @@ safe state after a stop (:meth:`BrakedPart.engage_safe`) and checks itself after
 step (:meth:`BrakedPart.check_after_step`, returning a :class:`Stop` when a limit is crossed;
 the stepper turns it into a protective stop). The checks take a :class:`StepInfo` that the
 stepper reuses from step to step, so a step that passes allocates nothing here.
+
+A braked part with its brakes released is also **hand guided** (thesis 3.2: latched onto the
+coupling, brakes released, the operator guides the part in gravity compensation): each part
+says what a Cartesian nudge of the flange does to it (:meth:`BrakedPart.guide_step`, a
+:class:`GuideStep` not yet applied: the part's new state, the worst limit slack along the
+nudge for :func:`engine.interlocks.check_guided_nudge`, and how to apply and undo it). The
+rail moves its carriage by the nudge's component along the rail axis, the table turns by the
+nudge's tangential component over the handle radius, a hexapod's top plate follows the flange
+(the semantics are in each part's :meth:`~BrakedPart.guide_step`); the arm is then re-solved
+onto the part's coupling (:mod:`sim.cell.devices.guiding`).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.interlocks import Attachment, Offset, PassivePart
+from engine.interlocks import Attachment, LimitMargin, Offset, PassivePart
 from engine.ports import Component, ComponentKind
 
 if TYPE_CHECKING:
@@ -46,6 +57,26 @@ class Stop:
     reason: str
     device: str
     data: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class GuideStep:
+    """What one hand-guiding nudge would do to a released part (computed, not yet applied).
+
+    Attributes
+    ----------
+    limit : LimitMargin or None
+        The worst slack to the part's limits along the nudge (None: the part has no limits
+        a nudge can reach, the table).
+    apply : callable
+        Put the part where the nudge takes it (kinematic; the arm is re-solved after).
+    undo : callable
+        Put the part back where it was (the arm could not follow).
+    """
+
+    limit: LimitMargin | None
+    apply: Callable[[], None]
+    undo: Callable[[], None]
 
 
 @dataclass(slots=True)
@@ -188,3 +219,13 @@ class BrakedPart(Part):
     @abstractmethod
     def check_after_step(self, step: StepInfo) -> Stop | None:
         """The part's limits after one physics step; a :class:`Stop` when one is crossed."""
+
+    @abstractmethod
+    def guide_step(self, twist: FloatArray) -> GuideStep:
+        """What the Cartesian nudge ``twist`` (6,) ``[dx, dy, dz, rx, ry, rz]`` (world, m and
+        rad) of the latched flange does to the released part (module docstring)."""
+
+    @abstractmethod
+    def guided_event(self) -> str | None:
+        """The device event message after a guided nudge, or None: at most one event per
+        noticeable change (each part's own step), not one per nudge."""

@@ -6,23 +6,34 @@ moves only with the arm latched onto it. The leg lengths, joint angles and top r
 follow from the plate pose (:mod:`sim.hexapod.kinematics`) and are checked after every
 physics step while the plate is free (:meth:`HexapodModel.check_after_step`); the leg visuals
 are placed from the plate pose before rendering (:meth:`HexapodModel.update_legs`).
+
+Hand guiding (thesis 3.2), latched onto the top plate with the leg brakes released: the plate
+follows the flange, the full 6-DoF nudge (the coupling translates by ``[dx, dy, dz]`` and turns
+by the rotation vector ``[rx, ry, rz]`` about its own origin, world axes). Before anything
+moves, the path of the plate from its pose now to the new pose is checked densely
+(:meth:`HexapodModel.guide_step`: samples no more than GUIDE_RESOLUTION apart in the
+:func:`motion_bound` sense, every leg length, joint angle and the top rotation of
+:func:`~sim.hexapod.kinematics.limit_margins`, the limits the per-step check watches); a nudge
+that leaves a limit anywhere along it is refused by rule 10
+(:func:`engine.interlocks.check_guided_nudge`), naming the leg and the limit.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.interlocks import PassivePart, hexapod_part
+from engine.interlocks import LimitMargin, PassivePart, hexapod_part
 from engine.ports import HexapodState
 from sim.conventions import pose7_from_transform, transform_from_pose7
 from sim.hexapod.kinematics import check_pose, leg_lengths, limit_margins
+from skills.rotations import matrix_from_compact_axis_angle
 
 from ..scene import HexapodBodies
 from ..world import BulletWorld
-from .base import BrakedPart, StepInfo, Stop
+from .base import BrakedPart, GuideStep, StepInfo, Stop
 from .latch import Latch
 
 FloatArray = NDArray[np.float64]
@@ -33,6 +44,11 @@ BRAKE_FORCE = 1e6
 MARGIN_REUSE = 2e-3
 #: Decimation of the recorded leg lengths (telemetry only; the limit check runs every step).
 LEG_RECORD_EVERY = 5
+#: Largest change of any leg length or joint angle between two samples of the dense check of
+#: a guiding nudge (:func:`motion_bound`) [m or rad].
+GUIDE_RESOLUTION = 2e-4
+#: Plate motion between two "guided" device events [m] (or its rotation [rad]).
+GUIDE_EVENT_STEP = 5e-3
 
 
 def rotation_angle(T0: FloatArray, T: FloatArray) -> float:
@@ -91,6 +107,8 @@ class HexapodModel(BrakedPart):
         self.n_full_checks = 0
         #: (top2base, leg lengths, min margin) of the last reported state.
         self.margin_cache: tuple[FloatArray, FloatArray, float] | None = None
+        #: Plate pose (4, 4) of the last "guided" event (None: none since the release).
+        self.guided_at: FloatArray | None = None
         #: Largest distance of a top joint from the plate centre [m].
         self.top_radius = float(np.max(np.linalg.norm(self.geometry.top_joints, axis=1)))
 
@@ -165,6 +183,7 @@ class HexapodModel(BrakedPart):
             self.brake_constraint = None
         self.engaged = False
         self.last_check = None
+        self.guided_at = self.plate2world()
 
     def check_after_step(self, step: StepInfo) -> Stop | None:
         """Leg-length, joint-angle and top-rotation limits of the released plate, this step.
@@ -202,6 +221,70 @@ class HexapodModel(BrakedPart):
             v = check_pose(g, T)[0]
             return Stop(f"{self.name}: {v.describe()}", self.name, {"margin": worst})
         return None
+
+    # ------------------------------------------------------------ guiding
+    def guide_step(self, twist: FloatArray) -> GuideStep:
+        """The plate follows the flange (module docstring); the limit is the smallest slack
+        over a dense sampling of the plate's path.
+
+        Parameters
+        ----------
+        twist : ndarray, shape (6,)
+            ``[dx, dy, dz, rx, ry, rz]`` of the coupling (world, m and rad).
+        """
+        world, plate = self._world, self.bodies.plate
+        pose0 = world.base_pose(plate)
+        plate0 = self.plate2world()
+        c0 = plate0 @ self.coupling2plate
+        coupling2plate_inv = np.linalg.inv(self.coupling2plate)
+        world2base = self.bodies.world2base
+        c1 = c0.copy()
+        c1[:3, 3] += twist[:3]
+        c1[:3, :3] = matrix_from_compact_axis_angle(twist[3:]) @ c0[:3, :3]
+        top0, top1 = world2base @ plate0, world2base @ c1 @ coupling2plate_inv
+        bound = motion_bound(top0, top1, self.top_radius, self.geometry.leg_length[0])
+        u = np.linspace(0.0, 1.0, max(int(np.ceil(bound / GUIDE_RESOLUTION)), 1) + 1)[1:]
+        path = np.repeat(c0[None], len(u), axis=0)
+        path[:, :3, 3] += u[:, None] * twist[:3]
+        path[:, :3, :3] = matrix_from_compact_axis_angle(u[:, None] * twist[3:]) @ c0[:3, :3]
+        tops = world2base @ path @ coupling2plate_inv
+        limit = self._worst_limit(tops)
+        pose1 = pose7_from_transform(c1 @ coupling2plate_inv)
+
+        def apply() -> None:
+            world.set_base_pose(plate, pose1)
+            self.last_check = None
+
+        def undo() -> None:
+            world.set_base_pose(plate, pose0)
+            self.last_check = None
+
+        return GuideStep(limit, apply, undo)
+
+    def _worst_limit(self, tops: FloatArray) -> LimitMargin:
+        """The smallest slack over top-plate poses ``tops`` (N, 4, 4) (base frame), the leg
+        and the limit named."""
+        g = self.geometry
+        margins = np.stack(list(limit_margins(g, tops).values()))
+        n = int(np.argmin(np.min(margins, axis=0)))
+        worst = float(np.min(margins[:, n]))
+        v = max(check_pose(g, tops[n], tol=-worst - 1e-12), key=lambda v: v.excess)
+        who = "top plate" if v.leg is None else f"leg {v.leg + 1}"
+        unit: Literal["m", "rad"] = "m" if v.limit.startswith("leg") else "rad"
+        return LimitMargin(f"{self.name} {who} {v.limit}", v.value, v.bound, -v.excess, unit)
+
+    def guided_event(self) -> str | None:
+        """``"H1: guided to [x, y, z] m (margin 0.0123)"`` every GUIDE_EVENT_STEP of plate
+        motion."""
+        T = self.plate2world()
+        last = self.guided_at
+        if last is not None and float(np.linalg.norm(T[:3, 3] - last[:3, 3])) < \
+                GUIDE_EVENT_STEP and rotation_angle(last, T) < GUIDE_EVENT_STEP:
+            return None
+        self.guided_at = T
+        _, margin = self.margin()
+        return (f"{self.name}: guided to {np.round(T[:3, 3], 4).tolist()} m (margin "
+                f"{margin:.4f})")
 
     def _record_legs(self, T: FloatArray, step: StepInfo, worst: float | None) -> None:
         """Leg lengths for the plots: every full check and every LEG_RECORD_EVERY-th step."""

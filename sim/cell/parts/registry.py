@@ -104,6 +104,7 @@ def build_parts(world: BulletWorld, scene: Scene, cfg: CellConfig) -> PartRegist
     rail = RailModel(world.client_id, robot.body_id, scene.carriage_joint,
                      length=float(rail_cfg["length"]),
                      anchor2world=transform_from_euler(rail_cfg["anchor"]),
+                     axis=scene.rail2world[:3, 0],
                      brake_force=float(rail_cfg["brake_force"]),
                      friction=float(rail_cfg["friction"]), position=float(rail_cfg["position"]))
     table = TableModel(world, scene.table, scene.table_joint, scene.table_handle_link,

@@ -4,6 +4,13 @@ The robot latches onto the handle (a fixed link of the table top), the plungers 
 arm carries the handle along the circle about the axis and the plungers engage at an index.
 Engaged plungers hold the top at :attr:`TableModel.hold` with a position motor capped at
 ``table.plunger_torque``; retracted ones leave only friction (``table.friction``).
+
+Hand guiding (thesis 3.2), latched onto the handle with the plungers retracted: the nudge's
+translation is projected on the handle's tangent about the table axis and turns the table by
+that arc, ``dtheta = (d . t) / r`` (``t`` the unit tangent ``z x r / |r|``, ``r`` the handle's
+distance from the axis); the other components are resisted by the axis and ignored, and the
+flange follows the handle. The table turns without limits; the plungers engage at an index
+(rule 8) once the operator has guided it there.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from engine.ports import TableState
 
 from ..poses import rot_z
 from ..world import BulletWorld
-from .base import BrakedPart, StepInfo, Stop
+from .base import BrakedPart, GuideStep, StepInfo, Stop
 from .joint import HeldJoint
 from .latch import Latch
 
@@ -26,6 +33,8 @@ FloatArray = NDArray[np.float64]
 
 #: Deviation of the plunged top from its held angle that counts as a drag [rad].
 DRAG_ANGLE = 2e-3
+#: Table turn between two "guided" device events [rad] (arriving at an index is one too).
+GUIDE_EVENT_STEP = np.radians(10.0)
 
 
 class TableModel(BrakedPart):
@@ -68,6 +77,8 @@ class TableModel(BrakedPart):
         self.hold = angle
         #: Angle measured after the last physics step [rad].
         self.measured = angle
+        #: (angle, index) of the last "guided" event (None: none since the release).
+        self.guided_at: tuple[float, int | None] | None = None
 
     # ------------------------------------------------------------ the joint
     def angle(self) -> float:
@@ -135,6 +146,8 @@ class TableModel(BrakedPart):
     def release(self) -> None:
         """Retract the plungers."""
         self.engaged = False
+        angle = self.angle()
+        self.guided_at = (angle, index_at(angle, self.indices, self.index_tolerance))
 
     def configure_motor(self) -> None:
         """The plunger motor (engaged) or the friction motor (retracted), module docstring."""
@@ -145,6 +158,40 @@ class TableModel(BrakedPart):
         if self.engaged and abs(self.measured - self.hold) > DRAG_ANGLE:
             return Stop("table turned with its plungers engaged", TABLE)
         return None
+
+    # ------------------------------------------------------------ guiding
+    def guide_step(self, twist: FloatArray) -> GuideStep:
+        """The table turns by the nudge's tangential arc over the handle radius (module
+        docstring); no limits."""
+        centre = self.centre2world
+        z = centre[:3, 2]
+        r = self.coupling2world()[:3, 3] - centre[:3, 3]
+        r -= float(r @ z) * z
+        radius = float(np.linalg.norm(r))
+        a0 = self.angle()
+        a1 = a0 + float(twist[:3] @ np.cross(z, r)) / (radius * radius)
+
+        def apply() -> None:
+            self._joint.teleport(a1)
+            self.measured = a1
+
+        def undo() -> None:
+            self._joint.teleport(a0)
+            self.measured = a0
+
+        return GuideStep(None, apply, undo)
+
+    def guided_event(self) -> str | None:
+        """``"table: guided to 90.0 deg (index 2)"`` every GUIDE_EVENT_STEP and on arriving
+        at (or leaving) an index."""
+        a = self.measured
+        k = index_at(a, self.indices, self.index_tolerance)
+        last = self.guided_at
+        if last is not None and k == last[1] and abs(a - last[0]) < GUIDE_EVENT_STEP:
+            return None
+        self.guided_at = (a, k)
+        where = "between indices" if k is None else f"index {k}"
+        return f"{TABLE}: guided to {np.degrees(a):.1f} deg ({where})"
 
     # ------------------------------------------------------------ persistence
     def to_state(self) -> dict[str, Any]:

@@ -53,8 +53,8 @@ Format (one behaviour per file):
   STATE_TYPE: move_joint_pose, move_cartesian_pose, ptp_move, play_skill,
               gripper_open, gripper_close, exchange_fingertips, pick_tool,
               place_tool, tool_changer, screw, reconfigure_hexapods,
-              move_rail, turn_table, recover, wait, confirm, set_userdata,
-              measure
+              move_rail, turn_table, taught_program, recover, wait, confirm,
+              set_userdata, measure
 """
 
 

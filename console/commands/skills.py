@@ -96,8 +96,8 @@ def show_command(home: str | None, as_json: bool, name: str, version: int | None
             lines.append(f"  about     {skill.description}")
         if skill.kind == "reconfiguration":
             lines += [f"  {line}" for line in skill.to_object().lines()]
-            lines.append(f"  run it       cell sim program {skill.name}, or a behaviour state "
-                         f"taught_program")
+            lines.append(f"  {'run it':<9} cell sim program {skill.name}, or a behaviour "
+                         f"state taught_program")
         else:
             lines += [f"  {k:<13} {v}" for k, v in _describe_payload(skill.payload)]
         click.echo("\n".join(lines))

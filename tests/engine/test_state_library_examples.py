@@ -181,3 +181,45 @@ def test_reteaching_a_skill_changes_the_next_run_not_the_file(tmp_path: Path) ->
     used = [e for e in read_journal(store.db, last)
             if e["kind"] == "skill_used" and e["name"] == "x07_heat_shield_seat"]
     assert used and all(e["version"] == seat.version + 1 for e in used)
+
+
+def test_taught_rail_example_runs_by_name_and_follows_a_reteach(tmp_path: Path) -> None:
+    """``rail_taught_stations`` uses the rail programs taught by guidance in ``cell init``;
+    re-teaching ``rail_to_station_b`` moves station B in the next run, the file unchanged."""
+    from engine.behaviours.examples.teach_programs import STATION_OFFSET, teach_rail_program
+    from engine.behaviours.journal import read_journal
+
+    cell = default_fake_cell()
+    store = SkillStore(tmp_path / "store")
+    install_examples(tmp_path, store, cell)
+    for name in ("rail_to_station_b", "rail_to_station_a"):
+        skill = store.get(name)
+        assert skill.kind == "reconfiguration" and skill.provenance is not None
+        assert skill.provenance.source == "teach"
+    rail0 = cell.rail.state().position
+    path = tmp_path / "behaviours" / "rail_taught_stations.yaml"
+    text = path.read_text()
+
+    def station_b(run_id: str) -> float:
+        reports = [e["report"] for e in read_journal(store.db, run_id) if e["kind"] == "program"]
+        checks = {c["name"]: c for c in reports[0]["checks"]}
+        assert reports[0]["program"].startswith("program rail_to_station_b v")
+        return float(checks["rail position error"]["value"])
+
+    tree = load_tree(path, tmp_path / "behaviours")
+    res = Executor(tree, cell=cell, store=store, options=RunOptions(autonomy="full",
+                                                                    tick=0.05)).run()
+    assert (res.status, res.outcome) == ("finished", "finished")
+    assert station_b(res.run) <= 1e-3
+    assert cell.rail.state().position == pytest.approx(rail0, abs=1e-3)
+    teach_rail_program(store, cell, "rail_to_station_b", STATION_OFFSET / 2, "closer station")
+    assert store.get("rail_to_station_b").version == 2
+    target = store.get("rail_to_station_b").payload["final"]["value"][0]
+    assert target == pytest.approx(rail0 + STATION_OFFSET / 2, abs=2e-3)
+    res = Executor(load_tree(path, tmp_path / "behaviours"), cell=cell, store=store,
+                   options=RunOptions(autonomy="full", tick=0.05)).run()
+    assert (res.status, res.outcome) == ("finished", "finished")
+    assert path.read_text() == text
+    used = [e for e in read_journal(store.db, res.run)
+            if e["kind"] == "skill_used" and e["name"] == "rail_to_station_b"]
+    assert used and used[0]["version"] == 2

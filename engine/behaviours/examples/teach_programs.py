@@ -68,16 +68,19 @@ def teach_rail_program(store: SkillStore, cell: Cell, name: str, distance: float
     free_tool_changer(cell, "teaching")
     approach(cell, anchor.coupling, APPROACH, "guide to the rail anchor")
     latch(cell, anchor.name)
-    t.record()
-    t.toggle_brakes()
     try:
-        guide_rail(cell, distance)
-    finally:
-        if not t.engaged():
-            t.toggle_brakes()
-    t.record()
-    cell.tool_changer.unlock()
-    withdraw(cell, APPROACH)
+        t.record()
+        t.toggle_brakes()
+        try:
+            guide_rail(cell, distance)
+        finally:
+            if not t.engaged():
+                t.toggle_brakes()
+        t.record()
+    finally:                          # braked where it is: unlatch and back off, as a person
+        if t.latched() and t.engaged():
+            cell.tool_changer.unlock()
+            withdraw(cell, APPROACH)
     if t.step().key != "finish":
         raise DeviceError(f"teaching {name}: ended at step {t.step().title!r}", device="rail")
     prepared = prepare_program(store, name, t, robot=str(cell.status().get("implementation",

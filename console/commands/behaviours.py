@@ -195,9 +195,23 @@ def run(name: str, params: tuple[str, ...], autonomy: str, start_at: str | None,
 @click.option("--current", default=None, metavar="STATE", help="Highlight this state.")
 @data_command
 def graph(name: str, current: str | None, home: str | None, as_json: bool) -> None:
-    """Print a Mermaid stateDiagram-v2 of behaviour NAME."""
-    text = mermaid(_load(home, name), current)
-    emit({"mermaid": text}, as_json, lambda: click.echo(text))
+    """Print a Mermaid stateDiagram-v2 of behaviour NAME.
+
+    A behaviour that fails validation is still drawn (to help fix it); its first problem is
+    the error (exit code 2).
+    """
+    tree = _load(home, name)
+    text = mermaid(tree, current)
+    problems = [str(p) for p in check_tree(tree)]
+    doc: dict[str, Any] = {"mermaid": text}
+    if problems:
+        doc["problems"] = problems
+    emit(doc, as_json, lambda: click.echo(text))
+    if problems:
+        more = f" (and {len(problems) - 1} more: `cell check {tree.path}`)" \
+            if len(problems) > 1 else ""
+        raise CommandError(f"the behaviour is not valid: {problems[0]}{more}", kind="bad_input",
+                           as_json=as_json)
 
 
 @click.group("runs")

@@ -165,7 +165,7 @@ def _warn_unreadable(result: WhereUsed) -> None:
 
 @skills.command("where-used")
 @click.argument("name")
-@click.option("--behaviours", type=click.Path(file_okay=False), default=None,
+@click.option("--behaviours", type=click.Path(file_okay=False, exists=True), default=None,
               help="Folder of behaviour files (default: <workspace>/behaviours).")
 @data_command
 def where_used_command(home: str | None, as_json: bool, name: str,
@@ -182,7 +182,7 @@ def where_used_command(home: str | None, as_json: bool, name: str,
 @skills.command("rm")
 @click.argument("name")
 @click.option("--force", is_flag=True, help="Delete even when behaviours refer to NAME.")
-@click.option("--behaviours", type=click.Path(file_okay=False), default=None,
+@click.option("--behaviours", type=click.Path(file_okay=False, exists=True), default=None,
               help="Folder of behaviour files (default: <workspace>/behaviours).")
 @data_command
 def rm_command(home: str | None, as_json: bool, name: str, force: bool,
@@ -200,7 +200,7 @@ def rm_command(home: str | None, as_json: bool, name: str, force: bool,
 @click.argument("old")
 @click.argument("new")
 @click.option("--force", is_flag=True, help="Rename even when behaviours refer to OLD.")
-@click.option("--behaviours", type=click.Path(file_okay=False), default=None,
+@click.option("--behaviours", type=click.Path(file_okay=False, exists=True), default=None,
               help="Folder of behaviour files (default: <workspace>/behaviours).")
 @data_command
 def mv_command(home: str | None, as_json: bool, old: str, new: str, force: bool,

@@ -19,7 +19,15 @@ import yaml
 
 from ..errors import excerpt
 from ._parser import _LOADER, Abort, Parser
-from .schema import NAME_RE, SUB_BEHAVIOUR, Behaviour, BehaviourError, Problem, Where
+from .schema import (
+    NAME_RE,
+    SUB_BEHAVIOUR,
+    Behaviour,
+    BehaviourError,
+    BehaviourNotFound,
+    Problem,
+    Where,
+)
 from .values import coerce_param, is_bad_ref, param_fix, param_value_problem, ref_or_value
 
 __all__ = ["MAX_FILE_BYTES", "coerce_param", "find_behaviour", "is_bad_ref", "load_tree",
@@ -109,10 +117,10 @@ def find_behaviour(name: str, folder: str | os.PathLike[str]) -> Path:
         if candidate.is_file():
             return candidate
     known = sorted(p.stem for p in Path(folder).glob("*.y*ml")) if Path(folder).is_dir() else []
-    raise BehaviourError([Problem(Where(Path(folder) / f"{name}.yaml"),
-                                  f"no behaviour named {excerpt(name)}",
-                                  f"use one of {known}" if known else
-                                  "write the file, or run `cell init` for the examples")])
+    raise BehaviourNotFound([Problem(Where(Path(folder) / f"{name}.yaml"),
+                                     f"no behaviour named {excerpt(name)}",
+                                     f"use one of {known}" if known else
+                                     "write the file, or run `cell init` for the examples")])
 
 
 def load_tree(path: str | os.PathLike[str], folder: str | os.PathLike[str] | None = None

@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, get_args
 
-from engine.errors import BadInput, excerpt
+from engine.errors import BadInput, NotFound, excerpt
 
 Autonomy = Literal["off", "low", "high", "full"]
 #: Autonomy levels, lowest first (FlexBE ``Autonomy.Off/Low/High/Full``).
@@ -133,6 +133,12 @@ class BehaviourError(BadInput):
         more = len(problems) - 1
         text = head if more <= 0 else head + "\n" + "\n".join(str(p) for p in problems[1:])
         super().__init__(text)
+
+
+class BehaviourNotFound(BehaviourError, NotFound):
+    """No behaviour file of that name (exit code 3 on the command line, not 2)."""
+
+    kind = "not_found"
 
 
 @dataclass(frozen=True)

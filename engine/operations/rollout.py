@@ -16,6 +16,46 @@ from ..errors import BadInput
 from ..store import Skill
 
 FloatArray = NDArray[np.float64]
+#: Most samples a rollout may have (7 joints: about 56 MB); ``dt`` must be coarse enough.
+MAX_ROLLOUT_SAMPLES = 1_000_000
+#: Longest motion [s] a rollout suggests a coarser step for (longer ones are taught wrongly).
+MAX_MOTION = 3600.0
+
+
+def duration_of(skill: Skill) -> float | None:
+    """The duration [s] of a skill's motion from its payload, without rolling it out (None for
+    kinds that have none); a trapezoidal ptp move's from its limits (A.17-A.19)."""
+    p = skill.payload
+    if skill.kind in ("dmp", "aldmp", "cartesian_dmp") or (
+            skill.kind == "ptp" and "duration" in p and "v_max" not in p):
+        return float(p.get("duration", 0.0))
+    if skill.kind == "ptp" and "start" in p and "v_max" in p:
+        dq = np.abs(np.asarray(p["goal"], dtype=np.float64)
+                    - np.asarray(p["start"], dtype=np.float64))
+        v = np.broadcast_to(np.asarray(p["v_max"], dtype=np.float64), dq.shape)
+        a = np.broadcast_to(np.asarray(p.get("a_max", 1.0), dtype=np.float64), dq.shape)
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            t = np.where(dq > 0, dq / v + v / a, 0.0)
+        return float(np.max(t)) if t.size else 0.0
+    return None
+
+
+def _check_samples(skill: Skill, dt: float) -> None:
+    """BadInput when rolling ``skill`` out every ``dt`` seconds would exceed
+    :data:`MAX_ROLLOUT_SAMPLES` (checked before any sample is made)."""
+    duration = duration_of(skill)
+    if duration is None:
+        return
+    n = duration / dt if np.isfinite(duration) else np.inf
+    if not np.isfinite(n) or n > MAX_ROLLOUT_SAMPLES:
+        span = f"{duration:.3g} s" if np.isfinite(duration) else "an unbounded time"
+        need = duration / MAX_ROLLOUT_SAMPLES if np.isfinite(duration) else None
+        fix = (f"use --dt {need:.2g} or larger" if need is not None and duration <= MAX_MOTION
+               else "a motion that long means its limits are too small: re-teach it with "
+               "realistic ones")
+        raise BadInput(f"rolling {skill.name} out every {dt:g} s gives "
+                       f"{'too many' if not np.isfinite(n) else f'{n:.3g}'} samples over "
+                       f"{span}, more than the limit of {MAX_ROLLOUT_SAMPLES:,}; {fix}")
 
 
 def reproduce(skill: Skill, dt: float) -> tuple[FloatArray, FloatArray, list[str]]:
@@ -33,9 +73,10 @@ def reproduce(skill: Skill, dt: float) -> tuple[FloatArray, FloatArray, list[str
     BadInput
         Another kind, a bad time step, or a ptp skill without a stored start.
     """
-    if dt <= 0:
+    if not np.isfinite(dt) or dt <= 0:
         raise BadInput(f"Expected a time step dt > 0 s, got {dt}")
     kind = skill.kind
+    _check_samples(skill, dt)
     if kind in ("dmp", "aldmp"):
         t, y = skill.to_object().rollout(dt)
         return t, y, list(joint_columns(y.shape[1]))

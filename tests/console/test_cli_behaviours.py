@@ -174,11 +174,23 @@ def test_killed_run_shows_as_interrupted_with_its_last_state(home: Path) -> None
 
 def test_usage_errors(home: Path) -> None:
     code, _, err = _cli(home, "run", "nothing", "--cell", "fake")
-    assert code == 2 and "no behaviour named 'nothing'" in err and "good" in err
+    assert code == 3 and "no behaviour named 'nothing'" in err and "good" in err
     code, _, err = _cli(home, "runs", "pause")
     assert code == 3 and "no run is active" in err
     code, _, err = _cli(home, "runs", "show", "R0")
     assert code == 3
+
+
+def test_exit_codes_say_what_went_wrong(home: Path) -> None:
+    """Not found is 3, an invalid behaviour 2 (its graph still drawn), a good graph 0."""
+    assert _cli(home, "graph", "nothing")[0] == 3
+    code, out, err = _cli(home, "graph", "bad")
+    assert code == 2 and "stateDiagram-v2" in out
+    assert "the behaviour is not valid" in err and "goes to 'mrak'" in err
+    assert err.count("\n") == 1
+    assert _cli(home, "graph", "good")[0] == 0
+    code, _, err = _cli(home, "skills", "where-used", "x", "--behaviours", str(home / "nope"))
+    assert code == 2 and "does not exist" in err
 
 
 def test_sigterm_aborts_the_run_and_leaves_it_recorded(home: Path) -> None:

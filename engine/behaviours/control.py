@@ -95,7 +95,9 @@ def acquire(db: Database, cell: str, run: str, behaviour: str, summary: Mapping[
             lease: float) -> dict[str, Any]:
     """Take the cell's run lock for ``run`` and write its index entry, atomically.
 
-    A stale lock (killed run) is taken over and its run is marked ``interrupted``.
+    A stale lock (killed run) is taken over and its run is marked ``interrupted``. A live run
+    on another cell of the workspace (the fake cell beside the simulated one) also holds it:
+    one run at a time per workspace.
 
     Raises
     ------
@@ -112,6 +114,12 @@ def acquire(db: Database, cell: str, run: str, behaviour: str, summary: Mapping[
         old = get_doc(cells, cell)
         if old is not None and old.get("status") == "running" and not is_stale(old, now):
             raise CellBusy(busy_message(old))
+        for key in tx.keys(LIVE_FILE, LIVE_TABLE):     # one run per workspace, whatever cell
+            other = get_doc(cells, key) if key != cell else None
+            if other is not None and other.get("status") == "running" \
+                    and not is_stale(other, now):
+                raise CellBusy(busy_message(other) + f" (on the {key} cell of this workspace: "
+                               "one run at a time per workspace)")
         runs = tx.table(INDEX_FILE, INDEX_TABLE)
         if old is not None and old.get("status") == "running":
             prev = get_doc(runs, str(old.get("run")))

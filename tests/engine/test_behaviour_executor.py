@@ -325,7 +325,9 @@ def test_second_run_on_a_busy_cell_is_refused_and_a_stale_lock_is_taken_over(
     control.acquire(db, "c1", "R1", "b", {}, lease=30.0)
     with pytest.raises(CellBusy, match=r"cell busy: run R1 by user \S+ since \d{4}-"):
         control.acquire(db, "c1", "R2", "b", {}, lease=30.0)
-    control.acquire(db, "c2", "R3", "b", {}, lease=30.0)  # another cell is free
+    with pytest.raises(CellBusy, match="one run at a time per workspace"):
+        control.acquire(db, "c2", "R3", "b", {}, lease=30.0)  # the fake beside the sim cell
+    control.release(db, "c1", "R1", {"status": "finished"})
     control.acquire(db, "c9", "R8", "b", {}, lease=0.01)
     time.sleep(0.05)
     assert {r.run: r.status for r in list_runs(db)}["R8"] == "interrupted"

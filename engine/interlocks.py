@@ -462,29 +462,30 @@ class LimitMargin:
     """The worst slack of a guided passive part to its limits along a nudge (rule 10).
 
     Measured by the adapter, densely along the part's path from its pose now to the pose the
-    nudge would give it (the smallest slack over every sample and every limit).
+    nudge would give it (the smallest slack over every sample and every limit), or bounded
+    from below when the nudge cannot come near any limit.
 
     Attributes
     ----------
     limit : str
-        The limit with the smallest slack, as the operator reads it: ``"leg 3 leg_max"``,
-        ``"top plate top_rotation"``, ``"rail travel"``.
-    value : float
-        Where the part reaches at the worst sample (a leg length, an angle, a carriage
-        position) [m or rad].
-    bound : float
-        The limit's bound there [m or rad].
+        The limit with the smallest slack, as the operator reads it: ``"H1 leg 3 leg_max"``,
+        ``"H1 top plate top_rotation"``, ``"the rail carriage (travel [0.010, 0.990] m)"``.
     margin : float
         Slack, >= 0 inside the limit, negative beyond it [m or rad].
     unit : {"m", "rad"}
-        Unit of ``value``, ``bound`` and ``margin`` (rad are printed in deg).
+        Unit of ``margin``, ``value`` and ``bound`` (rad are printed in deg).
+    value : float or None
+        Where the part reaches at the worst sample (a leg length, an angle, a carriage
+        position); None when the adapter only bounded the slack (far from every limit).
+    bound : float or None
+        The limit's bound there; None with ``value``.
     """
 
     limit: str
-    value: float
-    bound: float
     margin: float
     unit: Literal["m", "rad"]
+    value: float | None = None
+    bound: float | None = None
 
     @property
     def within(self) -> bool:
@@ -492,12 +493,26 @@ class LimitMargin:
         return self.margin >= 0.0
 
     def describe(self) -> str:
-        """``"leg 3 leg_max would reach 0.3312 m, beyond 0.3200 m by 11.2 mm"``."""
+        """``"H1 leg 3 leg_max would reach 0.3312 m, beyond 0.3200 m by 11.2 mm"`` (beyond),
+        ``"H1 leg 3 leg_max keeps 4.0 mm"`` (within)."""
         if self.unit == "rad":
-            return (f"{self.limit} would reach {np.degrees(self.value):.2f} deg, beyond "
-                    f"{np.degrees(self.bound):.2f} deg by {np.degrees(-self.margin):.2f} deg")
-        return (f"{self.limit} would reach {self.value:.4f} m, beyond {self.bound:.4f} m by "
-                f"{-self.margin * 1e3:.1f} mm")
+            def amount(x: float) -> str:
+                return f"{np.degrees(x):.2f} deg"
+
+            def at(x: float) -> str:
+                return amount(x)
+        else:
+            def amount(x: float) -> str:
+                return f"{x * 1e3:.1f} mm"
+
+            def at(x: float) -> str:
+                return f"{x:.4f} m"
+        if self.within:
+            return f"{self.limit} keeps {amount(self.margin)}"
+        if self.value is None or self.bound is None:
+            return f"{self.limit} would be passed by {amount(-self.margin)}"
+        return (f"{self.limit} would reach {at(self.value)}, beyond {at(self.bound)} by "
+                f"{amount(-self.margin)}")
 
 
 def check_guided_nudge(part: PassivePart, worst: LimitMargin) -> None:
@@ -519,7 +534,8 @@ def check_guided_nudge(part: PassivePart, worst: LimitMargin) -> None:
     if not worst.within:
         raise InterlockError(f"{part.device}: the guiding nudge is refused: a guided part "
                              f"stays within its limits along the whole nudge, and "
-                             f"{worst.describe()}; nothing moved: guide it back the other way",
+                             f"{worst.describe()}; nothing moved: guide it back from that limit "
+                             f"first",
                              device=part.device)
 
 
@@ -531,5 +547,5 @@ def check_joint_guide(attachment: Attachment) -> None:
     if part is not None and not part.engaged:
         raise InterlockError(f"{ARM}: cannot guide the joints: latched onto {attachment.name} "
                              f"with its {part.holding} released, the part is guided by "
-                             f"Cartesian nudges only, and a joint nudge came; guide the flange "
-                             f"in Cartesian mode instead (Teach screen: key g)", device=ARM)
+                             f"Cartesian nudges only, and a joint nudge came; switch guiding to "
+                             f"Cartesian nudges (Teach screen: key g) first", device=ARM)

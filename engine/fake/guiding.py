@@ -12,8 +12,9 @@ follows its coupling (the same semantics as the simulated cell, :mod:`sim.cell.d
 * **table**: the translation is projected on the handle's tangent about the table axis and
   turns the table by the arc over the handle radius; no limits;
 * **hexapod**: the top plate follows the flange (the full nudge); the plate's path is checked
-  densely (samples whose leg lengths differ by at most :data:`LEG_RESOLUTION`) against the leg
-  limits, rule 10.
+  against the leg limits (rule 10): bounded from the slack now when the nudge cannot come
+  near a limit, else densely (samples whose leg lengths differ by at most
+  :data:`LEG_RESOLUTION`, :func:`worst_leg`).
 
 A refused nudge (rule 10, :func:`engine.interlocks.check_guided_nudge`) moves nothing. A
 "guided" device event is recorded at most every :data:`EVENT_STEP` of the part's travel (and
@@ -55,8 +56,8 @@ def guided_q(world: FakeWorld, kind: str, v: FloatArray) -> FloatArray:
         lo, hi = world.config.rail_range
         with world.refusals():
             check_guided_nudge(rail_part(False), LimitMargin(
-                f"the rail carriage (travel [{lo:.3f}, {hi:.3f}] m)", s,
-                lo if s - lo < hi - s else hi, min(s - lo, hi - s), "m"))
+                f"the rail carriage (travel [{lo:.3f}, {hi:.3f}] m)", min(s - lo, hi - s),
+                "m", s, lo if s - lo < hi - s else hi))
         base = world.rail_origin + s * world.rail_axis
         flange = world.rail_anchor
     elif kind == "table_handle":
@@ -77,11 +78,24 @@ def guided_q(world: FakeWorld, kind: str, v: FloatArray) -> FloatArray:
 
 def worst_leg(h: HexapodModel, c0: FloatArray, v: FloatArray) -> LimitMargin:
     """The smallest leg-length slack along the nudge ``v`` (6,) of the coupling from ``c0``
-    (7,), sampled densely (module docstring)."""
-    r_top = float(np.max(np.linalg.norm(h.top_anchors, axis=1)))
-    bound = float(np.linalg.norm(v[:3])) + r_top * float(np.linalg.norm(v[3:]))
-    u = np.linspace(0.0, 1.0, max(int(np.ceil(bound / LEG_RESOLUTION)), 1) + 1)[1:]
+    (7,).
+
+    Along the nudge every leg length changes by at most ``b = |d| + (|o| + r_t) theta`` (``d``
+    and ``theta`` the nudge's translation and rotation angle, ``o`` the plate origin seen from
+    the coupling, ``r_t`` the largest top-anchor radius); when the slack now exceeds ``b`` the
+    nudge passes without sampling (the bounded slack is reported), otherwise the path is
+    sampled every :data:`LEG_RESOLUTION` of ``b``.
+    """
     coupling2top = invert(h.top2coupling)
+    r_top = float(np.max(np.linalg.norm(h.top_anchors, axis=1)))
+    theta = float(np.linalg.norm(v[3:]))
+    bound = float(np.linalg.norm(v[:3])) + (float(np.linalg.norm(coupling2top[:3])) + r_top) \
+        * theta
+    legs0 = h.leg_lengths(h.top)
+    slack0 = float(min((legs0 - h.leg_min).min(), (h.leg_max - legs0).min()))
+    if slack0 > bound:
+        return LimitMargin(f"{h.name} leg lengths", slack0 - bound, "m")
+    u = np.linspace(0.0, 1.0, max(int(np.ceil(bound / LEG_RESOLUTION)), 1) + 1)[1:]
     legs = np.array([h.leg_lengths(compose(np.concatenate(
         [c0[:3] + a * v[:3], qmul(quaternion_from_rotvec(a * v[3:]), c0[3:])]), coupling2top))
         for a in u])
@@ -90,8 +104,8 @@ def worst_leg(h: HexapodModel, c0: FloatArray, v: FloatArray) -> LimitMargin:
     n, k = np.unravel_index(int(np.argmin(slack)), slack.shape)
     at_min = bool(low[n, k] < high[n, k])
     return LimitMargin(f"{h.name} leg {k + 1} {'leg_min' if at_min else 'leg_max'}",
-                       float(legs[n, k]), h.leg_min if at_min else h.leg_max,
-                       float(slack[n, k]), "m")
+                       float(slack[n, k]), "m", float(legs[n, k]),
+                       h.leg_min if at_min else h.leg_max)
 
 
 def guided_event(world: FakeWorld, kind: str) -> tuple[str, str] | None:

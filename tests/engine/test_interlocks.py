@@ -20,12 +20,15 @@ from engine.interlocks import (
     CHANGER,
     TABLE,
     Attachment,
+    LimitMargin,
     Offset,
     PassivePart,
     check_engage_plungers,
     check_fingertip_exchange,
     check_gravity_compensation_switch,
     check_guide,
+    check_guided_nudge,
+    check_joint_guide,
     check_latch_change,
     check_motion,
     check_release,
@@ -221,3 +224,50 @@ def test_attachments_are_consistent() -> None:
     held = Attachment.passive(hexapod_part("H2", False))
     assert held.name == "H2" and held.free_passive and not held.holds_still
     assert Attachment.fixed("trolley").holds_still and not Attachment().holds_still
+
+
+limit_margins = st.builds(
+    LimitMargin, st.sampled_from(["H1 leg 3 leg_max", "the rail carriage", "H2 top plate"]),
+    st.floats(-0.1, 0.1), st.sampled_from(["m", "rad"]),
+    st.one_of(st.none(), st.floats(0.0, 1.0)), st.one_of(st.none(), st.floats(0.0, 1.0)))
+
+
+@given(parts, limit_margins)
+def test_a_guided_nudge_is_allowed_iff_the_part_stays_within_its_limits(
+        part: PassivePart, worst: LimitMargin) -> None:
+    """Rule 10."""
+    err = refusal(lambda: check_guided_nudge(part, worst))
+    assert (err is None) == (worst.margin >= 0.0)
+    if err is not None:
+        assert_operator_message(err, part.device)
+        assert worst.limit in str(err) and "nothing moved" in str(err)
+
+
+@given(attachments)
+def test_joint_guiding_is_refused_iff_latched_onto_a_released_part(held: Attachment) -> None:
+    """Rule 10: a released part is guided by Cartesian nudges only."""
+    err = refusal(lambda: check_joint_guide(held))
+    assert (err is None) == (not held.free_passive)
+    if err is not None:
+        assert_operator_message(err, ARM)
+        assert held.name in str(err)
+
+
+def test_rule_10_messages_name_the_limit_what_it_reached_and_what_to_do() -> None:
+    worst = LimitMargin("H1 leg 3 leg_max", -0.0112, "m", 0.3312, 0.32)
+    err = refusal(lambda: check_guided_nudge(hexapod_part("H1", False), worst))
+    assert str(err) == ("H1: the guiding nudge is refused: a guided part stays within its "
+                        "limits along the whole nudge, and H1 leg 3 leg_max would reach "
+                        "0.3312 m, beyond 0.3200 m by 11.2 mm; nothing moved: guide it back "
+                        "from that limit first")
+    assert LimitMargin("H1 top plate top_rotation", -np.radians(1.5), "rad", np.radians(31.5),
+                       np.radians(30.0)).describe() == (
+        "H1 top plate top_rotation would reach 31.50 deg, beyond 30.00 deg by 1.50 deg")
+    assert LimitMargin("H1 leg lengths", 0.004, "m").describe() == "H1 leg lengths keeps 4.0 mm"
+    assert LimitMargin("H1 joint angles", -0.001, "rad").describe() == (
+        "H1 joint angles would be passed by 0.06 deg")
+    err = refusal(lambda: check_joint_guide(Attachment.passive(rail_part(False))))
+    assert str(err) == ("arm: cannot guide the joints: latched onto rail_anchor with its "
+                        "carriage brakes released, the part is guided by Cartesian nudges "
+                        "only, and a joint nudge came; switch guiding to Cartesian nudges "
+                        "(Teach screen: key g) first")

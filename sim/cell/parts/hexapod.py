@@ -107,6 +107,9 @@ class HexapodModel(BrakedPart):
         self.n_full_checks = 0
         #: (top2base, leg lengths, min margin) of the last reported state.
         self.margin_cache: tuple[FloatArray, FloatArray, float] | None = None
+        #: (top2base, length slack, angle slack) at the end of the last guiding nudge: lower
+        #: bounds the next nudge starts from (:meth:`guide_step`).
+        self.guide_cache: tuple[FloatArray, float, float] | None = None
         #: Plate pose (4, 4) of the last "guided" event (None: none since the release).
         self.guided_at: FloatArray | None = None
         #: Largest distance of a top joint from the plate centre [m].
@@ -183,6 +186,7 @@ class HexapodModel(BrakedPart):
             self.brake_constraint = None
         self.engaged = False
         self.last_check = None
+        self.guide_cache = None
         self.guided_at = self.plate2world()
 
     def check_after_step(self, step: StepInfo) -> Stop | None:
@@ -225,31 +229,52 @@ class HexapodModel(BrakedPart):
     # ------------------------------------------------------------ guiding
     def guide_step(self, twist: FloatArray) -> GuideStep:
         """The plate follows the flange (module docstring); the limit is the smallest slack
-        over a dense sampling of the plate's path.
+        along the plate's path.
+
+        Along the nudge the coupling moves by at most ``|d|`` and turns by ``theta = |r|``, so
+        the plate origin moves by at most ``b = |d| + |o| theta`` (``o`` the plate origin seen
+        from the coupling) and, as in :meth:`check_after_step`, every leg length changes by at
+        most ``b + r_t theta`` and every joint angle and the top rotation by at most ``pi (b +
+        r_t theta) / (2 d_min) + theta``. When the slack at the start exceeds both bounds no
+        limit can be reached and the nudge passes without sampling (the slack reported is the
+        bounded one); otherwise the path is sampled every GUIDE_RESOLUTION of that bound and
+        :func:`~sim.hexapod.kinematics.limit_margins` evaluated at every sample.
 
         Parameters
         ----------
         twist : ndarray, shape (6,)
             ``[dx, dy, dz, rx, ry, rz]`` of the coupling (world, m and rad).
         """
+        g = self.geometry
         world, plate = self._world, self.bodies.plate
         pose0 = world.base_pose(plate)
         plate0 = self.plate2world()
         c0 = plate0 @ self.coupling2plate
-        coupling2plate_inv = np.linalg.inv(self.coupling2plate)
+        plate2coupling = np.linalg.inv(self.coupling2plate)
         world2base = self.bodies.world2base
         c1 = c0.copy()
         c1[:3, 3] += twist[:3]
         c1[:3, :3] = matrix_from_compact_axis_angle(twist[3:]) @ c0[:3, :3]
-        top0, top1 = world2base @ plate0, world2base @ c1 @ coupling2plate_inv
-        bound = motion_bound(top0, top1, self.top_radius, self.geometry.leg_length[0])
-        u = np.linspace(0.0, 1.0, max(int(np.ceil(bound / GUIDE_RESOLUTION)), 1) + 1)[1:]
-        path = np.repeat(c0[None], len(u), axis=0)
-        path[:, :3, 3] += u[:, None] * twist[:3]
-        path[:, :3, :3] = matrix_from_compact_axis_angle(u[:, None] * twist[3:]) @ c0[:3, :3]
-        tops = world2base @ path @ coupling2plate_inv
-        limit = self._worst_limit(tops)
-        pose1 = pose7_from_transform(c1 @ coupling2plate_inv)
+        top0, top1 = world2base @ plate0, world2base @ c1 @ plate2coupling
+        theta = float(np.linalg.norm(twist[3:]))
+        b = (float(np.linalg.norm(twist[:3]))
+             + (float(np.linalg.norm(plate2coupling[:3, 3])) + self.top_radius) * theta)
+        b_angle = 0.5 * np.pi * b / g.leg_length[0] + theta
+        m_len, m_ang = self._guide_margins(top0)
+        if b < m_len and b_angle < m_ang:
+            limit = (LimitMargin(f"{self.name} leg lengths", m_len - b, "m")
+                     if m_len - b < m_ang - b_angle else
+                     LimitMargin(f"{self.name} joint angles", m_ang - b_angle, "rad"))
+            self.guide_cache = (top1, m_len - b, m_ang - b_angle)
+        else:
+            u = np.linspace(0.0, 1.0, max(int(np.ceil(max(b, b_angle) / GUIDE_RESOLUTION)),
+                                          1) + 1)[1:]
+            path = np.repeat(c0[None], len(u), axis=0)
+            path[:, :3, 3] += u[:, None] * twist[:3]
+            path[:, :3, :3] = matrix_from_compact_axis_angle(u[:, None] * twist[3:]) @ \
+                c0[:3, :3]
+            limit = self._worst_limit(world2base @ path @ plate2coupling)
+        pose1 = pose7_from_transform(c1 @ plate2coupling)
 
         def apply() -> None:
             world.set_base_pose(plate, pose1)
@@ -258,20 +283,44 @@ class HexapodModel(BrakedPart):
         def undo() -> None:
             world.set_base_pose(plate, pose0)
             self.last_check = None
+            self.guide_cache = None
 
         return GuideStep(limit, apply, undo)
 
+    def _guide_margins(self, top2base: FloatArray) -> tuple[float, float]:
+        """Length and angle slack (m, rad) at the plate pose ``top2base`` (4, 4): the cached
+        lower bounds of the last nudge's end when the plate is still there (within
+        MARGIN_REUSE, the :func:`motion_bound` subtracted), else evaluated."""
+        cache = self.guide_cache
+        if cache is not None:
+            drift = motion_bound(cache[0], top2base, self.top_radius,
+                                 self.geometry.leg_length[0])
+            if drift < MARGIN_REUSE:
+                return cache[1] - drift, cache[2] - drift
+        return self._split(limit_margins(self.geometry, top2base), top2base)
+
+    def _split(self, margins: dict[str, FloatArray], top2base: FloatArray
+               ) -> tuple[float, float]:
+        """(length slack, angle slack) of :func:`limit_margins` at one pose, cached."""
+        m_len = float(min(margins["leg_min"], margins["leg_max"]))
+        m_ang = float(min(margins["base_angle"], margins["top_angle"],
+                          margins["top_rotation"]))
+        self.guide_cache = (top2base, m_len, m_ang)
+        return m_len, m_ang
+
     def _worst_limit(self, tops: FloatArray) -> LimitMargin:
         """The smallest slack over top-plate poses ``tops`` (N, 4, 4) (base frame), the leg
-        and the limit named."""
+        and the limit named; caches the slack at the last pose."""
         g = self.geometry
-        margins = np.stack(list(limit_margins(g, tops).values()))
+        by_kind = limit_margins(g, tops)
+        self._split({k: v[-1] for k, v in by_kind.items()}, tops[-1])
+        margins = np.stack(list(by_kind.values()))
         n = int(np.argmin(np.min(margins, axis=0)))
         worst = float(np.min(margins[:, n]))
         v = max(check_pose(g, tops[n], tol=-worst - 1e-12), key=lambda v: v.excess)
         who = "top plate" if v.leg is None else f"leg {v.leg + 1}"
         unit: Literal["m", "rad"] = "m" if v.limit.startswith("leg") else "rad"
-        return LimitMargin(f"{self.name} {who} {v.limit}", v.value, v.bound, -v.excess, unit)
+        return LimitMargin(f"{self.name} {who} {v.limit}", -v.excess, unit, v.value, v.bound)
 
     def guided_event(self) -> str | None:
         """``"H1: guided to [x, y, z] m (margin 0.0123)"`` every GUIDE_EVENT_STEP of plate

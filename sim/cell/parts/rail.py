@@ -152,8 +152,8 @@ class RailModel(BrakedPart):
         x1 = x0 + float(twist[:3] @ self.axis)
         lo, hi = self.travel
         bound = lo if x1 - lo < hi - x1 else hi
-        limit = LimitMargin(f"the rail carriage (travel [{lo:.3f}, {hi:.3f}] m)", x1, bound,
-                            min(x1 - lo, hi - x1), "m")
+        limit = LimitMargin(f"the rail carriage (travel [{lo:.3f}, {hi:.3f}] m)",
+                            min(x1 - lo, hi - x1), "m", x1, bound)
 
         def apply() -> None:
             self._joint.teleport(x1)

@@ -237,8 +237,10 @@ class HexapodModel(BrakedPart):
         most ``b + r_t theta`` and every joint angle and the top rotation by at most ``pi (b +
         r_t theta) / (2 d_min) + theta``. When the slack at the start exceeds both bounds no
         limit can be reached and the nudge passes without sampling (the slack reported is the
-        bounded one); otherwise the path is sampled every GUIDE_RESOLUTION of that bound and
-        :func:`~sim.hexapod.kinematics.limit_margins` evaluated at every sample.
+        bounded one); otherwise the path is sampled every GUIDE_RESOLUTION of that bound,
+        :func:`~sim.hexapod.kinematics.limit_margins` is evaluated at every sample and the
+        smallest slack less half a sample step is reported (no slack can drop more between
+        two samples), so the report never exceeds the true slack along the nudge.
 
         Parameters
         ----------
@@ -267,13 +269,14 @@ class HexapodModel(BrakedPart):
                      LimitMargin(f"{self.name} joint angles", m_ang - b_angle, "rad"))
             self.guide_cache = (top1, m_len - b, m_ang - b_angle)
         else:
-            u = np.linspace(0.0, 1.0, max(int(np.ceil(max(b, b_angle) / GUIDE_RESOLUTION)),
-                                          1) + 1)[1:]
-            path = np.repeat(c0[None], len(u), axis=0)
+            n = max(int(np.ceil(max(b, b_angle) / GUIDE_RESOLUTION)), 1)
+            u = np.linspace(0.0, 1.0, n + 1)[1:]
+            path = np.repeat(c0[None], n, axis=0)
             path[:, :3, 3] += u[:, None] * twist[:3]
             path[:, :3, :3] = matrix_from_compact_axis_angle(u[:, None] * twist[3:]) @ \
                 c0[:3, :3]
-            limit = self._worst_limit(world2base @ path @ plate2coupling)
+            limit = self._worst_limit(world2base @ path @ plate2coupling,
+                                      0.5 * max(b, b_angle) / n)
         pose1 = pose7_from_transform(c1 @ plate2coupling)
 
         def apply() -> None:
@@ -308,9 +311,10 @@ class HexapodModel(BrakedPart):
         self.guide_cache = (top2base, m_len, m_ang)
         return m_len, m_ang
 
-    def _worst_limit(self, tops: FloatArray) -> LimitMargin:
-        """The smallest slack over top-plate poses ``tops`` (N, 4, 4) (base frame), the leg
-        and the limit named; caches the slack at the last pose."""
+    def _worst_limit(self, tops: FloatArray, between: float) -> LimitMargin:
+        """The smallest slack over the path sampled at top-plate poses ``tops`` (N, 4, 4)
+        (base frame), less ``between`` (the most any slack can drop between two samples), the
+        leg and the limit named; caches the slack at the last pose."""
         g = self.geometry
         by_kind = limit_margins(g, tops)
         self._split({k: v[-1] for k, v in by_kind.items()}, tops[-1])
@@ -320,7 +324,9 @@ class HexapodModel(BrakedPart):
         v = max(check_pose(g, tops[n], tol=-worst - 1e-12), key=lambda v: v.excess)
         who = "top plate" if v.leg is None else f"leg {v.leg + 1}"
         unit: Literal["m", "rad"] = "m" if v.limit.startswith("leg") else "rad"
-        return LimitMargin(f"{self.name} {who} {v.limit}", -v.excess, unit, v.value, v.bound)
+        margin = -v.excess - between
+        reach = v.bound + margin if v.limit.endswith("_min") else v.bound - margin
+        return LimitMargin(f"{self.name} {who} {v.limit}", margin, unit, reach, v.bound)
 
     def guided_event(self) -> str | None:
         """``"H1: guided to [x, y, z] m (margin 0.0123)"`` every GUIDE_EVENT_STEP of plate

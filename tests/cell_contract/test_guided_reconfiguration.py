@@ -23,7 +23,7 @@ from engine.ports import Cell, wait
 from engine.programs.moves import pose_distance
 from skills.rotations import matrix_from_quaternion
 
-from .conftest import _SERVED, make_cell
+from .conftest import _SERVED, IMPLEMENTATIONS, make_cell
 from .helpers import component, first_hexapod, latch_onto, unlatch_and_withdraw
 
 #: Largest nudge the tests send [m]: the console sends ~1 mm at 20-100 Hz; the fake accepts
@@ -31,7 +31,7 @@ from .helpers import component, first_hexapod, latch_onto, unlatch_and_withdraw
 STEP = 0.01
 
 
-@pytest.fixture(scope="module", params=("fake", "sim", "remote-fake"))
+@pytest.fixture(scope="module", params=IMPLEMENTATIONS)
 def cell(request: pytest.FixtureRequest) -> Iterator[Any]:
     c = make_cell(request.param)
     yield c

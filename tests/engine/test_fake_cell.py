@@ -218,6 +218,29 @@ def test_pushing_on_the_anchor_slides_the_base(cell: FakeCell) -> None:
     assert np.allclose(cell.arm.state().tool_pose, anchor)      # the flange stayed put
 
 
+def test_guiding_the_rail_follows_its_axis_whichever_way_it_runs() -> None:
+    """Hand guiding (engine.fake.guiding): the carriage moves by the nudge's component along
+    the configured rail axis, across it nothing moves, and the flange stays on the anchor; no
+    cell time passes."""
+    import dataclasses
+
+    axis = np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+    cell = FakeCell(dataclasses.replace(default_fake_cell_config(), rail_axis=tuple(axis)))
+    _latch(cell, "rail_anchor")
+    cell.rail.release_brakes()
+    cell.arm.set_gravity_compensation(True)
+    x0, t0 = cell.rail.state().position, cell.clock.now()
+    anchor = cell.arm.state().tool_pose
+    cell.arm.guide_cartesian([0.02, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert cell.rail.state().position == pytest.approx(x0 + 0.02 / np.sqrt(2.0))
+    cell.arm.guide_cartesian([0.01, -0.01, 0.03, 0.0, 0.0, 0.1])       # across: ignored
+    assert cell.rail.state().position == pytest.approx(x0 + 0.02 / np.sqrt(2.0))
+    assert np.allclose(cell.arm.state().tool_pose, anchor)
+    assert cell.clock.now() == t0
+    with pytest.raises(DeviceError, match="smaller steps"):
+        cell.arm.guide_cartesian([0.2, 0.2, 0.0, 0.0, 0.0, 0.0])
+
+
 def test_pushing_across_the_rail_is_a_protective_stop(cell: FakeCell) -> None:
     _latch(cell, "rail_anchor")
     cell.rail.release_brakes()

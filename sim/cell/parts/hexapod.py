@@ -11,11 +11,13 @@ Hand guiding (thesis 3.2), latched onto the top plate with the leg brakes releas
 follows the flange, the full 6-DoF nudge (the coupling translates by ``[dx, dy, dz]`` and turns
 by the rotation vector ``[rx, ry, rz]`` about its own origin, world axes). Before anything
 moves, the path of the plate from its pose now to the new pose is checked densely
-(:meth:`HexapodModel.guide_step`: samples no more than GUIDE_RESOLUTION apart in the
-:func:`motion_bound` sense, every leg length, joint angle and the top rotation of
-:func:`~sim.hexapod.kinematics.limit_margins`, the limits the per-step check watches); a nudge
-that leaves a limit anywhere along it is refused by rule 10
-(:func:`engine.interlocks.check_guided_nudge`), naming the leg and the limit.
+(:meth:`HexapodModel.guide_step`: every leg length, joint angle and the top rotation of
+:func:`~sim.hexapod.kinematics.limit_margins`, the limits (3.7) the per-step check watches,
+bounded from the slack at the start when the nudge cannot come near a limit, else sampled no
+more than GUIDE_RESOLUTION apart); a nudge that leaves a limit anywhere along it is refused by
+rule 10 (:func:`engine.interlocks.check_guided_nudge`), naming the leg and the limit. (A
+straight line between two admissible plate poses can leave the limits in between, thesis
+3.2.1, Fig. 3.4; the end pose alone is not enough.)
 """
 
 from __future__ import annotations

@@ -198,10 +198,21 @@ class FakeWorld:
         return out
 
     def kind_of(self, name: str) -> str:
-        for c in self.components():
-            if c.name == name:
-                return c.kind
-        return ""
+        """The kind of component ``name`` ("" when there is none), in the order of
+        :meth:`components`, without computing their poses (read several times per nudge)."""
+        if name == RAIL_ANCHOR:
+            return "rail_anchor"
+        if name == TABLE_HANDLE:
+            return "table_handle"
+        if name in self.hexapods:
+            return "hexapod"
+        if name in self.tool_pose:
+            return "tool"
+        if name in self.slot_pose:
+            return "rack_slot"
+        if name == "fingertip_station":
+            return "fingertip_station"
+        return self.fixed[name][0] if name in self.fixed else ""
 
     def aligned(self, pose: FloatArray, target: FloatArray) -> bool:
         d, a = pose_error(pose, target)

@@ -35,6 +35,10 @@ implementation calls them before an action (and records a refusal as a device ev
 7. Torque, velocity or hexapod leg/joint limits reached during a motion -> protective stop.
 8. Plungers engage only at an index angle.
 9. Tools act only while mounted on the tool changer.
+10. Latched onto a part with its brakes (plungers) released, a hand-guiding (Cartesian) nudge
+    moves the part, and is refused before anything moves when the part would leave a limit
+    anywhere along it (rail travel, hexapod legs, joints and top rotation); joint nudges are
+    refused then (thesis 3.2, teaching reconfiguration by guidance).
 """
 
 from __future__ import annotations

@@ -95,12 +95,24 @@ class Demonstration:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], source: str = "demonstration") -> Demonstration:
-        """Inverse of :meth:`to_dict` (``space`` is inferred when missing)."""
-        columns = tuple(str(c) for c in d["columns"])
+        """Inverse of :meth:`to_dict` (``space`` is inferred when missing); BadInput naming
+        ``source`` when ``d`` is not a demonstration (``t`` (K,), ``y`` (K, d), ``columns``
+        (d,), finite numbers)."""
+        try:
+            columns = tuple(str(c) for c in d["columns"])
+            t = np.asarray(d["t"], dtype=np.float64)
+            y = np.asarray(d["y"], dtype=np.float64)
+            if not columns or t.ndim != 1 or y.size != t.size * len(columns):
+                raise ValueError("t, y and columns do not match")
+            y = y.reshape(t.size, len(columns))
+            if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
+                raise ValueError("not finite")
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            what = f"lacks {exc}" if isinstance(exc, KeyError) else f"is malformed ({exc})"
+            raise BadInput(f"the stored demonstration of {source} {what}; expected t [K], "
+                           "y [K][d] and columns [d]: re-teach it or import it again") from None
         space: Space = "cartesian" if columns == POSE_COLUMNS else "joint"
-        return cls(np.asarray(d["t"], dtype=np.float64),
-                   np.asarray(d["y"], dtype=np.float64).reshape(-1, len(columns)), space,
-                   columns, source)
+        return cls(t, y, space, columns, source)
 
 
 @dataclass(frozen=True, eq=False)

@@ -13,6 +13,7 @@ import functools
 import json
 import os
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import click
@@ -103,6 +104,29 @@ def data_command(fn: F) -> F:
 def workspace(home: str | None) -> Workspace:
     """The resolved (and created) workspace."""
     return open_workspace(home)
+
+
+#: Image formats the figures are written in (by the file's suffix).
+FIGURE_SUFFIXES: tuple[str, ...] = (".png", ".svg", ".pdf")
+
+
+def check_output(path: str | None, option: str = "--out",
+                 suffixes: tuple[str, ...] | None = None) -> None:
+    """Refuse an output file before any work (BadInput, one line): its folder must exist and
+    be writable, and with ``suffixes`` its name must end in one of them."""
+    if path is None:
+        return
+    p = Path(path).expanduser()
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise BadInput(f"{option} {path}: expected a file ending in {' or '.join(suffixes)} "
+                       f"(the format is taken from it)")
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise BadInput(f"{option} {path}: folder {folder} does not exist; create it first")
+    if not os.access(folder, os.W_OK):
+        raise BadInput(f"{option} {path}: folder {folder} is not writable")
+    if p.is_dir():
+        raise BadInput(f"{option} {path} is a folder; give a file name")
 
 
 def open_store(home: str | None) -> SkillStore:

@@ -271,22 +271,51 @@ def export_command(home: str | None, as_json: bool, names: tuple[str, ...], out:
              lambda: note(f"exported {len(chosen)} skill(s) to {out}"))
 
 
+#: Largest export file `cell skills import` reads [bytes].
+MAX_EXPORT_BYTES = 256 * 1024 * 1024
+
+
+def _read_export(file: str) -> Any:
+    """The JSON document of an export file (``-``: stdin), refused as BadInput (one line) when
+    it is missing, larger than :data:`MAX_EXPORT_BYTES` (checked before reading), not UTF-8,
+    not JSON, or nested too deeply."""
+    limit = (f"{MAX_EXPORT_BYTES // 2**20} MiB" if MAX_EXPORT_BYTES >= 2**20
+             else f"{MAX_EXPORT_BYTES} bytes")
+    try:
+        if file == "-":
+            data = sys.stdin.buffer.read(MAX_EXPORT_BYTES + 1)
+        else:
+            size = Path(file).stat().st_size
+            if size > MAX_EXPORT_BYTES:
+                raise BadInput(f"{file} is {size:,} bytes, more than the {limit} an export "
+                               "may have; export fewer skills per file")
+            data = Path(file).read_bytes()
+    except FileNotFoundError:
+        raise BadInput(f"import file {file} does not exist") from None
+    except OSError as exc:
+        raise BadInput(f"cannot read {file} ({exc.strerror})") from None
+    if len(data) > MAX_EXPORT_BYTES:
+        raise BadInput(f"{file} is more than the {limit} an export may have")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise BadInput(f"{file} is not UTF-8 text (byte {exc.start}); an export is UTF-8 "
+                       "JSON written by `cell skills export`") from None
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise BadInput(f"{file} is nested too deeply to be an export") from None
+    except ValueError as exc:
+        raise BadInput(f"{file} is not JSON ({str(exc)[:120]})") from None
+
+
 @skills.command("import")
 @click.argument("file", type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--overwrite", is_flag=True, help="Replace skills that already exist.")
 @data_command
 def import_command(home: str | None, as_json: bool, file: str, overwrite: bool) -> None:
     """Add the skills of an export file (all or none; existing names need --overwrite)."""
-    try:
-        text = sys.stdin.read() if file == "-" else \
-            Path(file).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise BadInput(f"import file {file} does not exist") from None
-    try:
-        doc = json.loads(text)
-    except ValueError as exc:
-        raise BadInput(f"{file} is not JSON ({exc})") from None
-    pairs = skills_from_export(doc, file)
+    pairs = skills_from_export(_read_export(file), file)
     fresh = []
     demos = {}
     for skill, demo in pairs:

@@ -24,7 +24,7 @@ from engine.provenance import Provenance
 from engine.store import Skill, SkillStore
 
 from ..csvio import read_demonstration, read_matrix, write_trajectory
-from ._common import data_command, emit, note, open_store
+from ._common import FIGURE_SUFFIXES, check_output, data_command, emit, note, open_store
 from .skills import skills
 
 FloatArray = NDArray[np.float64]
@@ -188,13 +188,14 @@ def rollout_command(home: str | None, as_json: bool, name: str, dt: float, out: 
 @skills.command("plot")
 @click.argument("name")
 @click.option("--out", "out", type=click.Path(dir_okay=False), required=True,
-              help="PNG file.")
+              help="Figure file (.png, .svg or .pdf).")
 @click.option("--dt", type=float, default=0.002, show_default=True)
 @data_command
 def plot_command(home: str | None, as_json: bool, name: str, out: str, dt: float) -> None:
     """Plot demonstration vs reproduction (and the speed profile of an AL-DMP) to a PNG."""
     from ..plots import plot_skill
 
+    check_output(out, suffixes=FIGURE_SUFFIXES)
     store = open_store(home)
     skill = store.get(name)
     t, y, columns = reproduce(skill, dt)

@@ -100,6 +100,9 @@ def _find_bad_value(value: Any, where: str) -> str | None:
     stack: list[tuple[Any, str]] = [(value, where)]
     while stack:
         v, at = stack.pop()
+        if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 2**63:
+            return (f"{at} is an integer of {len(str(abs(v)))} digits; numbers must fit in "
+                    "64 bits")
         if isinstance(v, bool) or v is None or isinstance(v, str | int):
             continue
         if isinstance(v, float):

@@ -94,7 +94,7 @@ def test_pose_and_ptp_kinds(store: SkillStore) -> None:
                                      "profile": "minimum_jerk"}))
     assert store.names() == ["above", "home", "move", "slide"]
     assert set(KINDS) == {"joint_pose", "cartesian_pose", "ptp", "dmp", "cartesian_dmp",
-                          "aldmp", "family"}
+                          "aldmp", "family", "reconfiguration"}
 
 
 def test_floats_survive_bit_for_bit(store: SkillStore) -> None:

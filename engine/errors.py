@@ -143,6 +143,12 @@ class DeviceFault(DeviceError):
     a gripper that slipped, a screw that did not reach torque, a collision)."""
 
 
+class ControllerLost(DeviceFault):
+    """The cell's controller stopped answering, or the connection to it broke (a stalled or
+    stopped cell server). Nothing it reported since can be trusted: a run ends (``failed``,
+    with this reason) instead of taking a state's ``failed`` outcome."""
+
+
 class CellBusy(EngineError):
     """Another run or console controls the cell."""
 

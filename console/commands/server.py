@@ -13,6 +13,7 @@ from typing import Any
 import click
 
 from console import cell_server
+from engine.remote.wire import DEFAULT_STALL_LIMIT
 
 from ._common import emit, handle_errors, home_option, json_option, workspace
 
@@ -40,25 +41,31 @@ def server() -> None:
 @click.option("--idle-exit", "idle_exit", type=click.FloatRange(min=0.0), default=0.0,
               show_default=True, metavar="SECONDS", help="Stop after this long with no client "
               "(no console, no run); 0 = never. Servers the console starts use 900.")
+@click.option("--stall-limit", "stall_limit", type=click.FloatRange(min=0.5, max=3600.0),
+              default=DEFAULT_STALL_LIMIT, show_default=True, metavar="SECONDS",
+              help="Clients wait this long for an answer before they report the server "
+              "stalled (a run then stops); a server stalled this long (stopped by a signal, "
+              "starved) safe-stops the cell when it resumes.")
 @click.option("--foreground", is_flag=True,
               help="Serve in this process until Ctrl+C or SIGTERM (for systemd); by default "
               "the server is started detached and this command returns once it answers.")
 @home_option
 @json_option
 @handle_errors
-def start(mode: str, rate: float, idle_exit: float, foreground: bool, home: str | None,
-          as_json: bool) -> None:
+def start(mode: str, rate: float, idle_exit: float, stall_limit: float, foreground: bool,
+          home: str | None, as_json: bool) -> None:
     """Start the cell server of the workspace (the first start builds the workspace)."""
     root = workspace(home).root
     idle = idle_exit or None
     if foreground:
         from console.composition.server import serve
 
-        serve(str(root), mode=mode, rate=rate, idle_exit=idle)  # type: ignore[arg-type]
+        serve(str(root), mode=mode, rate=rate, idle_exit=idle,  # type: ignore[arg-type]
+              stall_limit=stall_limit)
         return
     t0 = time.monotonic()
     remote = cell_server.start_server(root, mode=mode, rate=rate,  # type: ignore[arg-type]
-                                      idle_exit=idle)
+                                      idle_exit=idle, stall_limit=stall_limit)
     remote.close()
     st = cell_server.server_status(root)
     st["start_s"] = time.monotonic() - t0
@@ -82,7 +89,8 @@ def stop(home: str | None, as_json: bool) -> None:
 @json_option
 @handle_errors
 def status(home: str | None, as_json: bool) -> None:
-    """Whether the server runs, its mode, uptime, clients and real-time factor."""
+    """Whether the server runs (or is stalled: alive but not answering), its mode, uptime,
+    clients, real-time factor and the stalls it noticed."""
     st = cell_server.server_status(workspace(home).root)
     emit(st, as_json, lambda: click.echo(_status_line(st)))
 
@@ -90,6 +98,13 @@ def status(home: str | None, as_json: bool) -> None:
 def _status_line(st: dict[str, Any]) -> str:
     if not st.get("running"):
         return f"no cell server runs for {st['home']} (the console starts one)"
-    return (f"cell server pid {st['pid']}: {st['label']} {st['cell']!r}, {st['mode']} rate "
+    if st.get("stalled"):
+        return f"stalled: {st['reason']}"
+    line = (f"cell server pid {st['pid']}: {st['label']} {st['cell']!r}, {st['mode']} rate "
             f"{st['rate']:g}, up {st['uptime']:.0f} s, cell time {st['cell_time']:.1f} s "
             f"(x{st['rtf']:.2f}), {st['sessions']} client(s)")
+    if st.get("last_stall_ago") is not None:
+        line += (f"; last stall {st['last_stall']:.1f} s long, {st['last_stall_ago']:.0f} s "
+                 "ago" + (" (the cell was safe-stopped)"
+                          if st["last_stall"] >= st["stall_limit"] else ""))
+    return line

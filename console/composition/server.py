@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 from engine.operations.layouts import accepted_version
 from engine.remote import ServerInfo, ServerMode
+from engine.remote.wire import DEFAULT_STALL_LIMIT
 from engine.store import Database, SkillStore
 from engine.workspace import Workspace, open_workspace
 from sim.cell import SimCell
@@ -30,8 +31,8 @@ def served_cell(ws: Workspace) -> SimCell:
 
 
 def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
-          idle_exit: float | None = None, ready: Callable[[ServerInfo], object] | None = None
-          ) -> None:
+          idle_exit: float | None = None, ready: Callable[[ServerInfo], object] | None = None,
+          stall_limit: float = DEFAULT_STALL_LIMIT) -> None:
     """Serve the workspace's simulated cell until SIGTERM/SIGINT, or until no client was
     connected for ``idle_exit`` seconds (blocks); its state is saved in the workspace."""
     ws = open_workspace(home)
@@ -39,4 +40,4 @@ def serve(home: str | None, *, mode: ServerMode = "realtime", rate: float = 1.0,
     run_server(served_cell(ws), ws.root, label=LABEL, mode=mode, rate=rate,
                idle_exit=idle_exit, persist=CellFiles(ws.root).save_state,
                store_stamp=Database(ws.store_dir).change_stamp, ready=ready,
-               on_store_change=follow_layouts(ws, version))
+               on_store_change=follow_layouts(ws, version), stall_limit=stall_limit)

@@ -34,7 +34,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from ..errors import NotFound
+from ..errors import DeviceError, NotFound
 from ..provenance import utc_now
 from ..store import Database, SkillStore, get_doc
 from .control import INDEX_FILE, INDEX_TABLE, LIVE_FILE, LIVE_TABLE, is_stale
@@ -84,6 +84,7 @@ class RunJournal:
         self._lock = threading.Lock()
         self._pending: list[dict[str, Any]] = []
         self._seq = 0
+        self._t = 0.0
         #: Called with every entry as it is recorded (progress display); must not raise.
         self.listener: Callable[[dict[str, Any]], None] | None = None
 
@@ -91,13 +92,23 @@ class RunJournal:
         """Append one entry (written at the next :meth:`flush`). Data keys named like the
         entry's own fields (``seq``, ``kind``, ``t``, ``wall``) get a ``data_`` prefix."""
         fields = {("data_" + k if k in _RESERVED else k): v for k, v in _plain(data).items()}
+        try:        # outside the lock: a stalled cell server must not hold up the heartbeat
+            t = round(float(self._now()), 6)
+        except DeviceError:     # the cell's clock cannot be read: the last time stamped
+            t = self._t
         with self._lock:
             self._seq += 1
-            entry = {"seq": self._seq, "kind": kind, "t": round(float(self._now()), 6),
+            self._t = t
+            entry = {"seq": self._seq, "kind": kind, "t": t,
                      "wall": utc_now(), **fields}
             self._pending.append(entry)
         if self.listener is not None:
             self.listener(entry)
+
+    @property
+    def last_t(self) -> float:
+        """Cell time [s] stamped on the last entry (0 before the first)."""
+        return self._t
 
     def take(self) -> list[dict[str, Any]]:
         """Remove and return the entries not yet written."""

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import BadInput, EngineError, excerpt
+from ..errors import BadInput, ControllerLost, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
 from . import control
@@ -158,7 +158,8 @@ class Run:
 
     def crashed(self, exc: BaseException) -> None:
         """An exception escaped the loop (a bug, KeyboardInterrupt): stop the cell safely."""
-        self.error = f"{type(exc).__name__}: {exc}"
+        self.error = (f"the run stopped: {exc}" if isinstance(exc, ControllerLost)
+                      else f"{type(exc).__name__}: {exc}")
         self.status = "aborted" if isinstance(exc, KeyboardInterrupt) else "failed"
         self.supervision.safe_stop()
         self.supervision.drain()
@@ -184,9 +185,13 @@ class Run:
         """How the run ended."""
         ok = self.status == "finished" and bool(self.tree.outcomes) and \
             self.outcome == self.tree.outcomes[0]
+        try:
+            now = self.cell.clock.now()
+        except ControllerLost:      # the cell stopped answering: the last time journalled
+            now = self.journal.last_t
         return RunResult(self.run_id, self.tree.name, self.status, self.outcome,
                          self.last_state, self.error, self.transitions,
-                         self.cell.clock.now() - self.t0, time.monotonic() - self.wall0, ok)
+                         now - self.t0, time.monotonic() - self.wall0, ok)
 
     # -- the loop (steps 4-11) ------------------------------------------------------------
     def step(self) -> None:
@@ -252,6 +257,8 @@ class Run:
         st = self.states[self.leaf]
         try:
             outcome = st.tick(self.ctx, self.first)
+        except ControllerLost:      # ends the run: Executor.run -> Run.crashed (safe stop)
+            raise
         except Exception as exc:
             self.journal.record("error", where=self.leaf, error=str(exc),
                                 error_type=type(exc).__name__)

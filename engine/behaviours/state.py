@@ -23,7 +23,8 @@ hook               when                                         what belongs the
 =================  ===========================================  =============================
 
 Errors: a :class:`~engine.errors.DeviceError` raised by ``on_enter`` or ``update`` becomes the
-outcome ``failed`` with the reason recorded in the journal (every state declares ``failed``).
+outcome ``failed`` with the reason recorded in the journal (every state declares ``failed``),
+except :class:`~engine.errors.ControllerLost` (the cell stopped answering), which ends the run.
 Any other exception is a bug in the state; the executor aborts the run (safe stop) and
 records it as an error.
 """
@@ -34,7 +35,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal, Protocol
 
-from ..errors import DeviceError
+from ..errors import ControllerLost, DeviceError
 from ..ports import Cell
 
 #: Types an argument may declare.
@@ -190,6 +191,8 @@ class State:
             if first:
                 self.on_enter(ctx)
             outcome = self.update(ctx)
+        except ControllerLost:      # the cell stopped answering: the run ends, not the state
+            raise
         except DeviceError as exc:
             ctx.journal.record("state_failed", state=self.name, device=exc.device,
                                error=str(exc), error_type=type(exc).__name__)

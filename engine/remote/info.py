@@ -1,7 +1,8 @@
 """Where a workspace's cell server listens, and who owns the workspace's cell.
 
-* ``<workspace>/cell_server.json`` (mode 0600): pid, socket, key, mode and start time of the
-  running server, written by the server once it listens and removed when it stops.
+* ``<workspace>/cell_server.json`` (mode 0600): pid, socket, key, mode, stall limit and start
+  time of the running server, written by the server once it listens and removed when it stops.
+  The socket is in the user's private runtime folder (:mod:`engine.remote.runtime`).
 * ``<workspace>/cell.owner.lock``: held (``filelock``) by the one process that owns the cell
   of the workspace — the server, or a command that simulates the cell in its own process. A
   second owner is refused with :class:`~engine.errors.CellBusy` naming the holder, so two
@@ -14,7 +15,6 @@ import hashlib
 import json
 import os
 import secrets
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -23,8 +23,11 @@ from typing import Any
 from filelock import FileLock, Timeout
 
 from ..errors import CellBusy
+from ..provenance import pid_alive
 from .client import RemoteCell
-from .errors import ServerGone
+from .errors import ServerGone, ServerStalled
+from .runtime import runtime_folder
+from .wire import DEFAULT_STALL_LIMIT
 
 SERVER_FILE = "cell_server.json"
 OWNER_LOCK = "cell.owner.lock"
@@ -50,6 +53,8 @@ class ServerInfo:
         What cell it serves (e.g. ``simulated cell``).
     started_at : float
         UNIX time.
+    stall_limit : float
+        [s] its clients wait for an answer before they call it stalled.
     """
 
     pid: int
@@ -59,6 +64,7 @@ class ServerInfo:
     rate: float
     label: str
     started_at: float
+    stall_limit: float = DEFAULT_STALL_LIMIT
 
     def to_dict(self, secret: bool = False) -> dict[str, Any]:
         """JSON form (without the key unless ``secret``)."""
@@ -69,11 +75,11 @@ class ServerInfo:
 
 
 def socket_address(root: Path) -> str:
-    """A short Unix socket path for the workspace (socket paths are limited to 107 bytes,
-    workspace paths are not)."""
+    """The workspace's Unix socket path, in the user's private runtime folder (made when
+    missing; :class:`~engine.remote.errors.UnsafePath` when it is not the user's own). Short:
+    socket paths are limited to 107 bytes, workspace paths are not."""
     digest = hashlib.sha1(str(Path(root).resolve()).encode()).hexdigest()[:16]
-    uid = os.getuid() if hasattr(os, "getuid") else 0
-    return str(Path(tempfile.gettempdir()) / f"adaptive-cell-{uid}-{digest}.sock")
+    return str(runtime_folder() / f"cell-{digest}.sock")
 
 
 def new_authkey() -> str:
@@ -110,13 +116,46 @@ def remove_info(root: Path, pid: int | None = None) -> None:
     (Path(root) / SERVER_FILE).unlink(missing_ok=True)
 
 
+def process_state(pid: int) -> str:
+    """``"stopped"`` (by a signal: SIGSTOP, a debugger), ``"running"``, ``"gone"``, or ``""``
+    when this system cannot tell (no ``/proc``)."""
+    if not pid_alive(pid):
+        return "gone"
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+            code = f.read().rsplit(")", 1)[-1].split()[0]
+    except (OSError, IndexError):
+        return ""
+    return "stopped" if code in ("T", "t") else "running"
+
+
+def stalled_message(root: Path, info: ServerInfo, waited: float) -> str:
+    """One line: the workspace's server lives but does not answer, and what to do."""
+    how = (f"its process is stopped by a signal (`kill -CONT {info.pid}` resumes it)"
+           if process_state(info.pid) == "stopped" else "its process is busy or starved")
+    return (f"the cell server (pid {info.pid}) of {root} did not answer within {waited:.0f} s: "
+            f"it is stalled, {how}; wait for it, or stop it with `cell server stop`")
+
+
 def connect(root: Path, timeout: float = 5.0) -> RemoteCell | None:
-    """A client of the workspace's running cell server, or None when none answers."""
+    """A client of the workspace's running cell server (its requests wait for the server's
+    stall limit), or None when none runs.
+
+    Raises
+    ------
+    ServerStalled
+        The server file names a live process that does not answer within ``timeout`` s.
+    """
     info = read_info(root)
     if info is None:
         return None
     try:
-        return RemoteCell(info.address, bytes.fromhex(info.authkey), connect_timeout=timeout)
+        return RemoteCell(info.address, bytes.fromhex(info.authkey), connect_timeout=timeout,
+                          answer_timeout=info.stall_limit)
+    except ServerStalled:
+        if pid_alive(info.pid):
+            raise ServerStalled(stalled_message(root, info, timeout)) from None
+        return None
     except ServerGone:
         return None
 

@@ -10,6 +10,11 @@ A request waits at most ``answer_timeout`` seconds (plus the cell time it asks t
 server's rate). A server that does not answer in time is *stalled*: the connection is closed —
 never reused, so a late answer cannot be read as the answer to a later request — and the caller
 gets :class:`~engine.remote.errors.ServerStalled`; the next request opens a new connection.
+
+While the server is known to be stalled (a request timed out and none was answered since), a
+new connection waits at most :data:`PROBE_TIMEOUT` for the handshake, and a request that needs
+one within :data:`PROBE_EVERY` of the last failed attempt fails at once: a run winding down
+after a stall (safe stop, journal stamps) does not wait a full time limit at every call.
 """
 
 from __future__ import annotations
@@ -24,10 +29,15 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from .errors import ServerGone, ServerStalled
-from .wire import Op, authenticate, shutdown
+from .wire import DEFAULT_STALL_LIMIT, Op, authenticate, shutdown
 
-#: Seconds a request may take beyond the cell time it asks to wait for.
-ANSWER_TIMEOUT = 60.0
+#: Seconds a request may take beyond the cell time it asks to wait for (the server's stall
+#: limit, which its server file tells: :func:`engine.remote.connect`).
+ANSWER_TIMEOUT = DEFAULT_STALL_LIMIT
+#: Seconds a new connection waits for the handshake while the server is known to be stalled.
+PROBE_TIMEOUT = 1.0
+#: Seconds [wall] between two attempts to reach a server known to be stalled.
+PROBE_EVERY = 1.0
 
 
 @dataclass
@@ -82,6 +92,16 @@ class Link:
         self._ids = itertools.count(1)
         self._session = 0
         self._closed = False
+        #: time.monotonic() of the first unanswered time-out (None: the server answers).
+        self._stalled_since: float | None = None
+        self._probed_at = 0.0
+
+    @property
+    def stalled_for(self) -> float | None:
+        """Seconds since a request to the server timed out with no answer since (None: the
+        server answers)."""
+        since = self._stalled_since
+        return None if since is None else time.monotonic() - since
 
     # -- requests ---------------------------------------------------------------------------
     def request(self, op: Op, *args: Any, wait: float = 0.0) -> Any:
@@ -102,6 +122,9 @@ class Link:
                 if left <= 0.0 or not conn.poll(left):
                     self._drop(conn)
                     self.stats.timeouts += 1
+                    if self._stalled_since is None:
+                        self._stalled_since = start
+                    self._probed_at = time.monotonic()
                     raise ServerStalled(
                         f"the cell server did not answer {_what(op, args)} within "
                         f"{budget:.0f} s: it is stalled (`cell server status`); the connection "
@@ -120,6 +143,7 @@ class Link:
             self._drop(conn)
             raise ServerGone(f"lost the connection to the cell server ({exc or 'closed'}); "
                              "the server keeps the cell safe; reconnect when it is back") from None
+        self._stalled_since = None
         if status == "err":
             raise value
         return value
@@ -148,15 +172,31 @@ class Link:
 
     # -- connections ------------------------------------------------------------------------
     def open(self) -> Connection:
-        """A new authenticated connection outside the session (for a subscription)."""
+        """A new authenticated connection outside the session (for a subscription).
+
+        Raises :class:`~engine.remote.errors.ServerStalled` when the server accepts the socket
+        but does not complete the handshake in time (its process is stopped or starved), and
+        :class:`~engine.remote.errors.ServerGone` when nothing listens.
+        """
         if self._closed:
             raise ServerGone("this connection to the cell server was closed")
+        stalled = self.stalled_for
+        timeout = self.connect_timeout
+        if stalled is not None:
+            if time.monotonic() - self._probed_at < PROBE_EVERY:
+                raise ServerStalled(f"the cell server has not answered for {stalled:.0f} s: it "
+                                    "is stalled (`cell server status`)")
+            timeout = min(timeout, PROBE_TIMEOUT)
         try:
-            return _handshake(self.address, self._authkey, self.connect_timeout,
-                              self.answer_timeout)
+            return _handshake(self.address, self._authkey, timeout, self.answer_timeout)
         except AuthenticationError:
             raise ServerGone(f"the cell server at {self.address} refused this client (wrong "
                              "key: is the server file stale? `cell server status`)") from None
+        except (TimeoutError, BlockingIOError):
+            self._probed_at = time.monotonic()
+            raise ServerStalled(f"the cell server at {self.address} accepted no connection "
+                                f"within {timeout:.0f} s: it is stalled (`cell server status`)"
+                                ) from None
         except (OSError, EOFError) as exc:
             raise ServerGone(f"cannot reach the cell server at {self.address} ({exc}); start "
                              "it with `cell server start`") from None
@@ -169,8 +209,10 @@ class Link:
         try:
             conn.send((0, "open", (self._session,)))
             if not conn.poll(self.connect_timeout):
+                self._probed_at = time.monotonic()
                 raise ServerStalled(f"the cell server at {self.address} did not answer within "
-                                    f"{self.connect_timeout:.0f} s: it is stalled")
+                                    f"{self.connect_timeout:.0f} s: it is stalled "
+                                    "(`cell server status`)")
             _, status, sid = _reply(conn)
             if status != "ok":
                 raise sid

@@ -10,7 +10,8 @@ Threads
   itself), collects device and wrist events into numbered buffers every client session reads
   with its own cursor (so two clients both see every event), publishes changes to subscribers
   (:mod:`engine.remote.push`), polls the store's change stamp, calls ``persist`` now and then,
-  and notices when the process was stalled (stopped by a signal, starved);
+  and notices when the process was stalled (stopped by a signal, starved: the ticker did not
+  run for over :data:`STALL_GAP`; waiting for the cell lock does not count);
 * the **watcher** (when the server has an ``on_store_change``) calls it after the store
   changed and at least once a second, outside the cell lock: e.g. to build the cell anew on a
   newly accepted fixture layout (:meth:`CellServer.replace_cell` swaps the served cell under
@@ -25,8 +26,11 @@ tests).
 
 Safety: when the last connection of a client session closes (the client process ended or was
 killed, or it gave up on a stalled server), the motions that session started are cancelled, so
-the arm holds still instead of finishing a motion nobody supervises. ``stop()`` calls
-``cell.safe_stop()``.
+the arm holds still instead of finishing a motion nobody supervises. A server that was itself
+stalled for ``stall_limit`` seconds or more (the time its clients wait for an answer: they gave
+up on it, and a controller that stopped answering must not be trusted to go on with the
+motions it was commanded) safe-stops the cell when it resumes, before cell time moves on.
+``stop()`` calls ``cell.safe_stop()``.
 """
 
 from __future__ import annotations
@@ -60,7 +64,15 @@ from .push import (
     stream,
 )
 from .sessions import EventLog, Session, Sessions
-from .wire import NO_ID, OPS, WIRE_VERSION, authenticate, send_timeout, shutdown
+from .wire import (
+    DEFAULT_STALL_LIMIT,
+    NO_ID,
+    OPS,
+    WIRE_VERSION,
+    authenticate,
+    send_timeout,
+    shutdown,
+)
 
 ServerMode = Literal["realtime", "lockstep"]
 SERVER_MODES: tuple[ServerMode, ...] = ("realtime", "lockstep")
@@ -83,6 +95,8 @@ class _Stalls:
     count: int = 0
     longest: float = 0.0         # [s]
     last_at: float = 0.0         # time.monotonic() when the last one ended
+    last: float = 0.0            # [s] how long the last one was
+    safe_stops: int = 0          # stalls of stall_limit or more, after which the cell stopped
 
 
 class CellServer:
@@ -121,6 +135,9 @@ class CellServer:
         e.g. to build the cell on a newly accepted layout (:meth:`replace_cell`).
     watch_every : float
         [s] of wall time.
+    stall_limit : float
+        [s] of wall time its clients wait for an answer (the server file tells them); after a
+        stall of the server this long the cell is safe-stopped when it resumes.
     """
 
     def __init__(self, cell: Cell, address: str, authkey: bytes, *,
@@ -130,11 +147,13 @@ class CellServer:
                  store_stamp: Callable[[], object] | None = None,
                  store_every: float = 0.1,
                  on_store_change: Callable[[CellServer], None] | None = None,
-                 watch_every: float = 1.0) -> None:
+                 watch_every: float = 1.0, stall_limit: float = DEFAULT_STALL_LIMIT) -> None:
         if mode not in SERVER_MODES:
             raise BadInput(f"Expected a server mode in {SERVER_MODES}, got {mode!r}")
         if not (np.isfinite(rate) and rate > 0.0):
             raise BadInput(f"Expected a rate > 0 (cell seconds per second), got {rate!r}")
+        if not (np.isfinite(stall_limit) and stall_limit > 0.0):
+            raise BadInput(f"Expected a stall limit > 0 s, got {stall_limit!r}")
         self.cell = cell
         self.address = address
         self.mode: ServerMode = mode
@@ -147,6 +166,7 @@ class CellServer:
         self.store_every = float(store_every)
         self.on_store_change = on_store_change
         self.watch_every = float(watch_every)
+        self.stall_limit = float(stall_limit)
         self._store_moved = threading.Event()
         self._idle_since = time.monotonic()
         self._authkey = authkey
@@ -251,7 +271,9 @@ class CellServer:
                     "sessions": len(self._sessions), "subscribers": len(self.publisher),
                     "requests": self.requests, "refused": self.refused,
                     "stalls": st.count, "longest_stall": st.longest,
+                    "last_stall": st.last if st.count else None,
                     "last_stall_ago": now - st.last_at if st.count else None,
+                    "stall_limit": self.stall_limit, "stall_safe_stops": st.safe_stops,
                     "undelivered": self.undelivered, "cell": self.cell.name}
 
     # -- threads ----------------------------------------------------------------------------
@@ -286,14 +308,17 @@ class CellServer:
     def _tick_loop(self) -> None:
         last = time.monotonic()
         saved = stamped = last
+        waited = 0.0        # [s] the last pass waited for the cell lock (that is no stall)
         while not self._stop.wait(self.period):
             now = time.monotonic()
             gap = now - last
-            if gap > STALL_GAP:
-                self._note_stall(gap, now)
             dt = min(gap * self.rate, MAX_STEP)
             last = now
+            asked = time.monotonic()
             with self._cond:
+                stalled, waited = gap - waited, time.monotonic() - asked
+                if stalled > STALL_GAP:
+                    self._note_stall(stalled, now)
                 try:
                     if self._advances_clock and dt > 0.0:
                         self.cell.clock.sleep(dt)
@@ -356,13 +381,24 @@ class CellServer:
         return True
 
     def _note_stall(self, gap: float, now: float) -> None:
-        with self._lock:
-            st = self._stalls
-            st.count += 1
-            st.longest = max(st.longest, gap)
-            st.last_at = now
-        log.warning("the cell server was stalled for %.1f s (stopped or starved); cell time "
-                    "fell behind real time", gap)
+        """Count a stall of ``gap`` seconds; one of :attr:`stall_limit` or more safe-stops the
+        cell (under the cell lock, before cell time moves on)."""
+        st = self._stalls
+        st.count += 1
+        st.longest = max(st.longest, gap)
+        st.last_at, st.last = now, gap
+        if gap < self.stall_limit:
+            log.warning("the cell server was stalled for %.1f s (stopped or starved); cell "
+                        "time fell behind real time", gap)
+            return
+        st.safe_stops += 1
+        log.warning("the cell server was stalled for %.1f s, longer than its stall limit "
+                    "%.0f s (its clients gave up waiting): safe-stopping the cell", gap,
+                    self.stall_limit)
+        try:
+            self.cell.safe_stop()
+        except Exception:  # safe_stop never raises by contract; be sure anyway
+            log.exception("safe stop after a stall failed")
 
     def _read_stamp(self) -> object:
         if self.store_stamp is None:

@@ -39,6 +39,10 @@ OPS: tuple[Op, ...] = ("open", "hello", "call", "now", "sleep", "motion", "cance
 WIRE_VERSION = 2
 #: Id of a reply to a request the server could not read.
 NO_ID = -1
+#: Seconds [wall] a client waits for an answer (beyond the cell time it asks to sleep) before
+#: it calls the server stalled; a server that was itself stalled this long safe-stops the cell
+#: when it resumes (its clients gave up on it). ``cell server start --stall-limit`` sets it.
+DEFAULT_STALL_LIMIT = 15.0
 
 
 @dataclass(frozen=True)

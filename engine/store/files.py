@@ -21,7 +21,6 @@ import gc
 import json
 import os
 import secrets
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -31,8 +30,9 @@ from engine.errors import StoreCorrupt
 FORMAT_VERSION = 1
 #: Prefix of temporary files; orphans are removed by :func:`remove_orphans`.
 TMP_PREFIX = ".tmp-"
-#: Permissions of written files (mkstemp would make them private to the owner).
-FILE_MODE = 0o644
+#: Permissions asked for written files; the user's umask takes its bits away (umask 002 and a
+#: group-owned, setgid workspace: the operators of the group share the store).
+FILE_MODE = 0o666
 #: Suffix of the last-good copy kept next to every table file.
 BACKUP_SUFFIX = ".bak"
 _HEAD_BYTES = 64
@@ -88,11 +88,9 @@ def atomic_write(path: Path, data: bytes, *, backup: bool = True, sync_dir: bool
         ``fsync`` the folder after the rename (callers writing many files into one folder may
         do it once themselves with :func:`fsync_dir`).
     """
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=TMP_PREFIX, suffix=".json")
-    tmp = Path(tmp_name)
+    fd, tmp = _new_temporary(path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
-            os.fchmod(f.fileno(), FILE_MODE)
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
@@ -105,6 +103,17 @@ def atomic_write(path: Path, data: bytes, *, backup: bool = True, sync_dir: bool
         raise
     if sync_dir:
         fsync_dir(path.parent)
+
+
+def _new_temporary(folder: Path) -> tuple[int, Path]:
+    """A new temporary file in ``folder`` (mode :data:`FILE_MODE` less the umask, unlike
+    ``mkstemp``'s 0600), open for writing."""
+    while True:
+        tmp = folder / f"{TMP_PREFIX}{secrets.token_hex(8)}.json"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, FILE_MODE), tmp
+        except FileExistsError:
+            continue
 
 
 def remove_orphans(folder: Path) -> int:

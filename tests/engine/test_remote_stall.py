@@ -3,7 +3,10 @@ closes its connection and says the server stalled, and after the server resumes 
 gets its own answer, never the late answer to an earlier one.
 
 The server runs in a subprocess that the test pauses with SIGSTOP, for longer than the client's
-(shortened) answer timeout, while the client waits on a motion."""
+(shortened) answer timeout, while the client waits on a motion. A server paused for longer than
+its own stall limit safe-stops the cell when it resumes; the workspace's server file tells
+clients that limit, and a live server that does not answer is reported as stalled, not as
+absent."""
 
 from __future__ import annotations
 
@@ -23,8 +26,9 @@ from _remote_harness import until
 
 from engine.ports import ArmState, MotionStatus, wait
 from engine.reading import CellReading
-from engine.remote import RemoteCell, ServerGone, ServerStalled
+from engine.remote import RemoteCell, ServerGone, ServerInfo, ServerStalled, connect, write_info
 from engine.remote.info import new_authkey
+from engine.remote.link import PROBE_EVERY
 
 SERVER = """
 import sys
@@ -32,7 +36,7 @@ from engine.fake import default_fake_cell
 from engine.remote import CellServer
 
 server = CellServer(default_fake_cell(), sys.argv[1], bytes.fromhex(sys.argv[2]),
-                    mode="realtime", rate=1.0)
+                    mode="realtime", rate=1.0, stall_limit=float(sys.argv[3]))
 server.start()
 print("ready", flush=True)
 server.serve_forever()
@@ -40,6 +44,8 @@ server.serve_forever()
 #: The client's answer timeout in these tests [s]; the pause is longer.
 TIMEOUT = 1.0
 PAUSE = 2.5
+#: The server's own stall limit [s] (the default; longer than PAUSE).
+SERVER_LIMIT = 15.0
 
 
 @dataclass
@@ -55,18 +61,38 @@ class Subprocess:
         os.kill(self.proc.pid, signal.SIGCONT)
 
 
+def _start(tmp_path: Path, stall_limit: float) -> Subprocess:
+    address, key = str(tmp_path / "s.sock"), new_authkey()
+    proc = subprocess.Popen([sys.executable, "-c", SERVER, address, key, repr(stall_limit)],
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
+    return Subprocess(proc, address, bytes.fromhex(key))
+
+
+def _end(served: Subprocess) -> None:
+    if served.proc.poll() is None:
+        os.kill(served.proc.pid, signal.SIGCONT)
+        served.proc.kill()
+    served.proc.wait(timeout=10)
+
+
 @pytest.fixture
 def server(tmp_path: Path) -> Iterator[Subprocess]:
-    address, key = str(tmp_path / "s.sock"), new_authkey()
-    proc = subprocess.Popen([sys.executable, "-c", SERVER, address, key],
-                            stdout=subprocess.PIPE, text=True)
+    served = _start(tmp_path, SERVER_LIMIT)
     try:
-        assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
-        yield Subprocess(proc, address, bytes.fromhex(key))
+        yield served
     finally:
-        os.kill(proc.pid, signal.SIGCONT)
-        proc.kill()
-        proc.wait(timeout=10)
+        _end(served)
+
+
+@pytest.fixture
+def strict_server(tmp_path: Path) -> Iterator[Subprocess]:
+    """A server whose stall limit is shorter than the pause."""
+    served = _start(tmp_path, TIMEOUT)
+    try:
+        yield served
+    finally:
+        _end(served)
 
 
 def _a_move(remote: RemoteCell, seconds: float) -> tuple[np.ndarray, np.ndarray]:
@@ -152,3 +178,89 @@ def test_a_request_to_a_paused_server_from_a_new_connection_times_out(server: Su
     server.resume()
     with RemoteCell(server.address, server.key, answer_timeout=TIMEOUT) as remote:
         assert isinstance(remote.arm.state(), ArmState)
+
+
+def test_a_server_stalled_past_its_limit_safe_stops_the_cell_when_it_resumes(
+        strict_server: Subprocess) -> None:
+    # a client that does not wait on anything keeps its session (nothing timed out), so only
+    # the server's own rule can stop the motion it started
+    remote = RemoteCell(strict_server.address, strict_server.key, answer_timeout=30.0)
+    try:
+        motion = remote.arm.follow_joint_trajectory(*_a_move(remote, 20.0))
+        time.sleep(0.3)
+        strict_server.pause()
+        time.sleep(PAUSE)
+        strict_server.resume()
+        until(lambda: motion.status is MotionStatus.STOPPED, 5.0, "the motion stopped")
+        assert not remote.arm.state().moving
+        stats = remote.server_stats()
+        assert stats["stall_safe_stops"] == 1 and stats["last_stall"] >= PAUSE - 0.5
+        assert remote.link_stats()["timeouts"] == 0     # the client never gave up
+        again = remote.arm.follow_joint_trajectory(*_a_move(remote, 0.5))
+        assert wait(again, remote.clock, timeout=10.0) is MotionStatus.SUCCEEDED
+    finally:
+        remote.close()
+
+
+def test_a_stall_shorter_than_the_servers_limit_leaves_the_motion_running(
+        server: Subprocess) -> None:
+    remote = RemoteCell(server.address, server.key, answer_timeout=30.0)
+    try:
+        motion = remote.arm.follow_joint_trajectory(*_a_move(remote, 2.0))
+        time.sleep(0.3)
+        server.pause()
+        time.sleep(PAUSE)
+        server.resume()
+        assert wait(motion, remote.clock, timeout=30.0) is MotionStatus.SUCCEEDED
+        stats = remote.server_stats()
+        assert stats["stalls"] >= 1 and stats["stall_safe_stops"] == 0
+    finally:
+        remote.close()
+
+
+def test_while_the_server_is_known_stalled_requests_fail_at_once(server: Subprocess) -> None:
+    remote = RemoteCell(server.address, server.key, answer_timeout=TIMEOUT)
+    try:
+        server.pause()
+        with pytest.raises(ServerStalled):
+            remote.arm.state()
+        t0 = time.monotonic()
+        for _ in range(5):              # a run winding down: safe stop, events, time stamps
+            with pytest.raises(ServerStalled, match="stalled"):
+                remote.clock.now()
+        assert time.monotonic() - t0 < 0.5
+        time.sleep(PROBE_EVERY)
+        t0 = time.monotonic()
+        with pytest.raises(ServerStalled):   # a probe waits a short handshake, not the limit
+            remote.clock.now()
+        assert time.monotonic() - t0 < 2.0
+        server.resume()
+        time.sleep(PROBE_EVERY)
+        assert isinstance(remote.arm.state(), ArmState)
+        assert remote._link.stalled_for is None
+    finally:
+        remote.close()
+
+
+def test_a_live_server_that_does_not_answer_is_stalled_not_absent(
+        server: Subprocess, tmp_path: Path) -> None:
+    ws = tmp_path / "ws"
+    ws.mkdir()
+    write_info(ws, ServerInfo(server.proc.pid, server.address, server.key.hex(), "realtime",
+                              1.0, "fake cell", time.time(), stall_limit=SERVER_LIMIT))
+    remote = connect(ws)
+    assert remote is not None
+    try:                                    # the server file's limit is the client's
+        assert remote._link.answer_timeout == SERVER_LIMIT
+    finally:
+        remote.close()
+    server.pause()
+    with pytest.raises(ServerStalled) as stalled:
+        connect(ws, timeout=TIMEOUT)
+    message = str(stalled.value)
+    assert f"pid {server.proc.pid}" in message and f"kill -CONT {server.proc.pid}" in message
+    assert "`cell server stop`" in message and "\n" not in message
+    assert stalled.value.kind == "busy"
+    server.resume()
+    _end(server)
+    assert connect(ws, timeout=TIMEOUT) is None          # a dead server is no server

@@ -56,6 +56,7 @@ def start(mode: str, rate: float, idle_exit: float, stall_limit: float, foregrou
           home: str | None, as_json: bool) -> None:
     """Start the cell server of the workspace (the first start builds the workspace)."""
     root = workspace(home).root
+    cell_server.socket_address(root)    # a socket folder that is not the user's: refused now
     idle = idle_exit or None
     if foreground:
         from console.composition.server import serve

@@ -70,8 +70,10 @@ from .wire import (
     OPS,
     WIRE_VERSION,
     authenticate,
+    peer_closed,
     send_timeout,
     shutdown,
+    socket_view,
 )
 
 ServerMode = Literal["realtime", "lockstep"]
@@ -189,6 +191,7 @@ class CellServer:
         self.requests = 0
         self.refused = 0
         self.undelivered = 0
+        self.dropped = 0
 
     # -- life cycle -------------------------------------------------------------------------
     def start(self) -> None:
@@ -259,8 +262,10 @@ class CellServer:
 
     def stats(self) -> dict[str, Any]:
         """Mode, rate, uptime, cell time passed, real-time factor achieved, clients, and the
-        stalls the server noticed (``stalls``, ``longest_stall`` [s], ``last_stall_ago`` [s],
-        ``undelivered``: answers whose client had stopped waiting)."""
+        stalls the server noticed (``stalls``, ``longest_stall`` [s], ``last_stall`` [s],
+        ``last_stall_ago`` [s], ``stall_safe_stops``: stalls of ``stall_limit`` or more after
+        which the cell was safe-stopped), ``undelivered`` (answers whose client had stopped
+        waiting) and ``dropped`` (requests whose client had gone before they were read)."""
         with self._lock:
             now = time.monotonic()
             up = now - self.started_at if self.started_at else 0.0
@@ -274,7 +279,8 @@ class CellServer:
                     "last_stall": st.last if st.count else None,
                     "last_stall_ago": now - st.last_at if st.count else None,
                     "stall_limit": self.stall_limit, "stall_safe_stops": st.safe_stops,
-                    "undelivered": self.undelivered, "cell": self.cell.name}
+                    "undelivered": self.undelivered, "dropped": self.dropped,
+                    "cell": self.cell.name}
 
     # -- threads ----------------------------------------------------------------------------
     def _accept_loop(self) -> None:
@@ -439,6 +445,7 @@ class CellServer:
                 return
             self._open.add(conn)
         session: int | None = None
+        view = socket_view(conn)
         try:
             while not self._stop.is_set():
                 try:
@@ -455,6 +462,11 @@ class CellServer:
                     rid, op, args = NO_ID, "", ()
                 if op == "subscribe":
                     self._subscribe(conn, rid, args)
+                    return
+                if peer_closed(view):       # its client gave up waiting (a stalled server)
+                    with self._lock:
+                        self.dropped += 1
+                    log.warning("dropped request %r (%s) of a client that had gone", rid, op)
                     return
                 try:
                     if op == "open":
@@ -476,6 +488,7 @@ class CellServer:
                             f"the cell server could not send the answer to {op} "
                             f"{args[:2]!r}: {exc}")))
         finally:
+            view.close()
             with self._lock:
                 self._open.discard(conn)
                 conn.close()

@@ -12,8 +12,10 @@ Every message is a pickled tuple on a :class:`multiprocessing.connection.Connect
 
 A client waits for the reply with its own id and drops any other (a late answer to a request
 that timed out); after a time-out it closes the connection, so a late answer is never read
-as the answer to a later request. A ``subscribe`` request turns its connection into a stream
-of updates from the server (:mod:`engine.remote.push`).
+as the answer to a later request. The server in turn drops a request whose client closed the
+connection after sending it (:func:`peer_closed`: it gave up on a stalled server), so a motion
+asked for before a stall never starts after it. A ``subscribe`` request turns its connection
+into a stream of updates from the server (:mod:`engine.remote.push`).
 
 Handshake
 ---------
@@ -95,6 +97,24 @@ def authenticate(sock: socket.socket, authkey: bytes, timeout: float, *,
         conn.close()
         raise
     return conn
+
+
+def peer_closed(view: socket.socket) -> bool:
+    """Whether the peer of a connection closed its end and sent nothing more (the request just
+    read was its last: nobody waits for the answer). ``view`` is a socket object on a duplicate
+    of the connection's descriptor; nothing is read from it."""
+    try:
+        return view.recv(1, socket.MSG_PEEK | socket.MSG_DONTWAIT) == b""
+    except BlockingIOError:     # open, nothing waiting: the client waits for its answer
+        return False
+    except OSError:             # reset: gone
+        return True
+
+
+def socket_view(conn: Connection) -> socket.socket:
+    """A socket object on a duplicate of ``conn``'s descriptor (for options and peeking;
+    close it when the connection closes)."""
+    return socket.socket(fileno=os.dup(conn.fileno()))
 
 
 def shutdown(conn: Connection) -> None:

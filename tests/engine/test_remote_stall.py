@@ -26,7 +26,15 @@ from _remote_harness import until
 
 from engine.ports import ArmState, MotionStatus, wait
 from engine.reading import CellReading
-from engine.remote import RemoteCell, ServerGone, ServerInfo, ServerStalled, connect, write_info
+from engine.remote import (
+    RemoteCell,
+    RemoteMotion,
+    ServerGone,
+    ServerInfo,
+    ServerStalled,
+    connect,
+    write_info,
+)
 from engine.remote.info import new_authkey
 from engine.remote.link import PROBE_EVERY
 
@@ -55,10 +63,21 @@ class Subprocess:
     key: bytes
 
     def pause(self) -> None:
+        """SIGSTOP, and wait until every thread of the server has stopped (a thread the
+        signal finds running may otherwise still answer a request sent just after)."""
         os.kill(self.proc.pid, signal.SIGSTOP)
+        until(lambda: all(_stopped(t) for t in Path(f"/proc/{self.proc.pid}/task").iterdir()),
+              5.0, "every thread of the server stopped")
 
     def resume(self) -> None:
         os.kill(self.proc.pid, signal.SIGCONT)
+
+
+def _stopped(task: Path) -> bool:
+    try:
+        return (task / "stat").read_text().rsplit(")", 1)[-1].split()[0] in ("T", "t")
+    except (OSError, IndexError):
+        return True     # the thread ended
 
 
 def _start(tmp_path: Path, stall_limit: float) -> Subprocess:
@@ -264,3 +283,28 @@ def test_a_live_server_that_does_not_answer_is_stalled_not_absent(
     server.resume()
     _end(server)
     assert connect(ws, timeout=TIMEOUT) is None          # a dead server is no server
+
+
+def test_a_motion_asked_for_before_a_stall_never_starts_after_it(server: Subprocess) -> None:
+    remote = RemoteCell(server.address, server.key, answer_timeout=TIMEOUT)
+    try:
+        first = remote.arm.follow_joint_trajectory(*_a_move(remote, 0.2))
+        assert wait(first, remote.clock, timeout=10.0) is MotionStatus.SUCCEEDED
+        move = _a_move(remote, 2.0)
+        q0 = np.asarray(remote.arm.state().q, dtype=float)
+        server.pause()
+        with pytest.raises(ServerStalled):      # the request waits in the socket, unread
+            remote.arm.follow_joint_trajectory(*move)
+        time.sleep(PAUSE - TIMEOUT)
+        server.resume()
+        time.sleep(PROBE_EVERY)
+        # the server read the request after its client had gone, and dropped it
+        until(lambda: remote.server_stats()["dropped"] == 1, 5.0, "the request dropped")
+        assert not remote.arm.state().moving
+        assert np.allclose(remote.arm.state().q, q0)
+        after = remote.arm.follow_joint_trajectory(*_a_move(remote, 0.2))
+        assert isinstance(after, RemoteMotion) and isinstance(first, RemoteMotion)
+        assert after.id == first.id + 1          # no motion was made in between
+        assert wait(after, remote.clock, timeout=10.0) is MotionStatus.SUCCEEDED
+    finally:
+        remote.close()

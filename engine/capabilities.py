@@ -231,3 +231,16 @@ class FreeRunningClock(Protocol):
     who shows such a cell must not advance its clock."""
 
     realtime: bool
+
+
+# -- appended by the `stall` helper (issue 16 §1): a cell whose controller can stop answering --
+@runtime_checkable
+class LinkedCell(Protocol):
+    """A cell reached over a link to the process that controls it (a cell server's client):
+    the controller can stop answering, and the client can tell for how long without asking it
+    (a run's heartbeat publishes it: ``cell runs ls`` says the cell server is stalled)."""
+
+    def unanswered_for(self) -> float:
+        """Seconds [wall] the oldest request now waiting has waited beyond the cell time it
+        asked to sleep (0 when none waits); never sends anything."""
+        ...

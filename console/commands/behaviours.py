@@ -223,7 +223,8 @@ def runs_ls(behaviour: str | None, limit: int | None, home: str | None, as_json:
             click.echo("no runs yet")
             return
         print_table(["run", "behaviour", "result", "last state", "by", "started (UTC)"],
-                    [[r.run, r.behaviour, _result(r.status, r.outcome), r.last_state or "-",
+                    [[r.run, r.behaviour, _result(r.status, r.outcome)
+                      + (f" ({r.note})" if r.note else ""), r.last_state or "-",
                       r.user, r.started[:19].replace("T", " ")] for r in found], keys=2)
 
     emit({"runs": [r.to_dict() for r in found]}, as_json, human)

@@ -43,6 +43,10 @@ COMMAND_TABLE = "commands"
 DEFAULT_LEASE = 5.0
 LEASE_VAR = "CELL_RUN_LEASE"
 
+#: A running run whose cell left a request unanswered this long [s] (its live status says
+#: ``cell_unanswered``) is listed with the note that its cell server is stalled.
+STALLED_AFTER = 2.0
+
 #: Supervision commands and whether they take an argument.
 COMMANDS: dict[str, bool] = {"pause": False, "resume": False, "preempt": False, "abort": False,
                              "force": True, "autonomy": True, "confirm": False,

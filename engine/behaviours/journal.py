@@ -37,7 +37,7 @@ from typing import Any
 from ..errors import DeviceError, NotFound
 from ..provenance import utc_now
 from ..store import Database, SkillStore, get_doc
-from .control import INDEX_FILE, INDEX_TABLE, LIVE_FILE, LIVE_TABLE, is_stale
+from .control import INDEX_FILE, INDEX_TABLE, LIVE_FILE, LIVE_TABLE, STALLED_AFTER, is_stale
 
 EVENTS_TABLE = "events"
 _RESERVED = frozenset({"seq", "kind", "t", "wall"})
@@ -185,17 +185,20 @@ class RunSummary:
     last_state: str
     error: str
     data: dict[str, Any]
+    #: What holds up a running run ("cell server stalled 4 s"), "" when nothing does.
+    note: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON (the index document with the derived status)."""
         return {**self.data, "run": self.run, "status": self.status,
-                "last_state": self.last_state, "error": self.error}
+                "last_state": self.last_state, "error": self.error, "note": self.note}
 
 
 def _summary(doc: dict[str, Any], live: dict[str, dict[str, Any]]) -> RunSummary:
     status = str(doc.get("status", ""))
     last = str(doc.get("last_state", ""))
     error = str(doc.get("error", ""))
+    note = ""
     if status == "running":
         cur = live.get(str(doc.get("cell")))
         owns = cur is not None and cur.get("run") == doc.get("run")
@@ -204,11 +207,13 @@ def _summary(doc: dict[str, Any], live: dict[str, dict[str, Any]]) -> RunSummary
         if not owns or cur is None or is_stale(cur):
             status = "interrupted"
             error = error or "the run stopped without finishing (process killed or crashed)"
+        elif float(cur.get("cell_unanswered") or 0.0) >= STALLED_AFTER:
+            note = f"cell server stalled {float(cur['cell_unanswered']):.0f} s"
     return RunSummary(run=str(doc.get("run")), behaviour=str(doc.get("behaviour", "")),
                       cell=str(doc.get("cell", "")), user=str(doc.get("user", "")),
                       started=str(doc.get("started", "")), ended=str(doc.get("ended", "")),
                       status=status, outcome=str(doc.get("outcome", "")), last_state=last,
-                      error=error, data=dict(doc))
+                      error=error, data=dict(doc), note=note)
 
 
 def list_runs(db: Database, *, behaviour: str | None = None, limit: int | None = None

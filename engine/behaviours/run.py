@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from ..capabilities import LinkedCell
 from ..errors import BadInput, ControllerLost, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
@@ -111,7 +112,10 @@ class Run:
         machine.after_change = self.transitioned
 
     def _live_status(self) -> dict[str, Any]:
-        return {**self.live, "requests": self.operator.pending()}
+        live = {**self.live, "requests": self.operator.pending()}
+        if isinstance(self.cell, LinkedCell):   # a cell server that stopped answering
+            live["cell_unanswered"] = round(self.cell.unanswered_for(), 1)
+        return live
 
     def _requested(self, rid: str, message: str) -> None:
         self.journal.record("operator_request", id=rid, message=message,

@@ -8,8 +8,8 @@ Optional capabilities: the server's hello names the capabilities of the served c
 :data:`engine.remote.offer.CARRIED` it implements); the client's class is built from one typed
 mixin per capability, so ``isinstance(remote, Renderer)`` is True exactly when the served cell
 renders. Every client is a :class:`~engine.capabilities.CellReader` (one request reads the whole
-cell) and :class:`~engine.capabilities.Closeable` (closing closes its connections, not the
-cell).
+cell), :class:`~engine.capabilities.Closeable` (closing closes its connections, not the
+cell) and :class:`~engine.capabilities.LinkedCell` (how long its requests wait unanswered).
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ if TYPE_CHECKING:
         Closeable,
         FaultInjector,
         HexapodPlanner,
+        LinkedCell,
         Persistable,
         Renderer,
     )
@@ -265,6 +266,11 @@ class RemoteCell(_OnTheCell):
         """Mode, rate, uptime, real-time factor, clients and stalls of the server."""
         return dict(self._link.request("stats"))
 
+    def unanswered_for(self) -> float:
+        """Seconds the oldest request of this client now waiting is overdue (0: none waits;
+        :class:`~engine.capabilities.LinkedCell`). Sends nothing."""
+        return self._link.unanswered_for()
+
     def link_stats(self) -> dict[str, int]:
         """Requests, connections, time-outs and dropped late replies of this client."""
         s = self._link.stats
@@ -309,6 +315,6 @@ def _with_capabilities(base: type[RemoteCell], capabilities: tuple[str, ...]
 if TYPE_CHECKING:   # mypy proves the client implements the ports and the capabilities
     def _conforms(remote: RemoteCell, faults: RemoteFaultInjector, renderer: RemoteRenderer,
                   persistable: RemotePersistable, planner: RemoteHexapodPlanner
-                  ) -> tuple[Cell, CellReader, Closeable, FaultInjector, Renderer, Persistable,
-                             HexapodPlanner]:
-        return remote, remote, remote, faults, renderer, persistable, planner
+                  ) -> tuple[Cell, CellReader, Closeable, LinkedCell, FaultInjector, Renderer,
+                             Persistable, HexapodPlanner]:
+        return remote, remote, remote, remote, faults, renderer, persistable, planner

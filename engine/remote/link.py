@@ -95,6 +95,14 @@ class Link:
         #: time.monotonic() of the first unanswered time-out (None: the server answers).
         self._stalled_since: float | None = None
         self._probed_at = 0.0
+        #: Requests waiting for their answer: id -> time.monotonic() by which one was due.
+        self._due: dict[int, float] = {}
+
+    def unanswered_for(self) -> float:
+        """Seconds the oldest request now waiting is overdue (beyond the cell time it asked to
+        sleep, at the server's rate); 0 when none waits. Sends nothing."""
+        due = min(self._due.values(), default=None)
+        return 0.0 if due is None else max(0.0, time.monotonic() - due)
 
     @property
     def stalled_for(self) -> float | None:
@@ -118,6 +126,7 @@ class Link:
         try:
             conn.send((rid, op, args))
             start, left = time.monotonic(), budget
+            self._due[rid] = start + wait / self.rate
             while True:
                 if left <= 0.0 or not conn.poll(left):
                     self._drop(conn)
@@ -143,6 +152,8 @@ class Link:
             self._drop(conn)
             raise ServerGone(f"lost the connection to the cell server ({exc or 'closed'}); "
                              "the server keeps the cell safe; reconnect when it is back") from None
+        finally:
+            self._due.pop(rid, None)
         self._stalled_since = None
         if status == "err":
             raise value

@@ -54,6 +54,7 @@ NOT_CARRIED: Mapping[str, str] = {
     "ReachChecker": "as MotionRecorder",
     "FreeRunningClock": "a clock's capability, not a cell's: the client's clock has its own "
                         "`realtime`",
+    "LinkedCell": "the client's own: how long its requests wait for the server",
 }
 
 @dataclass(frozen=True)

@@ -87,7 +87,17 @@ def test_a_run_on_a_stalled_server_ends_with_the_stall_and_the_next_run_finishes
         os.kill(info.pid, signal.SIGSTOP)
         stopped_at = time.monotonic()
 
-        # while the server is stopped, every front end says it is stalled
+        # while the server is stopped, every front end says it is stalled: the run (its
+        # heartbeat goes on: never listed as interrupted) ...
+        def noted() -> bool:
+            runs = _runs(home)
+            assert all(r["status"] != "interrupted" for r in runs), runs
+            return any(r["status"] == "running" and "cell server stalled" in str(r["note"])
+                       for r in runs)
+        _until("runs ls notes the stalled cell server", noted, LIMIT)
+        table = _cell(home, "runs", "ls").stdout          # (a narrow table wraps the note)
+        assert "stalled" in table or "failed" in table, table  # unless the run ended since
+        # ... the server ...
         status = _cell(home, "server", "status", "--json")
         assert status.returncode == 0, status.stderr
         st = json.loads(status.stdout)
@@ -95,13 +105,13 @@ def test_a_run_on_a_stalled_server_ends_with_the_stall_and_the_next_run_finishes
         assert f"kill -CONT {info.pid}" in st["reason"]
         line = _cell(home, "server", "status").stdout.strip()
         assert line.startswith("stalled:") and "\n" not in line
+        # ... and a new run
         second = _cell(home, "run", "headlight_x07", "--autonomy", "full", "--operator", "none")
         assert second.returncode == 5, second.stderr           # busy: try again later
         assert "stalled" in second.stderr and "in use by" not in second.stderr
         assert len(second.stderr.strip().splitlines()) == 1
 
-        # the run process lives and beats while it waits: never listed as interrupted
-        assert all(r["status"] != "interrupted" for r in _runs(home))
+        # the run ends at its time limit, with the stall as its reason
         out, err = run.communicate(timeout=60)
         ended_after = time.monotonic() - stopped_at
         assert run.returncode != 0

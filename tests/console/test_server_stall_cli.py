@@ -26,6 +26,7 @@ import pytest
 
 from console.cell_server import stop_server
 from engine.remote import read_info
+from engine.remote.info import process_state
 
 CELL = Path(sys.executable).with_name("cell")
 #: The server's stall limit in this test [s] (the default is 15; arm.play of an AL-DMP can
@@ -150,3 +151,11 @@ def test_a_run_on_a_stalled_server_ends_with_the_stall_and_the_next_run_finishes
     result = json.loads(again.stdout)
     assert (result["status"], result["outcome"]) == ("finished", "finished"), result
     assert read_info(home) is not None and read_info(home).pid == info.pid  # type: ignore[union-attr]
+
+    # a stalled server can be stopped: it resumes only to stop (cell safe-stopped, state saved)
+    os.kill(info.pid, signal.SIGSTOP)
+    stopped = _cell(home, "server", "stop", timeout=60)
+    assert stopped.returncode == 0, stopped.stderr
+    assert stopped.stdout.strip() == f"cell server pid {info.pid} stopped"
+    assert read_info(home) is None
+    _until("the server process ended", lambda: process_state(info.pid) == "gone", 10.0)

@@ -35,7 +35,7 @@ from .wire import DEFAULT_STALL_LIMIT, Op, authenticate, shutdown
 #: limit, which its server file tells: :func:`engine.remote.connect`).
 ANSWER_TIMEOUT = DEFAULT_STALL_LIMIT
 #: Seconds a new connection waits for the handshake while the server is known to be stalled.
-PROBE_TIMEOUT = 1.0
+PROBE_TIMEOUT = 2.0
 #: Seconds [wall] between two attempts to reach a server known to be stalled.
 PROBE_EVERY = 1.0
 
@@ -101,7 +101,8 @@ class Link:
     def unanswered_for(self) -> float:
         """Seconds the oldest request now waiting is overdue (beyond the cell time it asked to
         sleep, at the server's rate); 0 when none waits. Sends nothing."""
-        due = min(self._due.values(), default=None)
+        with self._lock:
+            due = min(self._due.values(), default=None)
         return 0.0 if due is None else max(0.0, time.monotonic() - due)
 
     @property
@@ -126,14 +127,13 @@ class Link:
         try:
             conn.send((rid, op, args))
             start, left = time.monotonic(), budget
-            self._due[rid] = start + wait / self.rate
+            with self._lock:
+                self._due[rid] = start + wait / self.rate
             while True:
                 if left <= 0.0 or not conn.poll(left):
                     self._drop(conn)
                     self.stats.timeouts += 1
-                    if self._stalled_since is None:
-                        self._stalled_since = start
-                    self._probed_at = time.monotonic()
+                    self._unanswered(start)
                     raise ServerStalled(
                         f"the cell server did not answer {_what(op, args)} within "
                         f"{budget:.0f} s: it is stalled (`cell server status`); the connection "
@@ -153,7 +153,8 @@ class Link:
             raise ServerGone(f"lost the connection to the cell server ({exc or 'closed'}); "
                              "the server keeps the cell safe; reconnect when it is back") from None
         finally:
-            self._due.pop(rid, None)
+            with self._lock:
+                self._due.pop(rid, None)
         self._stalled_since = None
         if status == "err":
             raise value
@@ -204,7 +205,7 @@ class Link:
             raise ServerGone(f"the cell server at {self.address} refused this client (wrong "
                              "key: is the server file stale? `cell server status`)") from None
         except (TimeoutError, BlockingIOError):
-            self._probed_at = time.monotonic()
+            self._unanswered(time.monotonic() - timeout)
             raise ServerStalled(f"the cell server at {self.address} accepted no connection "
                                 f"within {timeout:.0f} s: it is stalled (`cell server status`)"
                                 ) from None
@@ -220,7 +221,7 @@ class Link:
         try:
             conn.send((0, "open", (self._session,)))
             if not conn.poll(self.connect_timeout):
-                self._probed_at = time.monotonic()
+                self._unanswered(time.monotonic() - self.connect_timeout)
                 raise ServerStalled(f"the cell server at {self.address} did not answer within "
                                     f"{self.connect_timeout:.0f} s: it is stalled "
                                     "(`cell server status`)")
@@ -240,6 +241,13 @@ class Link:
             self._conns.append(conn)
         self._local.conn = conn
         return conn
+
+    def _unanswered(self, since: float) -> None:
+        """The server left a request or a handshake unanswered since ``since``
+        (time.monotonic()): it is known stalled until it answers again."""
+        if self._stalled_since is None:
+            self._stalled_since = since
+        self._probed_at = time.monotonic()
 
     def _drop(self, conn: Connection) -> None:
         """Close a connection that timed out or broke; this thread's next request reconnects.

@@ -36,7 +36,7 @@ from engine.remote import (
     write_info,
 )
 from engine.remote.info import new_authkey
-from engine.remote.link import PROBE_EVERY
+from engine.remote.link import PROBE_EVERY, PROBE_TIMEOUT
 
 SERVER = """
 import sys
@@ -252,7 +252,7 @@ def test_while_the_server_is_known_stalled_requests_fail_at_once(server: Subproc
         t0 = time.monotonic()
         with pytest.raises(ServerStalled):   # a probe waits a short handshake, not the limit
             remote.clock.now()
-        assert time.monotonic() - t0 < 2.0
+        assert time.monotonic() - t0 < PROBE_TIMEOUT + 1.0
         server.resume()
         time.sleep(PROBE_EVERY)
         assert isinstance(remote.arm.state(), ArmState)

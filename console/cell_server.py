@@ -194,7 +194,8 @@ def stop_server(root: Path, timeout: float = 20.0) -> dict[str, Any]:
             raise
     else:
         if info is None or remote is None:
-            remove_info(root)
+            if info is not None and not pid_alive(info.pid):
+                remove_info(root, info.pid)     # stale; never a file this user cannot read
             return {"stopped": False, "reason": "no cell server runs for this workspace"}
         remote.close()
     os.kill(info.pid, signal.SIGTERM)

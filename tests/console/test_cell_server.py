@@ -154,3 +154,18 @@ def test_the_console_reconnects_when_the_server_goes_away(home: Path) -> None:
                         timeout=30, what="cell time passing again")
 
     run(go())
+
+
+def test_stop_removes_only_a_stale_server_file(tmp_path: Path) -> None:
+    from engine.remote import ServerInfo, write_info
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait(timeout=30)
+    address = str(tmp_path / "nobody.sock")
+    write_info(tmp_path, ServerInfo(dead.pid, address, "00" * 16, "realtime", 1.0, "x", 0.0))
+    assert stop_server(tmp_path)["stopped"] is False
+    assert read_info(tmp_path) is None                   # a dead server's file is removed
+    # a live process whose socket does not answer (starting, or another's): its file is kept
+    write_info(tmp_path, ServerInfo(os.getpid(), address, "00" * 16, "realtime", 1.0, "x", 0.0))
+    assert stop_server(tmp_path)["stopped"] is False
+    assert read_info(tmp_path) is not None

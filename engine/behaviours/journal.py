@@ -34,10 +34,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from ..errors import NotFound
+from ..errors import DeviceError, NotFound
 from ..provenance import utc_now
 from ..store import Database, SkillStore, get_doc
-from .control import INDEX_FILE, INDEX_TABLE, LIVE_FILE, LIVE_TABLE, is_stale
+from .control import INDEX_FILE, INDEX_TABLE, LIVE_FILE, LIVE_TABLE, STALLED_AFTER, is_stale
 
 EVENTS_TABLE = "events"
 _RESERVED = frozenset({"seq", "kind", "t", "wall"})
@@ -84,6 +84,7 @@ class RunJournal:
         self._lock = threading.Lock()
         self._pending: list[dict[str, Any]] = []
         self._seq = 0
+        self._t = 0.0
         #: Called with every entry as it is recorded (progress display); must not raise.
         self.listener: Callable[[dict[str, Any]], None] | None = None
 
@@ -91,9 +92,14 @@ class RunJournal:
         """Append one entry (written at the next :meth:`flush`). Data keys named like the
         entry's own fields (``seq``, ``kind``, ``t``, ``wall``) get a ``data_`` prefix."""
         fields = {("data_" + k if k in _RESERVED else k): v for k, v in _plain(data).items()}
+        try:        # outside the lock: a stalled cell server must not hold up the heartbeat
+            t = round(float(self._now()), 6)
+        except DeviceError:     # the cell's clock cannot be read: the last time stamped
+            t = self._t
         with self._lock:
             self._seq += 1
-            entry = {"seq": self._seq, "kind": kind, "t": round(float(self._now()), 6),
+            self._t = t
+            entry = {"seq": self._seq, "kind": kind, "t": t,
                      "wall": utc_now(), **fields}
             self._pending.append(entry)
         if self.listener is not None:
@@ -103,6 +109,11 @@ class RunJournal:
     def entries_recorded(self) -> int:
         """Entries recorded so far (written or pending)."""
         return self._seq
+
+    @property
+    def last_t(self) -> float:
+        """Cell time [s] stamped on the last entry (0 before the first)."""
+        return self._t
 
     def take(self) -> list[dict[str, Any]]:
         """Remove and return the entries not yet written."""
@@ -179,17 +190,20 @@ class RunSummary:
     last_state: str
     error: str
     data: dict[str, Any]
+    #: What holds up a running run ("cell server stalled 4 s"), "" when nothing does.
+    note: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON (the index document with the derived status)."""
         return {**self.data, "run": self.run, "status": self.status,
-                "last_state": self.last_state, "error": self.error}
+                "last_state": self.last_state, "error": self.error, "note": self.note}
 
 
 def _summary(doc: dict[str, Any], live: dict[str, dict[str, Any]]) -> RunSummary:
     status = str(doc.get("status", ""))
     last = str(doc.get("last_state", ""))
     error = str(doc.get("error", ""))
+    note = ""
     if status == "running":
         cur = live.get(str(doc.get("cell")))
         owns = cur is not None and cur.get("run") == doc.get("run")
@@ -198,11 +212,13 @@ def _summary(doc: dict[str, Any], live: dict[str, dict[str, Any]]) -> RunSummary
         if not owns or cur is None or is_stale(cur):
             status = "interrupted"
             error = error or "the run stopped without finishing (process killed or crashed)"
+        elif float(cur.get("cell_unanswered") or 0.0) >= STALLED_AFTER:
+            note = f"cell server stalled {float(cur['cell_unanswered']):.0f} s"
     return RunSummary(run=str(doc.get("run")), behaviour=str(doc.get("behaviour", "")),
                       cell=str(doc.get("cell", "")), user=str(doc.get("user", "")),
                       started=str(doc.get("started", "")), ended=str(doc.get("ended", "")),
                       status=status, outcome=str(doc.get("outcome", "")), last_state=last,
-                      error=error, data=dict(doc))
+                      error=error, data=dict(doc), note=note)
 
 
 def list_runs(db: Database, *, behaviour: str | None = None, limit: int | None = None

@@ -14,7 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import BadInput, EngineError, excerpt
+from ..capabilities import LinkedCell
+from ..errors import BadInput, ControllerLost, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
 from . import control
@@ -118,7 +119,10 @@ class Run:
         machine.after_change = self.transitioned
 
     def _live_status(self) -> dict[str, Any]:
-        return {**self.live, "requests": self.operator.pending()}
+        live = {**self.live, "requests": self.operator.pending()}
+        if isinstance(self.cell, LinkedCell):   # a cell server that stopped answering
+            live["cell_unanswered"] = round(self.cell.unanswered_for(), 1)
+        return live
 
     def _requested(self, rid: str, message: str) -> None:
         self.journal.record("operator_request", id=rid, message=message,
@@ -165,7 +169,8 @@ class Run:
 
     def crashed(self, exc: BaseException) -> None:
         """An exception escaped the loop (a bug, KeyboardInterrupt): stop the cell safely."""
-        self.error = f"{type(exc).__name__}: {exc}"
+        self.error = (f"the run stopped: {exc}" if isinstance(exc, ControllerLost)
+                      else f"{type(exc).__name__}: {exc}")
         self.status = "aborted" if isinstance(exc, KeyboardInterrupt) else "failed"
         self.supervision.safe_stop()
         self.supervision.drain()
@@ -191,9 +196,13 @@ class Run:
         """How the run ended."""
         ok = self.status == "finished" and bool(self.tree.outcomes) and \
             self.outcome == self.tree.outcomes[0]
+        try:
+            now = self.cell.clock.now()
+        except ControllerLost:      # the cell stopped answering: the last time journalled
+            now = self.journal.last_t
         return RunResult(self.run_id, self.tree.name, self.status, self.outcome,
                          self.last_state, self.error, self.transitions,
-                         self.cell.clock.now() - self.t0, time.monotonic() - self.wall0, ok)
+                         now - self.t0, time.monotonic() - self.wall0, ok)
 
     # -- the loop (steps 4-11) ------------------------------------------------------------
     def step(self) -> None:
@@ -259,6 +268,8 @@ class Run:
         st = self.states[self.leaf]
         try:
             outcome = st.tick(self.ctx, self.first)
+        except ControllerLost:      # ends the run: Executor.run -> Run.crashed (safe stop)
+            raise
         except Exception as exc:
             self.journal.record("error", where=self.leaf, error=str(exc),
                                 error_type=type(exc).__name__)

@@ -10,6 +10,11 @@ A request waits at most ``answer_timeout`` seconds (plus the cell time it asks t
 server's rate). A server that does not answer in time is *stalled*: the connection is closed —
 never reused, so a late answer cannot be read as the answer to a later request — and the caller
 gets :class:`~engine.remote.errors.ServerStalled`; the next request opens a new connection.
+
+While the server is known to be stalled (a request timed out and none was answered since), a
+new connection waits at most :data:`PROBE_TIMEOUT` for the handshake, and a request that needs
+one within :data:`PROBE_EVERY` of the last failed attempt fails at once: a run winding down
+after a stall (safe stop, journal stamps) does not wait a full time limit at every call.
 """
 
 from __future__ import annotations
@@ -24,10 +29,15 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from .errors import ServerGone, ServerStalled
-from .wire import Op, authenticate, shutdown
+from .wire import DEFAULT_STALL_LIMIT, Op, authenticate, shutdown
 
-#: Seconds a request may take beyond the cell time it asks to wait for.
-ANSWER_TIMEOUT = 60.0
+#: Seconds a request may take beyond the cell time it asks to wait for (the server's stall
+#: limit, which its server file tells: :func:`engine.remote.connect`).
+ANSWER_TIMEOUT = DEFAULT_STALL_LIMIT
+#: Seconds a new connection waits for the handshake while the server is known to be stalled.
+PROBE_TIMEOUT = 2.0
+#: Seconds [wall] between two attempts to reach a server known to be stalled.
+PROBE_EVERY = 1.0
 
 
 @dataclass
@@ -82,6 +92,25 @@ class Link:
         self._ids = itertools.count(1)
         self._session = 0
         self._closed = False
+        #: time.monotonic() of the first unanswered time-out (None: the server answers).
+        self._stalled_since: float | None = None
+        self._probed_at = 0.0
+        #: Requests waiting for their answer: id -> time.monotonic() by which one was due.
+        self._due: dict[int, float] = {}
+
+    def unanswered_for(self) -> float:
+        """Seconds the oldest request now waiting is overdue (beyond the cell time it asked to
+        sleep, at the server's rate); 0 when none waits. Sends nothing."""
+        with self._lock:
+            due = min(self._due.values(), default=None)
+        return 0.0 if due is None else max(0.0, time.monotonic() - due)
+
+    @property
+    def stalled_for(self) -> float | None:
+        """Seconds since a request to the server timed out with no answer since (None: the
+        server answers)."""
+        since = self._stalled_since
+        return None if since is None else time.monotonic() - since
 
     # -- requests ---------------------------------------------------------------------------
     def request(self, op: Op, *args: Any, wait: float = 0.0) -> Any:
@@ -98,10 +127,13 @@ class Link:
         try:
             conn.send((rid, op, args))
             start, left = time.monotonic(), budget
+            with self._lock:
+                self._due[rid] = start + wait / self.rate
             while True:
                 if left <= 0.0 or not conn.poll(left):
                     self._drop(conn)
                     self.stats.timeouts += 1
+                    self._unanswered(start)
                     raise ServerStalled(
                         f"the cell server did not answer {_what(op, args)} within "
                         f"{budget:.0f} s: it is stalled (`cell server status`); the connection "
@@ -120,6 +152,10 @@ class Link:
             self._drop(conn)
             raise ServerGone(f"lost the connection to the cell server ({exc or 'closed'}); "
                              "the server keeps the cell safe; reconnect when it is back") from None
+        finally:
+            with self._lock:
+                self._due.pop(rid, None)
+        self._stalled_since = None
         if status == "err":
             raise value
         return value
@@ -148,15 +184,31 @@ class Link:
 
     # -- connections ------------------------------------------------------------------------
     def open(self) -> Connection:
-        """A new authenticated connection outside the session (for a subscription)."""
+        """A new authenticated connection outside the session (for a subscription).
+
+        Raises :class:`~engine.remote.errors.ServerStalled` when the server accepts the socket
+        but does not complete the handshake in time (its process is stopped or starved), and
+        :class:`~engine.remote.errors.ServerGone` when nothing listens.
+        """
         if self._closed:
             raise ServerGone("this connection to the cell server was closed")
+        stalled = self.stalled_for
+        timeout = self.connect_timeout
+        if stalled is not None:
+            if time.monotonic() - self._probed_at < PROBE_EVERY:
+                raise ServerStalled(f"the cell server has not answered for {stalled:.0f} s: it "
+                                    "is stalled (`cell server status`)")
+            timeout = min(timeout, PROBE_TIMEOUT)
         try:
-            return _handshake(self.address, self._authkey, self.connect_timeout,
-                              self.answer_timeout)
+            return _handshake(self.address, self._authkey, timeout, self.answer_timeout)
         except AuthenticationError:
             raise ServerGone(f"the cell server at {self.address} refused this client (wrong "
                              "key: is the server file stale? `cell server status`)") from None
+        except (TimeoutError, BlockingIOError):
+            self._unanswered(time.monotonic() - timeout)
+            raise ServerStalled(f"the cell server at {self.address} accepted no connection "
+                                f"within {timeout:.0f} s: it is stalled (`cell server status`)"
+                                ) from None
         except (OSError, EOFError) as exc:
             raise ServerGone(f"cannot reach the cell server at {self.address} ({exc}); start "
                              "it with `cell server start`") from None
@@ -169,8 +221,10 @@ class Link:
         try:
             conn.send((0, "open", (self._session,)))
             if not conn.poll(self.connect_timeout):
+                self._unanswered(time.monotonic() - self.connect_timeout)
                 raise ServerStalled(f"the cell server at {self.address} did not answer within "
-                                    f"{self.connect_timeout:.0f} s: it is stalled")
+                                    f"{self.connect_timeout:.0f} s: it is stalled "
+                                    "(`cell server status`)")
             _, status, sid = _reply(conn)
             if status != "ok":
                 raise sid
@@ -187,6 +241,13 @@ class Link:
             self._conns.append(conn)
         self._local.conn = conn
         return conn
+
+    def _unanswered(self, since: float) -> None:
+        """The server left a request or a handshake unanswered since ``since``
+        (time.monotonic()): it is known stalled until it answers again."""
+        if self._stalled_since is None:
+            self._stalled_since = since
+        self._probed_at = time.monotonic()
 
     def _drop(self, conn: Connection) -> None:
         """Close a connection that timed out or broke; this thread's next request reconnects.

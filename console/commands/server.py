@@ -7,6 +7,7 @@ The console starts it when it opens (and leaves it running when it closes, so ru
 
 from __future__ import annotations
 
+import sys
 import time
 from typing import Any
 
@@ -15,7 +16,15 @@ import click
 from console import cell_server
 from engine.remote.wire import DEFAULT_STALL_LIMIT
 
-from ._common import emit, handle_errors, home_option, json_option, workspace
+from ._common import (
+    EXIT_CODES,
+    CommandError,
+    emit,
+    handle_errors,
+    home_option,
+    json_option,
+    workspace,
+)
 
 _MODE_HELP = ("realtime: cell time passes by itself at --rate (what the console shows); "
               "lockstep: time passes only while a client waits (as fast as possible; for "
@@ -81,8 +90,9 @@ def stop(home: str | None, as_json: bool) -> None:
     """Stop the cell server (it safe-stops the cell: brakes engaged, arm holding; and saves
     the cell's state). Runs using it fail with a lost-connection error."""
     res = cell_server.stop_server(workspace(home).root)
-    emit(res, as_json, lambda: click.echo(f"cell server pid {res['pid']} stopped"
-                                          if res["stopped"] else res["reason"]))
+    if not res["stopped"]:
+        raise CommandError(res["reason"], kind="not_found", as_json=as_json)
+    emit(res, as_json, lambda: click.echo(f"cell server pid {res['pid']} stopped"))
 
 
 @server.command("status")
@@ -91,9 +101,11 @@ def stop(home: str | None, as_json: bool) -> None:
 @handle_errors
 def status(home: str | None, as_json: bool) -> None:
     """Whether the server runs (or is stalled: alive but not answering), its mode, uptime,
-    clients, real-time factor and the stalls it noticed."""
+    clients, real-time factor and the stalls it noticed. Exit code 3 when no server runs."""
     st = cell_server.server_status(workspace(home).root)
     emit(st, as_json, lambda: click.echo(_status_line(st)))
+    if not st.get("running"):
+        sys.exit(EXIT_CODES["not_found"])
 
 
 def _status_line(st: dict[str, Any]) -> str:

@@ -90,7 +90,10 @@ def test_a_killed_server_leaves_nothing_that_blocks_the_next(home: Path) -> None
     while connect(home) is not None and time.monotonic() < deadline:
         time.sleep(0.05)
     status = _cell(home, "server", "status", "--json")
-    assert json.loads(status.stdout)["running"] is False
+    assert json.loads(status.stdout)["running"] is False and status.returncode == 3
+    stop = _cell(home, "server", "stop")
+    assert stop.returncode == 3 and stop.stderr == "error: no cell server runs for this " \
+        "workspace\n"
     again = start_server(home, rate=10.0)       # stale socket and lock are taken over
     try:
         assert again.arm.state().q.shape == (7,)

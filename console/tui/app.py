@@ -11,6 +11,7 @@ from concurrent.futures import Future
 from typing import Any, Protocol, runtime_checkable
 
 from textual import work
+from textual.actions import parse as parse_action
 from textual.app import App, SystemCommand
 from textual.binding import Binding
 from textual.reactive import reactive
@@ -340,6 +341,9 @@ class CellConsole(App[None]):
             if not isinstance(binding, Binding) or not binding.description:
                 continue
             if binding.action in seen:
+                continue
+            _, name, params = parse_action(binding.action)
+            if screen.check_action(name, params) is False:     # not offered in this mode
                 continue
             seen.add(binding.action)
             key = self.get_key_display(binding).replace("^", "ctrl+", 1)

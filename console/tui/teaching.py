@@ -1,6 +1,9 @@
 """The Teach screen's glue: the cell driver's snapshots and recordings become the engine's
-captures (:class:`engine.demonstration.Capture`). Teaching itself (capture -> skill) is
-:mod:`engine.operations.teach`; the wrist vocabulary is :mod:`engine.operations.wrist`."""
+captures (:class:`engine.demonstration.Capture`), and a reconfiguration program's teaching
+(:class:`engine.operations.teach_program.ProgramTeaching`) becomes what the teach mode's panel
+shows. Teaching itself (capture -> skill, teaching -> program) is :mod:`engine.operations.teach`
+and :mod:`engine.operations.teach_program`; the wrist vocabulary is
+:mod:`engine.operations.wrist`."""
 
 from __future__ import annotations
 
@@ -11,8 +14,15 @@ import itertools
 import numpy as np
 
 from engine.demonstration import Capture, check_recording
+from engine.errors import BadInput
+from engine.operations.teach_program import ProgramTeaching
+from engine.ports import Cell
+from engine.programs.report import ProgramReport
+from engine.programs.taught import TaughtPose, program_from_payload, run_taught
+from engine.store import SkillStore
 
 from .cell_driver import CellSnapshot, Recording
+from .widgets.program_teach import ProgramView
 
 #: Running capture numbers of this console process.
 _ids = itertools.count(1)
@@ -50,3 +60,42 @@ def capture_from_recording(rec: Recording, snap: CellSnapshot, *, source: str,
 def renumbered(capture: Capture) -> Capture:
     """``capture`` (kept from an earlier console) with a running number of this console."""
     return dataclasses.replace(capture, id=next(_ids))
+
+
+def _recorded(teaching: ProgramTeaching, pose: TaughtPose | None) -> str:
+    """The part's recorded state in one short line (a top plate by its position [mm])."""
+    if pose is None:
+        return "-"
+    if pose.value.shape == (7,):
+        return " ".join(f"{v:.1f}" for v in pose.value[:3] * 1e3) + " mm"
+    return teaching.describe(pose.value)
+
+
+def program_view(teaching: ProgramTeaching) -> ProgramView:
+    """What the teach mode's panel shows of ``teaching`` now (reads the cell: call it where
+    the cell is driven, the cell driver's thread)."""
+    step = teaching.step()
+    return ProgramView(teaching.part, step.key, step.title, step.instruction, step.can_save,
+                       _recorded(teaching, teaching.initial), _recorded(teaching, teaching.final))
+
+
+def run_saved_program(cell: Cell, store: SkillStore, name: str) -> ProgramReport:
+    """Run the stored reconfiguration program ``name`` on ``cell`` (the cell driver's thread).
+
+    Stands in for ``engine.operations.reconfigure.run_program`` (the one implementation the
+    CLI shares) until that is on main: the program is
+    :func:`engine.programs.taught.run_taught` of the stored entry.
+
+    Raises
+    ------
+    NotFound
+        No entry ``name``.
+    BadInput
+        ``name`` is not a reconfiguration program, or the program refuses (it says why).
+    """
+    skill = store.get(name)
+    if skill.kind != "reconfiguration":
+        raise BadInput(f"{name} is a {skill.kind}, not a reconfiguration program; teach one in "
+                       "the Teach screen's teach mode (p)")
+    program = program_from_payload(skill.payload, name)
+    return run_taught(cell, program, name=f"{name} v{skill.version}")

@@ -52,8 +52,9 @@ MOVED_PLATE = (5e-4, float(np.radians(0.2)))
 #: The steps of a teaching, in order (``TeachStep.key``).
 STEP_KEYS: tuple[str, ...] = ("latch", "record_initial", "release", "guide_part",
                               "record_final", "finish")
-#: The file a teaching in progress is kept in (under the workspace's captures folder).
-KEPT_FILE = "teaching-program.json"
+#: The file a teaching in progress is kept in (under the workspace's captures folder; a dot
+#: name, which :class:`~engine.operations.captures.KeptCaptures` skips: it is no capture).
+KEPT_FILE = ".teaching-program.json"
 
 FloatArray = NDArray[np.float64]
 

@@ -11,6 +11,13 @@ when it opens. Saving (:mod:`engine.operations.teach`) fits and checks the captu
 asks before overwriting only when all of that passed; calibrating
 (:mod:`engine.operations.frames`) asks before replacing a calibrated frame. The screen
 collects keys and shows outcomes.
+
+Teach mode (``p``, :mod:`.teach_program`) teaches a reconfiguration program by guidance for
+one passive part (thesis 3.2): the panel shows the six steps of the teaching with the current
+one highlighted, what to do and what was recorded; ``a`` (button A) records the program's
+initial and final pose instead of a mark, ``b`` releases and engages the part's brakes, ``B``
+is button B (air), ``s`` saves the program, ``e`` runs a saved one, ``p`` leaves. The keys of
+the other mode are hidden (``check_action``).
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ from engine.events import DeviceEvent, WristEvent, WristInput
 from engine.operations import teach, wrist
 from engine.operations.captures import KeptCaptures
 from engine.operations.frames import CalibratedFrame, CalibratedFrames, apply_frame
+from engine.operations.teach_program import KeptTeaching, ProgramTeaching, teachable_parts
 from engine.operations.wrist import WRIST_NAMES, WristOutcome
 from engine.store import Skill
 from skills.errors import SkillsError
@@ -43,13 +51,21 @@ from ..teaching import capture_from_recording, capture_from_snapshot, renumbered
 from ..widgets.capture_buffer import CaptureBuffer
 from ..widgets.guide_bar import GuideBar
 from ..widgets.journal_log import JournalLog, device_text
+from ..widgets.program_teach import ProgramPanel
 from ..widgets.robot_state import RobotState
 from ..widgets.screen_tabs import ScreenTabs
 from ..widgets.wrist_panel import WristPanel
 from .dialogs import ConfirmDialog, OverwriteFrameDialog, PromptDialog, SaveCaptureDialog
+from .teach_program import ChoosePartDialog, ProgramTeachMode
 
 if TYPE_CHECKING:
     from ..app import CellConsole
+
+
+#: Actions of teach mode only, and of capturing only (:meth:`TeachScreen.check_action`).
+TEACH_MODE_ACTIONS = frozenset({"record_pose", "brakes", "air", "save_program", "run_program",
+                                "leave_program"})
+CAPTURE_ACTIONS = frozenset({"record", "save", "calibrate", "program"})
 
 
 class TeachScreen(Screen[None]):
@@ -60,11 +76,25 @@ class TeachScreen(Screen[None]):
                 "on or off (hand guiding)"),
         Binding("2", "wrist('switch2')", "Lock", tooltip="Wrist switch 2: tool changer lock"),
         Binding("a", "wrist('button_a')", "Mark", tooltip="Wrist button A: mark a pose"),
+        Binding("a", "record_pose", "Record", tooltip="Wrist button A in teach mode: record "
+                "the program's initial or final pose"),
         Binding("b", "wrist('button_b')", "Air", tooltip="Wrist button B: air on or off"),
+        Binding("b", "brakes", "Brakes", tooltip="Teach mode: release or engage the part's "
+                "brakes (the table's plungers)"),
+        Binding("B", "air", "Air", show=False,
+                tooltip="Wrist button B in teach mode: air on or off"),
         Binding("r", "record", "Rec", tooltip="Start or stop recording a motion"),
         Binding("ctrl+s", "save", "Save", priority=True,
                 tooltip="Save the selected capture as a named skill"),
-        Binding("x", "discard", "Discard", tooltip="Discard the selected capture"),
+        Binding("s", "save_program", "Save", tooltip="Teach mode: save the taught program as "
+                "a named entry (asks before overwriting)"),
+        Binding("e", "run_program", "Run", show=False,
+                tooltip="Teach mode: run a saved reconfiguration program"),
+        Binding("x", "discard", "Discard", tooltip="Discard the selected capture (in teach "
+                "mode: the recorded poses)"),
+        Binding("p", "program", "Program", tooltip="Teach mode: teach a reconfiguration "
+                "program for the rail, the table or a hexapod by guidance"),
+        Binding("p", "leave_program", "Leave", tooltip="Leave teach mode"),
         Binding("c", "calibrate", "Calibrate", show=False,
                 tooltip="Store the selected mark as a component's calibrated frame"),
         Binding("g", "guide_mode", "Guide mode", show=False,
@@ -87,6 +117,9 @@ class TeachScreen(Screen[None]):
         self._keeper = ThreadPoolExecutor(max_workers=1, thread_name_prefix="captures")
         #: The capture being saved, by skill name (no longer kept once saved).
         self._saving: dict[str, Capture] = {}
+        #: Teach mode (None: capturing).
+        self.program: ProgramTeachMode | None = None
+        self._kept_teaching_asked = False
 
     @property
     def console(self) -> CellConsole:
@@ -100,9 +133,10 @@ class TeachScreen(Screen[None]):
                 yield WristPanel()
             with Vertical(id="teach-right"):
                 yield CaptureBuffer()
+                yield ProgramPanel()
                 yield JournalLog("Presses", id="presses")
         yield GuideBar()
-        yield Footer()
+        yield Footer(compact=True)
 
     @property
     def frames(self) -> CalibratedFrames:
@@ -132,6 +166,116 @@ class TeachScreen(Screen[None]):
         if snap is not None:
             self.query_one(WristPanel).leds = snap.leds
             self.query_one(GuideBar).enabled = snap.gravity_compensation
+            if not self._kept_teaching_asked and self.console.driver is not None:
+                self._kept_teaching_asked = True
+                kept = KeptTeaching(self.console.ctx.workspace)
+                self.console.cell_call(kept.load, self._offer_kept_teaching)
+            if self.program is not None:
+                self.program.refresh()
+
+    # -- teach mode (teach_program) ---------------------------------------------------------
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """Show and accept the keys of the mode the screen is in (capturing or teach mode)."""
+        teaching = self.program is not None
+        if action in TEACH_MODE_ACTIONS:
+            return teaching
+        if action in CAPTURE_ACTIONS or (action == "wrist"
+                                         and parameters in (("button_a",), ("button_b",))):
+            return not teaching
+        return True
+
+    def action_program(self) -> None:
+        """Enter teach mode: choose the part, then teach it."""
+        if not self.console.require_control():
+            return
+
+        def chosen(part: str | None) -> None:
+            if part:
+                self.console.cell_call(lambda cell: ProgramTeaching(cell, part),
+                                       self._enter_program)
+
+        def offered(parts: list[str] | None, error: BaseException | None) -> None:
+            if parts is None:
+                self.notify(f"teach mode: {error}", severity="error")
+            else:
+                self.app.push_screen(ChoosePartDialog(parts), chosen)
+
+        self.console.cell_call(teachable_parts, offered)
+
+    def _enter_program(self, teaching: ProgramTeaching | None,
+                       error: BaseException | None) -> None:
+        if teaching is None:
+            self.notify(f"teach mode: {error}", severity="error")
+            return
+        self.program = ProgramTeachMode(self, teaching)
+        self.add_class("-program")
+        self.query_one(WristPanel).teach_mode = True
+        bar = self.query_one(GuideBar)
+        bar.mode, bar.axis = "cartesian", 0       # a released part is guided in Cartesian axes
+        self.query_one(ProgramPanel).view = None
+        self.query_one("#presses", JournalLog).add(
+            f"[b]teach mode: {teaching.part}[/b] (a record, b brakes, s save, p leave)")
+        self.refresh_bindings()
+        self.program.refresh()
+
+    def _offer_kept_teaching(self, teaching: ProgramTeaching | None,
+                             error: BaseException | None) -> None:
+        """A teaching kept by an earlier console comes back in teach mode."""
+        if error is not None:
+            self.notify(f"could not read the kept teaching: {error}", severity="warning")
+        elif teaching is not None and self.program is None:
+            self._enter_program(teaching, None)
+            self.notify(f"the teaching of the {teaching.part} from an earlier session is back "
+                        "(kept until saved or discarded)")
+
+    def action_leave_program(self) -> None:
+        """Leave teach mode (asks first when recorded poses are not saved)."""
+        program = self.program
+        if program is None:
+            return
+        if not program.unsaved:
+            self._leave_program()
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self._leave_program()
+
+        self.app.push_screen(ConfirmDialog(
+            "Leave teach mode?", f"The poses recorded for the {program.teaching.part} are not "
+            "saved; leaving forgets them.", markup=False), answered)
+
+    def _leave_program(self) -> None:
+        self.program = None
+        self.forget_teaching()
+        self.remove_class("-program")
+        self.query_one(WristPanel).teach_mode = False
+        self.query_one("#presses", JournalLog).add("[b]teach mode left[/b]")
+        self.refresh_bindings()
+
+    def forget_teaching(self) -> None:
+        """The teaching was saved, discarded or left: it is no longer kept."""
+        kept = KeptTeaching(self.console.ctx.workspace)
+        self.console.deliver(self._keeper.submit(kept.drop), self._keep_failed)
+
+    def action_record_pose(self) -> None:
+        """Button A in teach mode (the press is journalled like every wrist input)."""
+        self.action_wrist("button_a")
+
+    def action_air(self) -> None:
+        self.action_wrist("button_b")
+
+    def action_brakes(self) -> None:
+        if self.program is not None and self.console.require_control():
+            self.program.toggle_brakes()
+
+    def action_save_program(self) -> None:
+        if self.program is not None and self.console.require_control():
+            self.program.save()
+
+    def action_run_program(self) -> None:
+        if self.program is not None and self.console.require_control():
+            self.program.run()
 
     # -- the wrist --------------------------------------------------------------------------
     def on_cell_events(self, inputs: list[WristEvent], events: list[DeviceEvent]) -> None:
@@ -176,7 +320,9 @@ class TeachScreen(Screen[None]):
         self._pending_presses.append(outcome)
         if not outcome.ok:
             self.notify(outcome.message, severity="warning")
-        if outcome.mark:
+        if outcome.mark and self.program is not None:
+            self.program.record()
+        elif outcome.mark:
             self._mark(ev.source, ev.user)
 
     def _flush_presses(self) -> None:
@@ -290,6 +436,9 @@ class TeachScreen(Screen[None]):
         self.query_one("#presses", JournalLog).add(f"■ recorded {cap.summary()}")
 
     def action_discard(self) -> None:
+        if self.program is not None:
+            self.program.discard()
+            return
         cap = self.query_one(CaptureBuffer).discard_selected()
         if cap is not None:
             self._forget_capture(cap)
@@ -324,9 +473,9 @@ class TeachScreen(Screen[None]):
         except (EngineError, SkillsError) as exc:
             self.app.call_from_thread(self.notify, f"not saved: {exc}", severity="error")
             return
-        self.app.call_from_thread(self._confirm, prepared)
+        self.app.call_from_thread(self.confirm_save, prepared)
 
-    def _confirm(self, prepared: teach.Prepared) -> None:
+    def confirm_save(self, prepared: teach.Prepared) -> None:
         """Store at once when the name is free; otherwise ask first (never silently)."""
         info = prepared.existing
         if info is None:
@@ -357,7 +506,7 @@ class TeachScreen(Screen[None]):
             except EngineError as exc:
                 self.app.call_from_thread(self.notify, f"not saved: {exc}", severity="error")
                 return
-            self.app.call_from_thread(self._confirm, again)
+            self.app.call_from_thread(self.confirm_save, again)
             return
         except EngineError as exc:
             self.app.call_from_thread(self.notify, f"not saved: {exc}", severity="error")
@@ -369,6 +518,8 @@ class TeachScreen(Screen[None]):
         saved = self._saving.pop(skill.name, None)
         if saved is not None:
             self._forget_capture(saved)
+        if skill.kind == "reconfiguration" and self.program is not None:
+            self.program.saved(skill)
         cut = f", {standstill_seconds:.1f} s of standstill cut out" if standstill_seconds else ""
         self.notify(f"saved {excerpt(skill.name)} version {skill.version} ({skill.kind}){cut}")
         self.query_one("#presses", JournalLog).add(

@@ -22,6 +22,9 @@ class WristPanel(Static):
 
     leds: reactive[dict[str, bool]] = reactive(dict, always_update=True)
     flash: reactive[str] = reactive("")
+    #: Teach mode of a reconfiguration program: button A records the program's poses and
+    #: button B is on key ``B`` (``b`` is the brake key).
+    teach_mode: reactive[bool] = reactive(False)
 
     def on_mount(self) -> None:
         self.border_title = "Wrist"
@@ -30,6 +33,10 @@ class WristPanel(Static):
         text = Text()
         for i, (name, key, label, colour) in enumerate(_ROWS):
             on = self.leds.get(name, False) or self.flash == name
+            if self.teach_mode and name == "button_a":
+                label = "button A  record pose"
+            elif self.teach_mode and name == "button_b":
+                key = "B"                     # b is the brake key in teach mode
             text.append(f"[{key}] ", style="bold")
             text.append("● " if on else "○ ", style=colour if on else "grey50")
             text.append(label, style="bold" if on else "")

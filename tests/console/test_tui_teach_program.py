@@ -1,0 +1,230 @@
+"""Pilot tests of the Teach screen's teach mode (thesis 3.2) on the scripted fake cell: a
+reconfiguration program taught by guidance for the rail and for a hexapod through the console's
+keys (latch, record the initial pose, release, guide, engage, record the final pose), saved as a
+named entry, overwritten with confirmation and run; the step shown follows changes made
+elsewhere; a killed console gets the teaching back."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from _screen_text import screen_text
+from _tui_helpers import fake_app, ready, run, settle, until
+from textual.widgets import Input
+
+from console.tui.app import CellConsole
+from console.tui.screens.dialogs import ConfirmDialog, PromptDialog, SaveCaptureDialog
+from console.tui.screens.teach_program import ChoosePartDialog
+from console.tui.widgets.program_teach import ProgramPanel, ProgramView
+from engine.operations.teach_program import KeptTeaching
+from engine.ports import Cell
+from engine.programs import move_rail
+from engine.programs.moves import approach, find_component, pose_distance
+from engine.programs.taught import TaughtProgram
+
+
+def _view(app: CellConsole) -> ProgramView | None:
+    return app.screen.query_one(ProgramPanel).view
+
+
+async def _step(pilot: Any, key: str, what: str = "") -> None:
+    app = pilot.app
+    await until(pilot, lambda: (v := _view(app)) is not None and v.step == key,
+                what=what or f"step {key}")
+
+
+def _onto(kind: str, name: str = "") -> Any:
+    """The operator guides the flange onto a part's coupling (done by the cell's own motion)."""
+    def go(cell: Cell) -> None:
+        cell.tool_changer.set_air(True)
+        approach(cell, find_component(cell, kind=kind, name=name).coupling,  # type: ignore[arg-type]
+                 0.08, "onto the coupling")
+
+    return go
+
+
+async def _enter(pilot: Any, downs: int) -> None:
+    """``p``, then the ``downs + 1``-th part of the list."""
+    app = pilot.app
+    await pilot.press("p")
+    await until(pilot, lambda: isinstance(app.screen, ChoosePartDialog), what="the parts")
+    await pilot.press(*["down"] * downs, "enter")
+    await until(pilot, lambda: _view(app) is not None, what="teach mode")
+
+
+async def _latch_and_record_initial(pilot: Any, kind: str, name: str = "") -> None:
+    app = pilot.app
+    await _step(pilot, "latch")
+    fut = app.driver.submit(_onto(kind, name))
+    await until(pilot, fut.done, timeout=20, what="at the coupling")
+    assert fut.exception() is None
+    await pilot.press("2")                            # switch 2: lock
+    await _step(pilot, "record_initial", "latched")
+    await pilot.press("b")                            # too early: refused, nothing released
+    await pilot.press("a")                            # button A: the initial pose
+    await _step(pilot, "release", "the initial pose recorded")
+
+
+async def _guide(pilot: Any, keys: list[str]) -> None:
+    for key in keys:
+        await pilot.press(key)
+        await pilot.pause(0.25)                       # one jog is spread over 5 ticks
+
+
+async def _save(pilot: Any, name: str | None) -> None:
+    """``s``; type ``name`` (None: keep the name offered) and Enter."""
+    app = pilot.app
+    await pilot.press("s")
+    await until(pilot, lambda: isinstance(app.screen, SaveCaptureDialog), what="the name")
+    if name is not None:
+        app.screen.query_one("#name", Input).value = name
+    await pilot.press("enter")
+
+
+async def _run_program(pilot: Any) -> None:
+    app = pilot.app
+    await pilot.press("e")
+    await until(pilot, lambda: isinstance(app.screen, PromptDialog), what="the run dialog")
+    await pilot.press("enter")                        # the name saved last is offered
+    await until(pilot, lambda: any("done" in n.message or "not run" in n.message
+                                   or "failed" in n.message for n in app._notifications),
+                timeout=30, what="the program's run")
+
+
+def test_teach_save_overwrite_and_run_a_rail_program(tmp_path: Path) -> None:
+    app = fake_app(tmp_path)
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24), notifications=True) as pilot:
+            await ready(pilot)
+            store = app.ctx.store
+            await _enter(pilot, 0)                    # rail
+            text = screen_text(app)
+            assert "Teach program · rail" in text and "▶ 1 latch onto" in text, text
+            assert "a Record" in text and "b Brakes" in text and "p Leave" in text, text
+            await _latch_and_record_initial(pilot, "rail_anchor")
+            assert any("record the initial pose first" in n.message for n in app._notifications)
+            p0 = app.snapshot.rail_position
+            await pilot.press("b")                    # release the brakes
+            await _step(pilot, "guide_part", "released")
+            assert not app.snapshot.rail_brakes
+            # elsewhere: a safe stop engages the brakes; the screen says to release again
+            app.driver.submit(lambda cell: cell.safe_stop())
+            await _step(pilot, "release", "the step after the safe stop")
+            assert "▶ 3 release the rail's brakes" in screen_text(app)
+            await pilot.press("b")
+            await _step(pilot, "guide_part")
+            await pilot.press("1")                    # hand guiding
+            await until(pilot, lambda: app.snapshot.gravity_compensation)
+            await _guide(pilot, ["plus", "right", "right", "right", "right"])
+            await until(pilot, lambda: abs(app.snapshot.rail_position - p0) > 0.02,
+                        what="the carriage guided")
+            await pilot.press("b")                    # engage
+            await _step(pilot, "record_final", "engaged")
+            await pilot.press("a")
+            await _step(pilot, "finish", "the final pose recorded")
+            final = app.snapshot.rail_position
+            text = screen_text(app)
+            assert "✓ 5 record final pose" in text and f"{final:.4f} m" in text, text
+            await _save(pilot, "rail_station_b")
+            await settle(pilot)
+            first = store.get("rail_station_b")
+            assert first.kind == "reconfiguration" and first.version == 1
+            assert first.payload["final"]["value"][0] == pytest.approx(final, abs=1e-6)
+            assert first.provenance is not None and first.provenance.author
+            # the same name again: asked first, then overwritten
+            await _save(pilot, None)
+            await until(pilot, lambda: isinstance(app.screen, ConfirmDialog),
+                        what="the overwrite confirmation")
+            assert store.get("rail_station_b").version == 1
+            await pilot.press("y")
+            await settle(pilot)
+            assert store.get("rail_station_b").version == 2
+            # unlock, gravity compensation off; the rail is moved elsewhere; the program runs
+            await pilot.press("2", "1")
+            await until(pilot, lambda: not app.snapshot.locked
+                        and not app.snapshot.gravity_compensation, what="unlocked")
+            fut = app.driver.submit(lambda cell: move_rail(cell, p0))
+            await until(pilot, fut.done, timeout=20, what="the rail moved back")
+            assert fut.result().ok
+            await _run_program(pilot)
+            assert any("program rail_station_b done" in n.message for n in app._notifications), \
+                [n.message for n in app._notifications]
+            assert app.cell.rail.state().position == pytest.approx(final, abs=1e-3)
+            await pilot.press("p")                    # saved: leaves without asking
+            await until(pilot, lambda: app.screen.program is None, what="teach mode left")
+            assert "a Mark" in screen_text(app)
+            await settle(pilot)
+
+    run(go())
+
+
+def test_teach_a_hexapod_program_and_get_it_back_after_a_killed_console(
+        tmp_path: Path) -> None:
+    app = fake_app(tmp_path)
+
+    async def first() -> None:
+        async with app.run_test(size=(80, 24), notifications=True) as pilot:
+            await ready(pilot)
+            await _enter(pilot, 2)                    # rail, table, H1
+            assert _view(app) is not None and _view(app).part == "H1"  # type: ignore[union-attr]
+            await _latch_and_record_initial(pilot, "hexapod", "H1")
+            await settle(pilot)
+            assert KeptTeaching(app.ctx.workspace).path.exists()
+
+    run(first())                           # the console ends without saving (killed)
+    again = fake_app(tmp_path)
+
+    async def second() -> None:
+        async with again.run_test(size=(80, 24), notifications=True) as pilot:
+            await ready(pilot)
+            await until(pilot, lambda: _view(again) is not None, what="the teaching back")
+            view = _view(again)
+            assert view is not None and view.part == "H1" and view.initial != "-"
+            assert "initial pose is kept" in view.instruction
+            # a fresh cell: the operator latches again and carries on
+            fut = again.driver.submit(_onto("hexapod", "H1"))
+            await until(pilot, fut.done, timeout=20, what="at the coupling")
+            await pilot.press("2")
+            await _step(pilot, "release")
+            top0 = again.cell.hexapods["H1"].state().top_pose.copy()
+            await pilot.press("b")
+            await _step(pilot, "guide_part")
+            await pilot.press("1")
+            await until(pilot, lambda: again.snapshot.gravity_compensation)
+            await _guide(pilot, ["right", "right", "full_stop", "right"])   # x, x, y
+            await pilot.press("b")
+            await _step(pilot, "record_final")
+            await pilot.press("a")
+            await _step(pilot, "finish")
+            top1 = again.cell.hexapods["H1"].state().top_pose.copy()
+            assert pose_distance(top0, top1)[0] > 0.005
+            await _save(pilot, "h1_up")
+            await settle(pilot)
+            skill = again.ctx.store.get("h1_up")
+            program = TaughtProgram.from_payload(skill.payload)
+            assert program.part == "H1" and program.part_kind == "hexapod"
+            assert not KeptTeaching(again.ctx.workspace).path.exists()
+            # guide the plate back, engage, unlock: then run the program
+            await pilot.press("b")
+            await _step(pilot, "guide_part")
+            await _guide(pilot, ["left", "comma", "left", "left"])
+            await pilot.press("b")
+            await until(pilot, lambda: again.snapshot.hexapod_brakes["H1"], what="engaged")
+            await pilot.press("2", "1")
+            await until(pilot, lambda: not again.snapshot.locked
+                        and not again.snapshot.gravity_compensation, what="unlocked")
+            back = again.cell.hexapods["H1"].state().top_pose
+            assert pose_distance(back, top1)[0] > 0.005
+            await _run_program(pilot)
+            assert any("program h1_up done" in n.message for n in again._notifications), \
+                [n.message for n in again._notifications]
+            d, a = pose_distance(again.cell.hexapods["H1"].state().top_pose,
+                                 program.final.value)
+            assert d <= 1e-3 and a <= np.radians(0.5)
+            await settle(pilot)
+
+    run(second())

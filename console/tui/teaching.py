@@ -14,12 +14,8 @@ import itertools
 import numpy as np
 
 from engine.demonstration import Capture, check_recording
-from engine.errors import BadInput
 from engine.operations.teach_program import ProgramTeaching
-from engine.ports import Cell
-from engine.programs.report import ProgramReport
-from engine.programs.taught import TaughtPose, program_from_payload, run_taught
-from engine.store import SkillStore
+from engine.programs.taught import TaughtPose
 
 from .cell_driver import CellSnapshot, Recording
 from .widgets.program_teach import ProgramView
@@ -78,24 +74,3 @@ def program_view(teaching: ProgramTeaching) -> ProgramView:
     return ProgramView(teaching.part, step.key, step.title, step.instruction, step.can_save,
                        _recorded(teaching, teaching.initial), _recorded(teaching, teaching.final))
 
-
-def run_saved_program(cell: Cell, store: SkillStore, name: str) -> ProgramReport:
-    """Run the stored reconfiguration program ``name`` on ``cell`` (the cell driver's thread).
-
-    Stands in for ``engine.operations.reconfigure.run_program`` (the one implementation the
-    CLI shares) until that is on main: the program is
-    :func:`engine.programs.taught.run_taught` of the stored entry.
-
-    Raises
-    ------
-    NotFound
-        No entry ``name``.
-    BadInput
-        ``name`` is not a reconfiguration program, or the program refuses (it says why).
-    """
-    skill = store.get(name)
-    if skill.kind != "reconfiguration":
-        raise BadInput(f"{name} is a {skill.kind}, not a reconfiguration program; teach one in "
-                       "the Teach screen's teach mode (p)")
-    program = program_from_payload(skill.payload, name)
-    return run_taught(cell, program, name=f"{name} v{skill.version}")

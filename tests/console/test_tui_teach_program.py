@@ -15,15 +15,19 @@ from _screen_text import screen_text
 from _tui_helpers import fake_app, ready, run, settle, until
 from textual.widgets import Input
 
-from console.tui.app import CellConsole
+from console.tui.app import CellConsole, make_app
 from console.tui.screens.dialogs import ConfirmDialog, PromptDialog, SaveCaptureDialog
 from console.tui.screens.teach_program import ChoosePartDialog
 from console.tui.widgets.program_teach import ProgramPanel, ProgramView
+from engine.fake import default_fake_cell
 from engine.operations.teach_program import KeptTeaching
 from engine.ports import Cell
 from engine.programs import move_rail
 from engine.programs.moves import approach, find_component, pose_distance
 from engine.programs.taught import TaughtProgram
+from engine.remote import CellServer, RemoteCell
+from engine.remote.info import new_authkey
+from engine.workspace import open_workspace
 
 
 def _view(app: CellConsole) -> ProgramView | None:
@@ -228,3 +232,47 @@ def test_teach_a_hexapod_program_and_get_it_back_after_a_killed_console(
             await settle(pilot)
 
     run(second())
+
+
+def test_the_step_follows_another_client_of_the_cell_server(tmp_path: Path) -> None:
+    """The cell server pushes every change; the step shown follows what another client did:
+    it latched, released and engaged the brakes, unlocked."""
+    ws = open_workspace(tmp_path / "ws")
+    key = bytes.fromhex(new_authkey())
+    server = CellServer(default_fake_cell(), str(tmp_path / "s.sock"), key)
+    server.start()
+    app = make_app(ws, lambda: RemoteCell(server.address, key), user="tester")
+    other = RemoteCell(server.address, key)
+
+    def panel() -> str:
+        return screen_text(app)
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24), notifications=True) as pilot:
+            await ready(pilot)
+            await until(pilot, lambda: app.driver is not None and app.driver.pushed,
+                        what="the server's push")
+            await _enter(pilot, 0)                                # rail
+            await _step(pilot, "latch")
+            _onto("rail_anchor")(other)                           # elsewhere: guided onto it
+            other.tool_changer.lock()
+            await until(pilot, lambda: "▶ 2 record the initial pose" in panel(),
+                        what="the latch shown")
+            await pilot.press("a")
+            await until(pilot, lambda: "▶ 3 release the rail's brakes" in panel())
+            other.rail.release_brakes()                           # elsewhere
+            await until(pilot, lambda: "▶ 4 guide the rail" in panel(), what="released")
+            other.rail.engage_brakes()                            # elsewhere, not moved
+            await until(pilot, lambda: "▶ 3 release the rail's brakes" in panel(),
+                        what="engaged")
+            other.tool_changer.unlock()                           # elsewhere
+            await until(pilot, lambda: "▶ 1 latch onto rail_anchor" in panel(),
+                        what="unlocked")
+            assert "initial 0.3000 m" in panel() and "pose is kept" in panel(), panel()
+            await settle(pilot)
+
+    try:
+        run(go())
+    finally:
+        other.close()
+        server.stop()

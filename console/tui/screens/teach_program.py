@@ -33,12 +33,12 @@ from textual.screen import ModalScreen
 from textual.widgets import Label, OptionList
 
 from engine.errors import EngineError, excerpt
+from engine.operations.reconfigure import run_program
 from engine.operations.teach_program import KeptTeaching, ProgramTeaching, prepare_program
-from engine.programs.report import ProgramReport
 from engine.programs.taught import program_from_payload
 from engine.store import Skill
 
-from ..teaching import program_view, run_saved_program
+from ..teaching import program_view
 from ..widgets.journal_log import JournalLog
 from ..widgets.program_teach import ProgramPanel, ProgramView
 from .dialogs import ConfirmDialog, PromptDialog, SaveCaptureDialog
@@ -140,10 +140,9 @@ class ProgramTeachMode:
         self._reading = False
         if self.screen.program is not self:          # left teach mode meanwhile
             return
-        if view is not None:
+        if view is not None and view != self.view:
             self.view = view
             self.screen.query_one(ProgramPanel).view = view
-            self.screen.refresh_bindings()
         elif error is not None:
             self._log(f"[red]reading the teaching failed: {error}[/]")
         if self._again:
@@ -249,28 +248,38 @@ class ProgramTeachMode:
             self._log(f"  {line}")
 
     def run(self) -> None:
-        """Ask for a saved program's name and run it on the cell (e.g. to try it)."""
+        """Ask for a saved program's name and run it on the cell
+        (:func:`engine.operations.reconfigure.run_program`, as ``cell sim program`` does)."""
         def named(name: str | None) -> None:
             if name:
                 store = self.console.ctx.store
-                self._log(f"running program {name} ...")
-                self.console.cell_call(lambda cell: run_saved_program(cell, store, name),
+                self._log(f"running program {excerpt(name)} ...")
+                self.console.cell_call(lambda cell: run_program(cell, store, name),
                                        lambda r, e: self._ran(name, r, e))
 
         self.screen.app.push_screen(PromptDialog(
             "Run a reconfiguration program (its seven steps, from where the part is)",
             value=self.default_name), named)
 
-    def _ran(self, name: str, report: ProgramReport | None, error: BaseException | None) -> None:
-        if report is None:
+    def _ran(self, name: str, result: dict[str, Any] | None,
+             error: BaseException | None) -> None:
+        report = None if result is None else result.get("report")
+        if result is None or report is None:
             self._log(f"[red]program {excerpt(name)} not run: {error}[/]")
             self.screen.notify(f"program {name} not run: {error}", severity="error")
-        elif report.ok:
-            self._log(f"[green]program {excerpt(name)} done in {report.duration:.1f} s[/]")
-            self.screen.notify(f"program {name} done")
+        elif not report["ok"]:
+            self._log(f"[red]{report['program']} failed: {report['error']}[/]")
+            self.screen.notify(f"program {name} failed: {report['error']}", severity="error")
         else:
-            self._log(f"[red]program {excerpt(name)} failed: {report.error}[/]")
-            self.screen.notify(f"program {name} failed: {report.error}", severity="error")
+            failed = [c["name"] for c in result.get("checks", []) if not c["ok"]]
+            target = result.get("program", {}).get("target", "")
+            self._log(f"[green]{report['program']} done in {report['duration']:.1f} s: "
+                      f"{target}[/]")
+            if failed:
+                self.screen.notify(f"program {name} done, but checks failed: "
+                                   f"{', '.join(failed)}", severity="warning")
+            else:
+                self.screen.notify(f"program {name} done: {target}")
         self.refresh()
 
 

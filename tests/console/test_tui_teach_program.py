@@ -269,7 +269,24 @@ def test_the_step_follows_another_client_of_the_cell_server(tmp_path: Path) -> N
             await until(pilot, lambda: "▶ 1 latch onto rail_anchor" in panel(),
                         what="unlocked")
             assert "initial 0.3000 m" in panel() and "pose is kept" in panel(), panel()
+            footer = panel().splitlines()[-1]
+            for hint in ("a Record", "b Brakes", "s Save", "p Leave", "^q Quit"):
+                assert hint in footer, footer
+            assert "a Mark" not in footer and "r Rec" not in footer, footer
+            kept = KeptTeaching(app.ctx.workspace).path
+            assert kept.exists()
+            await pilot.press("p")                                # not saved: asks first
+            await until(pilot, lambda: isinstance(app.screen, ConfirmDialog))
+            await pilot.press("n")
+            await pilot.press("x")                                # discard the poses
+            await until(pilot, lambda: isinstance(app.screen, ConfirmDialog))
+            await pilot.press("y")
+            await until(pilot, lambda: "initial -" in panel(), what="the poses discarded")
             await settle(pilot)
+            assert not kept.exists()
+            await pilot.press("p")                                # nothing left: leaves
+            await until(pilot, lambda: app.screen.program is None, what="teach mode left")
+            assert "x Discard" in panel().splitlines()[-1] and "a Mark" in panel()
 
     try:
         run(go())

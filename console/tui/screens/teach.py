@@ -41,7 +41,7 @@ from engine.events import DeviceEvent, WristEvent, WristInput
 from engine.operations import teach, wrist
 from engine.operations.captures import KeptCaptures
 from engine.operations.frames import CalibratedFrame, CalibratedFrames, apply_frame
-from engine.operations.teach_program import KeptTeaching, ProgramTeaching, teachable_parts
+from engine.operations.teach_program import KeptTeaching, ProgramTeaching
 from engine.operations.wrist import WRIST_NAMES, WristOutcome
 from engine.store import Skill
 from skills.errors import SkillsError
@@ -56,7 +56,7 @@ from ..widgets.robot_state import RobotState
 from ..widgets.screen_tabs import ScreenTabs
 from ..widgets.wrist_panel import WristPanel
 from .dialogs import ConfirmDialog, OverwriteFrameDialog, PromptDialog, SaveCaptureDialog
-from .teach_program import ChoosePartDialog, ProgramTeachMode
+from .teach_program import ProgramTeachMode, choose_part, offer_kept_teaching
 
 if TYPE_CHECKING:
     from ..app import CellConsole
@@ -168,8 +168,7 @@ class TeachScreen(Screen[None]):
             self.query_one(GuideBar).enabled = snap.gravity_compensation
             if not self._kept_teaching_asked and self.console.driver is not None:
                 self._kept_teaching_asked = True
-                kept = KeptTeaching(self.console.ctx.workspace)
-                self.console.cell_call(kept.load, self._offer_kept_teaching)
+                offer_kept_teaching(self)
             if self.program is not None:
                 self.program.refresh()
 
@@ -186,27 +185,11 @@ class TeachScreen(Screen[None]):
 
     def action_program(self) -> None:
         """Enter teach mode: choose the part, then teach it."""
-        if not self.console.require_control():
-            return
+        if self.console.require_control():
+            choose_part(self)
 
-        def chosen(part: str | None) -> None:
-            if part:
-                self.console.cell_call(lambda cell: ProgramTeaching(cell, part),
-                                       self._enter_program)
-
-        def offered(parts: list[str] | None, error: BaseException | None) -> None:
-            if parts is None:
-                self.notify(f"teach mode: {error}", severity="error")
-            else:
-                self.app.push_screen(ChoosePartDialog(parts), chosen)
-
-        self.console.cell_call(teachable_parts, offered)
-
-    def _enter_program(self, teaching: ProgramTeaching | None,
-                       error: BaseException | None) -> None:
-        if teaching is None:
-            self.notify(f"teach mode: {error}", severity="error")
-            return
+    def enter_program(self, teaching: ProgramTeaching) -> None:
+        """Show teach mode for ``teaching``."""
         self.program = ProgramTeachMode(self, teaching)
         self.add_class("-program")
         self.query_one(WristPanel).teach_mode = True
@@ -218,34 +201,13 @@ class TeachScreen(Screen[None]):
         self.refresh_bindings()
         self.program.refresh()
 
-    def _offer_kept_teaching(self, teaching: ProgramTeaching | None,
-                             error: BaseException | None) -> None:
-        """A teaching kept by an earlier console comes back in teach mode."""
-        if error is not None:
-            self.notify(f"could not read the kept teaching: {error}", severity="warning")
-        elif teaching is not None and self.program is None:
-            self._enter_program(teaching, None)
-            self.notify(f"the teaching of the {teaching.part} from an earlier session is back "
-                        "(kept until saved or discarded)")
-
     def action_leave_program(self) -> None:
         """Leave teach mode (asks first when recorded poses are not saved)."""
-        program = self.program
-        if program is None:
-            return
-        if not program.unsaved:
-            self._leave_program()
-            return
+        if self.program is not None:
+            self.program.leave()
 
-        def answered(yes: bool | None) -> None:
-            if yes:
-                self._leave_program()
-
-        self.app.push_screen(ConfirmDialog(
-            "Leave teach mode?", f"The poses recorded for the {program.teaching.part} are not "
-            "saved; leaving forgets them.", markup=False), answered)
-
-    def _leave_program(self) -> None:
+    def leave_program(self) -> None:
+        """Back to capturing (what was recorded is forgotten)."""
         self.program = None
         self.forget_teaching()
         self.remove_class("-program")

@@ -34,7 +34,12 @@ from textual.widgets import Label, OptionList
 
 from engine.errors import EngineError, excerpt
 from engine.operations.reconfigure import run_program
-from engine.operations.teach_program import KeptTeaching, ProgramTeaching, prepare_program
+from engine.operations.teach_program import (
+    KeptTeaching,
+    ProgramTeaching,
+    prepare_program,
+    teachable_parts,
+)
 from engine.programs.taught import program_from_payload
 from engine.store import Skill
 
@@ -80,6 +85,45 @@ class ChoosePartDialog(ModalScreen[str | None]):
 
     def action_cancel(self) -> None:
         self.dismiss(None)
+
+
+def choose_part(screen: TeachScreen) -> None:
+    """``p``: offer the cell's passive parts, then enter teach mode for the one chosen."""
+    console = screen.console
+
+    def entered(teaching: ProgramTeaching | None, error: BaseException | None) -> None:
+        if teaching is None:
+            screen.notify(f"teach mode: {error}", severity="error")
+        else:
+            screen.enter_program(teaching)
+
+    def chosen(part: str | None) -> None:
+        if part:
+            console.cell_call(lambda cell: ProgramTeaching(cell, part), entered)
+
+    def offered(parts: list[str] | None, error: BaseException | None) -> None:
+        if parts is None:
+            screen.notify(f"teach mode: {error}", severity="error")
+        else:
+            console.push_screen(ChoosePartDialog(parts), chosen)
+
+    console.cell_call(teachable_parts, offered)
+
+
+def offer_kept_teaching(screen: TeachScreen) -> None:
+    """Bring a teaching kept by an earlier console back in teach mode (read once the cell is
+    connected: the teaching is checked against it)."""
+    kept = KeptTeaching(screen.console.ctx.workspace)
+
+    def loaded(teaching: ProgramTeaching | None, error: BaseException | None) -> None:
+        if error is not None:
+            screen.notify(f"could not read the kept teaching: {error}", severity="warning")
+        elif teaching is not None and screen.program is None:
+            screen.enter_program(teaching)
+            screen.notify(f"the teaching of the {teaching.part} from an earlier session is "
+                          "back (kept until saved or discarded)")
+
+    screen.console.cell_call(kept.load, loaded)
 
 
 class ProgramTeachMode:
@@ -183,6 +227,20 @@ class ProgramTeachMode:
             self._log(f"[green]{message}[/]")
         self.refresh()
 
+    def leave(self) -> None:
+        """Leave teach mode (asks first when recorded poses are not saved)."""
+        if not self.unsaved:
+            self.screen.leave_program()
+            return
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self.screen.leave_program()
+
+        self.screen.app.push_screen(ConfirmDialog(
+            "Leave teach mode?", f"The poses recorded for the {self.teaching.part} are not "
+            "saved; leaving forgets them.", markup=False), answered)
+
     def discard(self) -> None:
         """Forget what was recorded (asks first when something is recorded)."""
         if self.teaching.initial is None:
@@ -211,8 +269,11 @@ class ProgramTeachMode:
             what = view.instruction if view is not None else "the cell is not read yet"
             self.screen.notify(f"nothing to save yet: {what}", severity="warning")
             return
-        teaching = self.teaching
-        program = teaching.program()
+        try:
+            program = self.teaching.program()
+        except EngineError as exc:           # recorded since the step was read: say why
+            self.screen.notify(f"nothing to save yet: {exc}", severity="warning")
+            return
 
         def chosen(answer: tuple[str, str] | None) -> None:
             if answer is not None:
@@ -283,4 +344,4 @@ class ProgramTeachMode:
         self.refresh()
 
 
-__all__ = ["ChoosePartDialog", "ProgramTeachMode"]
+__all__ = ["ChoosePartDialog", "ProgramTeachMode", "choose_part", "offer_kept_teaching"]

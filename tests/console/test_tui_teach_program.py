@@ -202,7 +202,8 @@ def test_teach_a_hexapod_program_and_get_it_back_after_a_killed_console(
             await _guide(pilot, ["right", "right", "full_stop", "right"])   # x, x, y
             await pilot.press("b")
             await _step(pilot, "record_final")
-            await pilot.press("a")
+            # the wrist's own button A records too
+            again.driver.submit(lambda c: c.wrist.press("button_a", True, source="wrist"))
             await _step(pilot, "finish")
             top1 = again.cell.hexapods["H1"].state().top_pose.copy()
             assert pose_distance(top0, top1)[0] > 0.005

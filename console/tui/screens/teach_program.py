@@ -161,6 +161,13 @@ class ProgramTeachMode:
     def default_name(self) -> str:
         return self.last_name or f"{self.teaching.part}_program"
 
+    def on(self, cell: Any) -> ProgramTeaching:
+        """The teaching on ``cell``, the one the driver owns now (called on the driver's
+        thread): after a reconnection the record carries over to the new link."""
+        if self.teaching.cell is not cell:
+            self.teaching = ProgramTeaching.from_dict(cell, self.teaching.to_dict())
+        return self.teaching
+
     def _log(self, line: str) -> None:
         self.screen.query_one("#presses", JournalLog).add(line)
 
@@ -176,8 +183,7 @@ class ProgramTeachMode:
             self._again = True
             return
         self._reading = True
-        teaching = self.teaching
-        if not self.console.cell_call(lambda cell: program_view(teaching), self._viewed):
+        if not self.console.cell_call(lambda cell: program_view(self.on(cell)), self._viewed):
             self._reading = False
 
     def _viewed(self, view: ProgramView | None, error: BaseException | None) -> None:
@@ -196,9 +202,10 @@ class ProgramTeachMode:
     # -- the operator's inputs ----------------------------------------------------------------
     def record(self) -> None:
         """Button A: record the pose the step asks for (kept in the workspace at once)."""
-        teaching, kept = self.teaching, self.kept
+        kept = self.kept
 
         def do(cell: Any) -> str:
+            teaching = self.on(cell)
             which = "initial" if teaching.step().key == "record_initial" else "final"
             pose = teaching.record()
             kept.keep(teaching)
@@ -209,9 +216,10 @@ class ProgramTeachMode:
     def toggle_brakes(self) -> None:
         """The brake key: release or engage the part's brakes (the cell's interlocks refuse
         what is unsafe; the message says what to do)."""
-        teaching, kept = self.teaching, self.kept
+        kept = self.kept
 
         def do(cell: Any) -> str:
+            teaching = self.on(cell)
             what = teaching.toggle_brakes()
             kept.keep(teaching)
             return what

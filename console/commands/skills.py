@@ -96,8 +96,8 @@ def show_command(home: str | None, as_json: bool, name: str, version: int | None
             lines.append(f"  about     {skill.description}")
         if skill.kind == "reconfiguration":
             lines += [f"  {line}" for line in skill.to_object().lines()]
-            lines.append(f"  run it       cell sim program {skill.name}, or a behaviour state "
-                         f"taught_program")
+            lines.append(f"  {'run it':<9} cell sim program {skill.name}, or a behaviour "
+                         f"state taught_program")
         else:
             lines += [f"  {k:<13} {v}" for k, v in _describe_payload(skill.payload)]
         click.echo("\n".join(lines))
@@ -165,7 +165,7 @@ def _warn_unreadable(result: WhereUsed) -> None:
 
 @skills.command("where-used")
 @click.argument("name")
-@click.option("--behaviours", type=click.Path(file_okay=False), default=None,
+@click.option("--behaviours", type=click.Path(file_okay=False, exists=True), default=None,
               help="Folder of behaviour files (default: <workspace>/behaviours).")
 @data_command
 def where_used_command(home: str | None, as_json: bool, name: str,
@@ -182,7 +182,7 @@ def where_used_command(home: str | None, as_json: bool, name: str,
 @skills.command("rm")
 @click.argument("name")
 @click.option("--force", is_flag=True, help="Delete even when behaviours refer to NAME.")
-@click.option("--behaviours", type=click.Path(file_okay=False), default=None,
+@click.option("--behaviours", type=click.Path(file_okay=False, exists=True), default=None,
               help="Folder of behaviour files (default: <workspace>/behaviours).")
 @data_command
 def rm_command(home: str | None, as_json: bool, name: str, force: bool,
@@ -200,7 +200,7 @@ def rm_command(home: str | None, as_json: bool, name: str, force: bool,
 @click.argument("old")
 @click.argument("new")
 @click.option("--force", is_flag=True, help="Rename even when behaviours refer to OLD.")
-@click.option("--behaviours", type=click.Path(file_okay=False), default=None,
+@click.option("--behaviours", type=click.Path(file_okay=False, exists=True), default=None,
               help="Folder of behaviour files (default: <workspace>/behaviours).")
 @data_command
 def mv_command(home: str | None, as_json: bool, old: str, new: str, force: bool,

@@ -23,6 +23,7 @@ the other mode are hidden (``check_action``).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import datetime as dt
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any, cast
@@ -274,6 +275,8 @@ class TeachScreen(Screen[None]):
         if outcome is None:
             log.add(f"[red]wrist input failed: {error}[/]")
             return
+        if outcome.mark and self.program is not None:      # teach mode: A records, not marks
+            outcome = dataclasses.replace(outcome, message="record the program's pose")
         ev = outcome.event
         stamp = dt.datetime.now().strftime("%H:%M:%S")
         colour = "green" if outcome.ok else "red"

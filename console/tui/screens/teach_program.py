@@ -211,7 +211,7 @@ class ProgramTeachMode:
             kept.keep(teaching)
             return f"recorded the {which} pose: {teaching.describe(pose.value)}"
 
-        self.console.cell_call(do, self._done)
+        self.console.cell_call(do, lambda message, error: self._done(message, error, True))
 
     def toggle_brakes(self) -> None:
         """The brake key: release or engage the part's brakes (the cell's interlocks refuse
@@ -226,12 +226,12 @@ class ProgramTeachMode:
 
         self.console.cell_call(do, self._done)
 
-    def _done(self, message: str | None, error: BaseException | None) -> None:
+    def _done(self, message: str | None, error: BaseException | None,
+              recorded: bool = False) -> None:
         if message is None:
             self._refused(error or RuntimeError("no answer from the cell"))
         else:
-            if message.startswith("recorded"):
-                self.unsaved = True
+            self.unsaved = self.unsaved or recorded
             self._log(f"[green]{message}[/]")
         self.refresh()
 

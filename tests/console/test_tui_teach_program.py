@@ -1,8 +1,8 @@
 """Pilot tests of the Teach screen's teach mode (thesis 3.2) on the scripted fake cell: a
 reconfiguration program taught by guidance for the rail and for a hexapod through the console's
 keys (latch, record the initial pose, release, guide, engage, record the final pose), saved as a
-named entry, overwritten with confirmation and run; the step shown follows changes made
-elsewhere; a killed console gets the teaching back."""
+named entry, overwritten with confirmation and run; the same for the table to another index;
+the step shown follows changes made elsewhere; a killed console gets the teaching back."""
 
 from __future__ import annotations
 
@@ -18,11 +18,12 @@ from textual.widgets import Input
 from console.tui.app import CellConsole, make_app
 from console.tui.screens.dialogs import ConfirmDialog, PromptDialog, SaveCaptureDialog
 from console.tui.screens.teach_program import ChoosePartDialog
+from console.tui.widgets.guide_bar import CARTESIAN_STEPS, GuideBar
 from console.tui.widgets.program_teach import ProgramPanel, ProgramView
 from engine.fake import default_fake_cell
 from engine.operations.teach_program import KeptTeaching
 from engine.ports import Cell
-from engine.programs import move_rail
+from engine.programs import move_rail, turn_table
 from engine.programs.moves import approach, find_component, pose_distance
 from engine.programs.taught import TaughtProgram
 from engine.remote import CellServer, RemoteCell
@@ -294,3 +295,70 @@ def test_the_step_follows_another_client_of_the_cell_server(tmp_path: Path) -> N
     finally:
         other.close()
         server.stop()
+
+
+async def _turn_table_to(pilot: Any, goal: float, radius: float) -> None:
+    """Guide the released table to ``goal`` [rad] with the guiding keys: the axis (x or y)
+    closest to the handle's tangent, the largest step that does not overshoot."""
+    app = pilot.app
+    bar = app.screen.query_one(GuideBar)
+    for _ in range(60):
+        angle = app.snapshot.table_angle
+        rest = goal - angle
+        if abs(rest) < 0.003:
+            return
+        tangent = np.array([-np.sin(angle), np.cos(angle)])
+        axis = int(np.argmax(np.abs(tangent)))
+        fits = [i for i, s in enumerate(CARTESIAN_STEPS) if s * abs(tangent[axis]) <=
+                abs(rest) * radius]
+        step = max(fits, default=0)
+        while bar.axis != axis:
+            await pilot.press("full_stop")
+        while bar.step_index != step:
+            await pilot.press("minus" if bar.step_index > step else "plus")
+        await pilot.press("right" if rest * tangent[axis] > 0 else "left")
+        await pilot.pause(0.3)
+    raise AssertionError(f"the table did not reach {goal:.3f} rad: "
+                         f"{app.snapshot.table_angle:.4f} rad")
+
+
+def test_teach_and_run_a_table_program_to_another_index(tmp_path: Path) -> None:
+    app = fake_app(tmp_path)
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24), notifications=True) as pilot:
+            await ready(pilot)
+            table = app.cell.status()["table"]
+            radius = abs(find_component(app.cell, kind="table_handle").coupling[0]
+                         - table["centre"][0])
+            goal = table["index_angles"][2]
+            await _enter(pilot, 1)                    # rail, table
+            await _latch_and_record_initial(pilot, "table_handle")
+            await pilot.press("b")                    # retract the plungers
+            await _step(pilot, "guide_part")
+            assert "to an index" in _view(app).instruction  # type: ignore[union-attr]
+            await pilot.press("1")
+            await until(pilot, lambda: app.snapshot.gravity_compensation)
+            await _turn_table_to(pilot, goal, radius)
+            await pilot.press("b")                    # the plungers engage at the index
+            await _step(pilot, "record_final", "the plungers engaged")
+            await pilot.press("a")
+            await _step(pilot, "finish")
+            await _save(pilot, "table_to_2")
+            await settle(pilot)
+            program = TaughtProgram.from_payload(app.ctx.store.get("table_to_2").payload)
+            assert program.final_index == 2
+            await pilot.press("2", "1")
+            await until(pilot, lambda: not app.snapshot.locked
+                        and not app.snapshot.gravity_compensation, what="unlocked")
+            fut = app.driver.submit(lambda cell: turn_table(cell, 1))    # elsewhere
+            await until(pilot, fut.done, timeout=20, what="the table turned back")
+            assert fut.result().ok and app.cell.table.state().index == 1
+            await _run_program(pilot)
+            assert any("program table_to_2 done" in n.message for n in app._notifications), \
+                [n.message for n in app._notifications]
+            state = app.cell.table.state()
+            assert state.index == 2 and state.plungers_engaged
+            await settle(pilot)
+
+    run(go())

@@ -11,92 +11,30 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _program_helpers import (
+    enter,
+    guide,
+    latch_and_record_initial,
+    onto,
+    run_program,
+    save,
+    step,
+    view,
+)
 from _screen_text import screen_text
 from _tui_helpers import fake_app, ready, run, settle, until
-from textual.widgets import Input
 
-from console.tui.app import CellConsole, make_app
-from console.tui.screens.dialogs import ConfirmDialog, PromptDialog, SaveCaptureDialog
-from console.tui.screens.teach_program import ChoosePartDialog
+from console.tui.app import make_app
+from console.tui.screens.dialogs import ConfirmDialog
 from console.tui.widgets.guide_bar import CARTESIAN_STEPS, GuideBar
-from console.tui.widgets.program_teach import ProgramPanel, ProgramView
 from engine.fake import default_fake_cell
 from engine.operations.teach_program import KeptTeaching
-from engine.ports import Cell
 from engine.programs import move_rail, turn_table
-from engine.programs.moves import approach, find_component, pose_distance
+from engine.programs.moves import find_component, pose_distance
 from engine.programs.taught import TaughtProgram
 from engine.remote import CellServer, RemoteCell
 from engine.remote.info import new_authkey
 from engine.workspace import open_workspace
-
-
-def _view(app: CellConsole) -> ProgramView | None:
-    return app.screen.query_one(ProgramPanel).view
-
-
-async def _step(pilot: Any, key: str, what: str = "") -> None:
-    app = pilot.app
-    await until(pilot, lambda: (v := _view(app)) is not None and v.step == key,
-                what=what or f"step {key}")
-
-
-def _onto(kind: str, name: str = "") -> Any:
-    """The operator guides the flange onto a part's coupling (done by the cell's own motion)."""
-    def go(cell: Cell) -> None:
-        cell.tool_changer.set_air(True)
-        approach(cell, find_component(cell, kind=kind, name=name).coupling,  # type: ignore[arg-type]
-                 0.08, "onto the coupling")
-
-    return go
-
-
-async def _enter(pilot: Any, downs: int) -> None:
-    """``p``, then the ``downs + 1``-th part of the list."""
-    app = pilot.app
-    await pilot.press("p")
-    await until(pilot, lambda: isinstance(app.screen, ChoosePartDialog), what="the parts")
-    await pilot.press(*["down"] * downs, "enter")
-    await until(pilot, lambda: _view(app) is not None, what="teach mode")
-
-
-async def _latch_and_record_initial(pilot: Any, kind: str, name: str = "") -> None:
-    app = pilot.app
-    await _step(pilot, "latch")
-    fut = app.driver.submit(_onto(kind, name))
-    await until(pilot, fut.done, timeout=20, what="at the coupling")
-    assert fut.exception() is None
-    await pilot.press("2")                            # switch 2: lock
-    await _step(pilot, "record_initial", "latched")
-    await pilot.press("b")                            # too early: refused, nothing released
-    await pilot.press("a")                            # button A: the initial pose
-    await _step(pilot, "release", "the initial pose recorded")
-
-
-async def _guide(pilot: Any, keys: list[str]) -> None:
-    for key in keys:
-        await pilot.press(key)
-        await pilot.pause(0.25)                       # one jog is spread over 5 ticks
-
-
-async def _save(pilot: Any, name: str | None) -> None:
-    """``s``; type ``name`` (None: keep the name offered) and Enter."""
-    app = pilot.app
-    await pilot.press("s")
-    await until(pilot, lambda: isinstance(app.screen, SaveCaptureDialog), what="the name")
-    if name is not None:
-        app.screen.query_one("#name", Input).value = name
-    await pilot.press("enter")
-
-
-async def _run_program(pilot: Any) -> None:
-    app = pilot.app
-    await pilot.press("e")
-    await until(pilot, lambda: isinstance(app.screen, PromptDialog), what="the run dialog")
-    await pilot.press("enter")                        # the name saved last is offered
-    await until(pilot, lambda: any("done" in n.message or "not run" in n.message
-                                   or "failed" in n.message for n in app._notifications),
-                timeout=30, what="the program's run")
 
 
 def test_teach_save_overwrite_and_run_a_rail_program(tmp_path: Path) -> None:
@@ -106,42 +44,42 @@ def test_teach_save_overwrite_and_run_a_rail_program(tmp_path: Path) -> None:
         async with app.run_test(size=(80, 24), notifications=True) as pilot:
             await ready(pilot)
             store = app.ctx.store
-            await _enter(pilot, 0)                    # rail
+            await enter(pilot, 0)                    # rail
             text = screen_text(app)
             assert "Teach program · rail" in text and "▶ 1 latch onto" in text, text
             assert "a Record" in text and "b Brakes" in text and "p Leave" in text, text
-            await _latch_and_record_initial(pilot, "rail_anchor")
+            await latch_and_record_initial(pilot, "rail_anchor")
             assert any("record the initial pose first" in n.message for n in app._notifications)
             p0 = app.snapshot.rail_position
             await pilot.press("b")                    # release the brakes
-            await _step(pilot, "guide_part", "released")
+            await step(pilot, "guide_part", "released")
             assert not app.snapshot.rail_brakes
             # elsewhere: a safe stop engages the brakes; the screen says to release again
             app.driver.submit(lambda cell: cell.safe_stop())
-            await _step(pilot, "release", "the step after the safe stop")
+            await step(pilot, "release", "the step after the safe stop")
             assert "▶ 3 release the rail's brakes" in screen_text(app)
             await pilot.press("b")
-            await _step(pilot, "guide_part")
+            await step(pilot, "guide_part")
             await pilot.press("1")                    # hand guiding
             await until(pilot, lambda: app.snapshot.gravity_compensation)
-            await _guide(pilot, ["plus", "right", "right", "right", "right"])
+            await guide(pilot, ["plus", "right", "right", "right", "right"])
             await until(pilot, lambda: abs(app.snapshot.rail_position - p0) > 0.02,
                         what="the carriage guided")
             await pilot.press("b")                    # engage
-            await _step(pilot, "record_final", "engaged")
+            await step(pilot, "record_final", "engaged")
             await pilot.press("a")
-            await _step(pilot, "finish", "the final pose recorded")
+            await step(pilot, "finish", "the final pose recorded")
             final = app.snapshot.rail_position
             text = screen_text(app)
             assert "✓ 5 record final pose" in text and f"{final:.4f} m" in text, text
-            await _save(pilot, "rail_station_b")
+            await save(pilot, "rail_station_b")
             await settle(pilot)
             first = store.get("rail_station_b")
             assert first.kind == "reconfiguration" and first.version == 1
             assert first.payload["final"]["value"][0] == pytest.approx(final, abs=1e-6)
             assert first.provenance is not None and first.provenance.author
             # the same name again: asked first, then overwritten
-            await _save(pilot, None)
+            await save(pilot, None)
             await until(pilot, lambda: isinstance(app.screen, ConfirmDialog),
                         what="the overwrite confirmation")
             assert store.get("rail_station_b").version == 1
@@ -155,7 +93,7 @@ def test_teach_save_overwrite_and_run_a_rail_program(tmp_path: Path) -> None:
             fut = app.driver.submit(lambda cell: move_rail(cell, p0))
             await until(pilot, fut.done, timeout=20, what="the rail moved back")
             assert fut.result().ok
-            await _run_program(pilot)
+            await run_program(pilot)
             assert any("program rail_station_b done" in n.message for n in app._notifications), \
                 [n.message for n in app._notifications]
             assert app.cell.rail.state().position == pytest.approx(final, abs=1e-3)
@@ -174,9 +112,9 @@ def test_teach_a_hexapod_program_and_get_it_back_after_a_killed_console(
     async def first() -> None:
         async with app.run_test(size=(80, 24), notifications=True) as pilot:
             await ready(pilot)
-            await _enter(pilot, 2)                    # rail, table, H1
-            assert _view(app) is not None and _view(app).part == "H1"  # type: ignore[union-attr]
-            await _latch_and_record_initial(pilot, "hexapod", "H1")
+            await enter(pilot, 2)                    # rail, table, H1
+            assert view(app) is not None and view(app).part == "H1"  # type: ignore[union-attr]
+            await latch_and_record_initial(pilot, "hexapod", "H1")
             await settle(pilot)
             assert KeptTeaching(app.ctx.workspace).path.exists()
 
@@ -186,29 +124,29 @@ def test_teach_a_hexapod_program_and_get_it_back_after_a_killed_console(
     async def second() -> None:
         async with again.run_test(size=(80, 24), notifications=True) as pilot:
             await ready(pilot)
-            await until(pilot, lambda: _view(again) is not None, what="the teaching back")
-            view = _view(again)
-            assert view is not None and view.part == "H1" and view.initial != "-"
-            assert "initial pose is kept" in view.instruction
+            await until(pilot, lambda: view(again) is not None, what="the teaching back")
+            shown = view(again)
+            assert shown is not None and shown.part == "H1" and shown.initial != "-"
+            assert "initial pose is kept" in shown.instruction
             # a fresh cell: the operator latches again and carries on
-            fut = again.driver.submit(_onto("hexapod", "H1"))
+            fut = again.driver.submit(onto("hexapod", "H1"))
             await until(pilot, fut.done, timeout=20, what="at the coupling")
             await pilot.press("2")
-            await _step(pilot, "release")
+            await step(pilot, "release")
             top0 = again.cell.hexapods["H1"].state().top_pose.copy()
             await pilot.press("b")
-            await _step(pilot, "guide_part")
+            await step(pilot, "guide_part")
             await pilot.press("1")
             await until(pilot, lambda: again.snapshot.gravity_compensation)
-            await _guide(pilot, ["right", "right", "full_stop", "right"])   # x, x, y
+            await guide(pilot, ["right", "right", "full_stop", "right"])   # x, x, y
             await pilot.press("b")
-            await _step(pilot, "record_final")
+            await step(pilot, "record_final")
             # the wrist's own button A records too
             again.driver.submit(lambda c: c.wrist.press("button_a", True, source="wrist"))
-            await _step(pilot, "finish")
+            await step(pilot, "finish")
             top1 = again.cell.hexapods["H1"].state().top_pose.copy()
             assert pose_distance(top0, top1)[0] > 0.005
-            await _save(pilot, "h1_up")
+            await save(pilot, "h1_up")
             await settle(pilot)
             skill = again.ctx.store.get("h1_up")
             program = TaughtProgram.from_payload(skill.payload)
@@ -216,8 +154,8 @@ def test_teach_a_hexapod_program_and_get_it_back_after_a_killed_console(
             assert not KeptTeaching(again.ctx.workspace).path.exists()
             # guide the plate back, engage, unlock: then run the program
             await pilot.press("b")
-            await _step(pilot, "guide_part")
-            await _guide(pilot, ["left", "comma", "left", "left"])
+            await step(pilot, "guide_part")
+            await guide(pilot, ["left", "comma", "left", "left"])
             await pilot.press("b")
             await until(pilot, lambda: again.snapshot.hexapod_brakes["H1"], what="engaged")
             await pilot.press("2", "1")
@@ -225,7 +163,7 @@ def test_teach_a_hexapod_program_and_get_it_back_after_a_killed_console(
                         and not again.snapshot.gravity_compensation, what="unlocked")
             back = again.cell.hexapods["H1"].state().top_pose
             assert pose_distance(back, top1)[0] > 0.005
-            await _run_program(pilot)
+            await run_program(pilot)
             assert any("program h1_up done" in n.message for n in again._notifications), \
                 [n.message for n in again._notifications]
             d, a = pose_distance(again.cell.hexapods["H1"].state().top_pose,
@@ -254,9 +192,9 @@ def test_the_step_follows_another_client_of_the_cell_server(tmp_path: Path) -> N
             await ready(pilot)
             await until(pilot, lambda: app.driver is not None and app.driver.pushed,
                         what="the server's push")
-            await _enter(pilot, 0)                                # rail
-            await _step(pilot, "latch")
-            _onto("rail_anchor")(other)                           # elsewhere: guided onto it
+            await enter(pilot, 0)                                # rail
+            await step(pilot, "latch")
+            onto("rail_anchor")(other)                           # elsewhere: guided onto it
             other.tool_changer.lock()
             await until(pilot, lambda: "▶ 2 record the initial pose" in panel(),
                         what="the latch shown")
@@ -332,19 +270,19 @@ def test_teach_and_run_a_table_program_to_another_index(tmp_path: Path) -> None:
             radius = abs(find_component(app.cell, kind="table_handle").coupling[0]
                          - table["centre"][0])
             goal = table["index_angles"][2]
-            await _enter(pilot, 1)                    # rail, table
-            await _latch_and_record_initial(pilot, "table_handle")
+            await enter(pilot, 1)                    # rail, table
+            await latch_and_record_initial(pilot, "table_handle")
             await pilot.press("b")                    # retract the plungers
-            await _step(pilot, "guide_part")
-            assert "to an index" in _view(app).instruction  # type: ignore[union-attr]
+            await step(pilot, "guide_part")
+            assert "to an index" in view(app).instruction  # type: ignore[union-attr]
             await pilot.press("1")
             await until(pilot, lambda: app.snapshot.gravity_compensation)
             await _turn_table_to(pilot, goal, radius)
             await pilot.press("b")                    # the plungers engage at the index
-            await _step(pilot, "record_final", "the plungers engaged")
+            await step(pilot, "record_final", "the plungers engaged")
             await pilot.press("a")
-            await _step(pilot, "finish")
-            await _save(pilot, "table_to_2")
+            await step(pilot, "finish")
+            await save(pilot, "table_to_2")
             await settle(pilot)
             program = TaughtProgram.from_payload(app.ctx.store.get("table_to_2").payload)
             assert program.final_index == 2
@@ -354,7 +292,7 @@ def test_teach_and_run_a_table_program_to_another_index(tmp_path: Path) -> None:
             fut = app.driver.submit(lambda cell: turn_table(cell, 1))    # elsewhere
             await until(pilot, fut.done, timeout=20, what="the table turned back")
             assert fut.result().ok and app.cell.table.state().index == 1
-            await _run_program(pilot)
+            await run_program(pilot)
             assert any("program table_to_2 done" in n.message for n in app._notifications), \
                 [n.message for n in app._notifications]
             state = app.cell.table.state()

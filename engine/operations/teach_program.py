@@ -197,7 +197,8 @@ class ProgramTeaching:
             kept = " (the initial pose is kept)" if self.initial is not None else ""
             return self._step("latch", f"latch onto {self.coupling}",
                               f"Hand guiding on (switch 1), guide the tool changer onto "
-                              f"{self.coupling}'s coupling, air on (B), lock (switch 2){kept}")
+                              f"{self.coupling}'s coupling (or n: the arm moves there), air "
+                              f"on (B), lock (switch 2){kept}")
         if not self.engaged() and self.initial is None:
             return self._step("record_initial", "record the initial pose",
                               f"{self.holding[0].upper()}{self.holding[1:]} are released: "
@@ -247,6 +248,34 @@ class ProgramTeaching:
         else:
             self.final, self.final_index = pose, index
         return pose
+
+    def approach(self) -> str:
+        """Carry the flange onto the part's coupling by the arm's own motion (what the
+        generated program's first step does: from the ready configuration, point-to-point in
+        front of the coupling, then a linear approach with fixed orientation), so that the
+        operator only locks the tool changer. For the simulated cell, where nobody guides by
+        hand, and for a quick start on a real one. Refused with BadInput when already latched,
+        in hand guiding (the arm moves by itself: switch 1 off first) or holding something."""
+        from ..capabilities import ReadyPose
+        from ..programs.moves import approach as approach_coupling
+        from ..programs.moves import free_tool_changer
+        from ..programs.passive import APPROACH
+
+        c = self.cell
+        if self.latched():
+            raise BadInput(f"the tool changer is already locked onto {self.coupling}")
+        if c.arm.state().gravity_compensation:
+            raise BadInput("switch hand guiding off first (switch 1): the arm moves by itself "
+                           "onto the coupling")
+        held = c.tool_changer.state().attached
+        if held:
+            raise BadInput(f"the tool changer holds {held}: put it back first")
+        free_tool_changer(c, "approach")
+        if isinstance(c, ReadyPose):
+            c.go_ready()
+        comp = next(x for x in c.components() if x.name == self.coupling)
+        approach_coupling(c, comp.coupling, APPROACH, f"approach {self.coupling}")
+        return f"the flange is on {self.coupling}'s coupling: lock the tool changer (switch 2)"
 
     def toggle_brakes(self) -> str:
         """The brake key: release the part's brakes (plungers) once the initial pose is

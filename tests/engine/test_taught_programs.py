@@ -303,3 +303,21 @@ def test_behaviour_state_refuses_a_skill_of_another_kind(tmp_path: Path) -> None
     put(ctx, "home", "joint_pose", {"q": ctx.cell.arm.state().q.tolist()})
     with pytest.raises(BadInput, match="accepts \\['reconfiguration'\\]"):
         TaughtReconfiguration("go", {"program": "home"}).setup(ctx)
+
+
+def test_approach_moves_onto_the_coupling_and_refuses_what_it_cannot_do() -> None:
+    cell = default_fake_cell()
+    t = ProgramTeaching(cell, "rail")
+    cell.arm.set_gravity_compensation(True)
+    with pytest.raises(BadInput, match="switch hand guiding off first"):
+        t.approach()
+    cell.arm.set_gravity_compensation(False)
+    assert "lock the tool changer (switch 2)" in t.approach()
+    comp = find_component(cell, kind="rail_anchor")
+    d, a = programs.moves.pose_distance(cell.arm.state().tool_pose, comp.coupling)
+    assert d < 1e-3 and a < 1e-3
+    assert "(or n: the arm moves there)" in t.step().instruction
+    cell.tool_changer.lock()
+    assert t.latched() and t.step().key == "record_initial"
+    with pytest.raises(BadInput, match="already locked onto"):
+        t.approach()

@@ -65,7 +65,7 @@ if TYPE_CHECKING:
 
 #: Actions of teach mode only, and of capturing only (:meth:`TeachScreen.check_action`).
 TEACH_MODE_ACTIONS = frozenset({"record_pose", "brakes", "air", "save_program", "run_program",
-                                "leave_program"})
+                                "leave_program", "approach"})
 CAPTURE_ACTIONS = frozenset({"record", "save", "calibrate", "program"})
 
 
@@ -89,6 +89,8 @@ class TeachScreen(Screen[None]):
                 tooltip="Save the selected capture as a named skill"),
         Binding("s", "save_program", "Save", tooltip="Teach mode: save the taught program as "
                 "a named entry (asks before overwriting)"),
+        Binding("n", "approach", "Approach", show=False,
+                tooltip="Teach mode: the arm moves onto the part's coupling by itself"),
         Binding("e", "run_program", "Run", show=False,
                 tooltip="Teach mode: run a saved reconfiguration program"),
         Binding("x", "discard", "Discard", tooltip="Discard the selected capture (in teach "
@@ -239,6 +241,10 @@ class TeachScreen(Screen[None]):
     def action_run_program(self) -> None:
         if self.program is not None and self.console.require_control():
             self.program.run()
+
+    def action_approach(self) -> None:
+        if self.program is not None and self.console.require_control():
+            self.program.approach()
 
     # -- the wrist --------------------------------------------------------------------------
     def on_cell_events(self, inputs: list[WristEvent], events: list[DeviceEvent]) -> None:

@@ -226,6 +226,12 @@ class ProgramTeachMode:
 
         self.console.cell_call(do, self._done)
 
+    def approach(self) -> None:
+        """Key n: the arm moves onto the part's coupling by itself
+        (:meth:`ProgramTeaching.approach`); the operator then locks the tool changer."""
+        self._log(f"moving onto {self.teaching.coupling} ...")
+        self.console.cell_call(lambda cell: self.on(cell).approach(), self._done)
+
     def _done(self, message: str | None, error: BaseException | None,
               recorded: bool = False) -> None:
         if message is None:

@@ -15,9 +15,10 @@ from typing import Any, NoReturn
 import click
 
 from console.composition import layout as comp
+from engine.errors import BadInput
 from engine.operations import layouts
 
-from ._common import data_command, emit, open_store
+from ._common import FIGURE_SUFFIXES, check_output, data_command, emit, open_store
 
 _BAD_INPUT = 2
 
@@ -31,6 +32,15 @@ def _load_problem(path: str) -> comp.LayoutProblem:
     try:
         return comp.load_problem(path)
     except (comp.LayoutError, comp.ShapeFileError) as exc:
+        _bad_input(exc)
+
+
+def _check_outputs(*outputs: tuple[str | None, str, tuple[str, ...] | None]) -> None:
+    """Refuse unwritable output files before any work (exit 2, one line)."""
+    try:
+        for path, option, suffixes in outputs:
+            check_output(path, option, suffixes)
+    except BadInput as exc:
         _bad_input(exc)
 
 
@@ -53,6 +63,12 @@ def _summary(sol: comp.LayoutSolution) -> str:
     lines = [f"status: {sol.status} ({sol.solver_status}), objective {sol.objective:.6g}, "
              f"{sol.iterations} iterations, build {sol.build_seconds:.3f} s, solve "
              f"{sol.solve_seconds:.3f} s, max violation {sol.max_violation:.2e}"]
+    limit = sol.extra.get("time_limit")
+    if sol.status == "time_limit" and isinstance(limit, dict):
+        lines.append(f"stopped at the time limit of {limit.get('seconds'):g} s after "
+                     f"{limit.get('starts_done')}/{limit.get('starts')} start(s); below is the "
+                     f"best layout found ({'valid' if limit.get('best_valid') else 'not valid'}"
+                     "); raise solver.time_limit or --time-limit for more")
     lines.append("bases (world) [x, y, z, a, b, g]:")
     for name, b in zip(sol.hexapod_names, sol.bases, strict=True):
         lines.append(f"  {name:>8}  " + " ".join(_fmt(float(v)) for v in b))
@@ -97,12 +113,22 @@ def layout() -> None:
 @click.option("--seed", type=click.IntRange(min=0), default=None,
               help="Seed of the multi-start rng; default from the problem file.")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False, writable=True),
-              help="Write a PNG of the layout (top and side views per workpiece).")
+              help="Write a figure of the layout (.png, .svg or .pdf; top and side views per "
+                   "workpiece).")
+@click.option("--time-limit", "time_limit", type=float, default=None, metavar="SECONDS",
+              help="Wall-clock limit of the solve (default: solver.time_limit of the problem, "
+                   "else 600 s); at the limit the best layout so far is kept, status "
+                   "time_limit.")
 def solve(problem: str, out: str | None, as_json: bool, starts: int | None, seed: int | None,
-          plot: str | None) -> None:
-    """Optimise the layout of PROBLEM (YAML): exit 0 valid layout, 1 none, 2 bad input."""
+          plot: str | None, time_limit: float | None) -> None:
+    """Optimise the layout of PROBLEM (YAML): exit 0 valid layout, 1 none (infeasible,
+    iteration or time limit), 2 bad input."""
+    _check_outputs((out, "--out", None), (plot, "--plot", FIGURE_SUFFIXES))
     prob = _load_problem(problem)
     try:
+        comp.check_starts(starts)
+        if time_limit is not None:
+            prob = comp.with_time_limit(prob, time_limit)
         sol = comp.solve(prob, starts=starts, seed=seed, progress=_progress)
     except (comp.LayoutError, comp.ShapeFileError) as exc:
         _bad_input(exc)
@@ -124,9 +150,14 @@ def solve(problem: str, out: str | None, as_json: bool, starts: int | None, seed
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 def check(problem: str, solution: str, tol: float, as_json: bool) -> None:
     """Re-derive every top plate and margin of SOLUTION independently; exit 0 when valid."""
+    if not 0.0 <= tol <= 1.0:
+        _bad_input(ValueError(f"--tol: expected a tolerance within [0, 1] m or rad, got {tol}"))
     prob = _load_problem(problem)
     sol = _load_solution(solution)
-    report = comp.check(prob, sol, tol)
+    try:
+        report = comp.check(prob, sol, tol)
+    except (comp.LayoutError, comp.ShapeFileError) as exc:
+        _bad_input(exc)
     if as_json:
         click.echo(json.dumps(report.to_dict(), indent=2))
     else:
@@ -154,6 +185,7 @@ def check(problem: str, solution: str, tol: float, as_json: bool) -> None:
 def plan(problem: str, solution: str, from_: str, to: str, as_json: bool,
          plot: str | None) -> None:
     """Top-plate paths from workpiece A to B via T0 (3.23); exit 0 ok, 1 refused."""
+    _check_outputs((plot, "--plot", FIGURE_SUFFIXES))
     prob = _load_problem(problem)
     sol = _load_solution(solution)
     try:

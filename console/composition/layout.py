@@ -29,14 +29,20 @@ from sim.layout.jobs import (
     solution_json,
 )
 from sim.layout.modular import modular_problem
-from sim.layout.problem import LayoutProblem, load_problem, problem_to_yaml
+from sim.layout.problem import (
+    LayoutProblem,
+    check_starts,
+    load_problem,
+    problem_to_yaml,
+    with_time_limit,
+)
 from sim.layout.solution import LayoutSolution, load_solution
 
 __all__ = ["CheckReport", "LayoutError", "LayoutProblem", "LayoutSolution", "ProblemError",
-           "ShapeFileError", "batch_params", "check", "example_headlights_yaml",
+           "ShapeFileError", "batch_params", "check", "check_starts", "example_headlights_yaml",
            "example_modular_yaml", "load_problem", "load_solution", "multistart",
            "multistart_params", "plan", "plot_layout", "plot_plan", "solution_json", "solve",
-           "solve_batch", "submit_layout"]
+           "solve_batch", "submit_layout", "with_time_limit"]
 
 #: ``cell layout check``: independent re-derivation (plus FCL when configured).
 check = check_solution

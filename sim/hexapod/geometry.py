@@ -11,6 +11,14 @@ is turned by 60 deg). Leg k joins base joint k to the nearest top joint of the n
 pair, so the legs are pairwise crossed (base -10 deg -> top -50 deg, base +10 deg -> top +50 deg,
 ...). With z0 = 0.25 m every leg is 0.2625 m long and leans 17.8 deg in the neutral pose T0.
 All joints lie in the z = 0 plane of their plate frame.
+
+Validation (:class:`HexapodGeometry` refuses with a :class:`GeometryError` naming the field):
+every dimension within :data:`MAX_DIMENSION` m and every angle within :data:`MAX_ANGLE` rad (a
+hexapod is not larger than a room; this keeps absurd numbers away from the solvers and FCL),
+and no degenerate geometry: two joints of one plate closer than :data:`MIN_SEPARATION`, the
+joints of a plate on one line, a leg shorter than :data:`MIN_SEPARATION` in the neutral pose
+T0, or a platform whose leg Jacobian at T0 is singular (condition number above
+:data:`MAX_CONDITION`; e.g. six parallel legs, or all legs through one line).
 """
 
 from __future__ import annotations
@@ -24,6 +32,15 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import GeometryError
 
 FloatArray = NDArray[np.float64]
+
+#: Largest absolute joint coordinate, leg length, height, plate radius or centring offset (m).
+MAX_DIMENSION = 10.0
+#: Largest absolute angle of the geometry (the centring pose's Euler angles) (rad).
+MAX_ANGLE = 100.0
+#: Smallest distance between two joints of a plate, and shortest neutral leg (m).
+MIN_SEPARATION = 1e-3
+#: Largest condition number of the leg Jacobian at T0 of a usable platform.
+MAX_CONDITION = 1e8
 
 #: ASSUMED default radius of the base joint circle (m).
 DEFAULT_BASE_RADIUS = 0.12
@@ -80,6 +97,15 @@ def _matrix(value: Any, name: str, shape: tuple[int, ...]) -> FloatArray:
         raise GeometryError(f"Expected {name} with shape {shape}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise GeometryError(f"Expected finite values in {name}, got {arr.tolist()}")
+    limit = np.full(arr.shape, MAX_DIMENSION)
+    if shape == (6,):  # a pose [x, y, z, a, b, g]
+        limit[3:] = MAX_ANGLE
+    worst = np.unravel_index(int(np.argmax(np.abs(arr) / limit)), arr.shape)
+    if abs(arr[worst]) > limit[worst]:
+        unit = "rad" if shape == (6,) and worst[0] >= 3 else "m"
+        raise GeometryError(f"Expected {name} within +-{limit[worst]:g} {unit}, got "
+                            f"{arr[worst]:g} at {list(map(int, worst))}; check the units (m, "
+                            "rad)")
     arr.setflags(write=False)
     return arr
 
@@ -92,6 +118,64 @@ def _number(value: Any, name: str) -> float:
     if not np.isfinite(v) or v <= 0.0:
         raise GeometryError(f"Expected {name} > 0, got {v}")
     return v
+
+
+def _check_plate(joints: FloatArray, name: str) -> None:
+    """Refuse coincident or collinear joints of one plate."""
+    for i in range(6):
+        for j in range(i + 1, 6):
+            gap = float(np.linalg.norm(joints[i] - joints[j]))
+            if gap < MIN_SEPARATION:
+                raise GeometryError(
+                    f"Expected the {name} to be at least {MIN_SEPARATION * 1000:g} mm apart, "
+                    f"got {name}[{i}] and {name}[{j}] {gap * 1000:.3g} mm apart (coincident "
+                    "joints); give six distinct joints")
+    spread = np.linalg.svd(joints - joints.mean(axis=0), compute_uv=False)
+    if spread[1] < MIN_SEPARATION:
+        raise GeometryError(f"Expected the {name} to span a plate, got six joints on one line "
+                            f"(second extent {spread[1] * 1000:.3g} mm); place them around a "
+                            "circle")
+
+
+def leg_jacobian(base_joints: FloatArray, top_joints: FloatArray, top2base: FloatArray
+                 ) -> FloatArray:
+    """Jacobian of the leg lengths d_k with respect to a top-plate twist, shape (6, 6).
+
+    Row k is [u_k, (R t_k) x u_k]: the unit leg vector u_k (base frame) and its moment about
+    the top-plate origin (R t_k the top joint relative to it) -- the Plücker line of leg k.
+    The platform is singular (an uncontrolled motion at this pose) where the rank is < 6.
+
+    Parameters
+    ----------
+    base_joints, top_joints : ndarray, shape (6, 3)
+        v_b,k (base frame) and v_t,k (top-plate frame) (m).
+    top2base : ndarray, shape (4, 4)
+        Top-plate pose in the base frame.
+    """
+    R, p = top2base[:3, :3], top2base[:3, 3]
+    arm = top_joints @ R.T
+    legs = p + arm - base_joints
+    u = legs / np.linalg.norm(legs, axis=1, keepdims=True)
+    return np.hstack([u, np.cross(arm, u)])
+
+
+def _check_platform(geom: HexapodGeometry) -> None:
+    """Refuse zero-length legs and a singular platform at the neutral pose T0."""
+    T0 = neutral_top2base(geom)
+    legs = T0[:3, 3] + geom.top_joints - geom.base_joints
+    lengths = np.linalg.norm(legs, axis=1)
+    k = int(np.argmin(lengths))
+    if lengths[k] < MIN_SEPARATION:
+        raise GeometryError(f"Expected every leg longer than {MIN_SEPARATION * 1000:g} mm in "
+                            f"the neutral pose, got leg {k} of {lengths[k] * 1000:.3g} mm "
+                            "(zero-length leg); raise neutral_height or move the joints")
+    sv = np.linalg.svd(leg_jacobian(geom.base_joints, geom.top_joints, T0), compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0.0 else float("inf")
+    if not cond <= MAX_CONDITION:
+        raise GeometryError(f"Expected a platform that the six legs hold rigidly, got a "
+                            f"singular one in the neutral pose (leg Jacobian condition number "
+                            f"{cond:.3g} > {MAX_CONDITION:g}: parallel legs or legs through "
+                            "one line); turn the top joints against the base joints")
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,6 +228,9 @@ class HexapodGeometry:
         s(self, "top_joints", _matrix(self.top_joints, "top_joints", (6, 3)))
         s(self, "centering", _matrix(self.centering, "centering", (6,)))
         s(self, "leg_length", _interval(self.leg_length, "leg_length", positive=True))
+        if self.leg_length[0] < MIN_SEPARATION or self.leg_length[1] > MAX_DIMENSION:
+            raise GeometryError(f"Expected leg_length within [{MIN_SEPARATION:g}, "
+                                f"{MAX_DIMENSION:g}] m, got {list(self.leg_length)}")
         for name in ("base_joint_angle", "top_joint_angle"):
             lo, hi = _interval(getattr(self, name), name)
             if lo < 0.0 or hi > np.pi:
@@ -155,6 +242,13 @@ class HexapodGeometry:
         if self.max_top_rotation > np.pi:
             raise GeometryError(
                 f"Expected max_top_rotation <= pi rad, got {self.max_top_rotation}")
+        for name in ("neutral_height", "leg_radius", "base_plate_radius", "top_plate_radius"):
+            if getattr(self, name) > MAX_DIMENSION:
+                raise GeometryError(f"Expected {name} <= {MAX_DIMENSION:g} m, got "
+                                    f"{getattr(self, name):g}; check the units (m)")
+        _check_plate(self.base_joints, "base_joints")
+        _check_plate(self.top_joints, "top_joints")
+        _check_platform(self)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types (lists of floats); :meth:`from_dict` round-trips exactly."""

@@ -9,7 +9,9 @@ pay for hundreds of far-apart couples. The thesis's problem (4.2.3) is instead s
 3. re-solve with the smooth conservative rows of the active couples
    (:mod:`sim.layout.collision_proxy`) and measure again; newly close couples join the set;
 4. stop when no new couple comes closer than the activation distance (or after
-   ``max_rounds``). The reported clearance is always the exact FCL one.
+   ``max_rounds``, or at ``solver.time_limit``: all rounds share one deadline, and a round cut
+   by it ends the solve with status ``time_limit``). The reported clearance is always the
+   exact FCL one.
 
 Because every proxy row is a lower bound of the true distance, a converged round has exact
 clearance >= Delta on all active couples; the inactive ones are checked exactly, too.
@@ -68,6 +70,7 @@ def optimise_with_collisions(problem: Any, *, starts: int | None = None, seed: i
     if not np.isfinite(activation_distance) or activation_distance <= 0.0:
         raise ValueError(f"Expected activation_distance > 0 m, got {activation_distance!r}")
     t0 = time.perf_counter()
+    kwargs.setdefault("deadline", time.monotonic() + problem.time_limit)
     pieces = [pieces_from_workpiece(w) for w in problem.workpieces]
     proxy = CollisionProxy(problem, pieces, couples=[])
     every = proxy_couples(problem, pieces, proxy.options["attach_tolerance"])
@@ -96,7 +99,7 @@ def optimise_with_collisions(problem: Any, *, starts: int | None = None, seed: i
                         "seconds": solution.build_seconds + solution.solve_seconds})
         say(f"collision round {rnd}: {len(active)} active couples, {solution.status}, exact "
             f"clearance {report.min_clearance * 1000:.2f} mm, {len(new)} new close couples")
-        if solution.status == "infeasible" or not new or (
+        if solution.status in ("infeasible", "time_limit") or not new or (
                 rnd > 0 and report.min_clearance >= proxy.min_distance
                 and min(dist[names[c]] for c in new) > 0.5 * activation_distance):
             break

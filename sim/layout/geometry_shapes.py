@@ -176,7 +176,14 @@ def cylinder_vertices(radius: float, z_range: tuple[float, float], n_sides: int 
 
 
 def _read_stl(data: bytes) -> list[tuple[str, FloatArray]]:
-    """Triangles of an ASCII or binary STL: (solid name, (T, 3, 3) array) per ``solid`` block."""
+    """Triangles of an ASCII or binary STL: (solid name, (T, 3, 3) array) per ``solid`` block.
+
+    Raises
+    ------
+    ValueError
+        When a binary STL is shorter than its 84-byte header or its triangle count says
+        (a lying header), or an ASCII vertex is not three numbers.
+    """
     if data[:5].lower() == b"solid" and b"facet" in data[:1024]:
         text = data.decode("ascii", errors="replace")
         blocks = []
@@ -189,7 +196,13 @@ def _read_stl(data: bytes) -> list[tuple[str, FloatArray]]:
             if verts:
                 blocks.append((label, np.asarray(verts, dtype=np.float64).reshape(-1, 3, 3)))
         return blocks
+    if len(data) < 84:
+        raise ValueError(f"{len(data)} bytes, shorter than the 84-byte header of a binary STL "
+                         "(and not an ASCII STL: no 'solid ... facet')")
     n = struct.unpack("<I", data[80:84])[0]
+    if len(data) < 84 + 50 * n:
+        raise ValueError(f"the header promises {n:,} triangles ({84 + 50 * n:,} bytes), the "
+                         f"file has {len(data):,} bytes")
     rec = np.frombuffer(data[84:84 + 50 * n], dtype=np.dtype(
         [("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]), count=n)
     return [("", rec["v"].astype(np.float64))]
@@ -268,21 +281,50 @@ def resolve_mesh_path(mesh: str, base_dir: Path | None = None) -> Path | Travers
         "found neither; fix the workpiece's 'mesh' key")
 
 
+def _mesh_bytes(path: Path | Traversable, mesh: str) -> bytes:
+    """The bytes of a mesh file, refused by size before reading (the layout file limit)."""
+    from .reading import read_capped
+
+    if isinstance(path, Path):
+        try:
+            return read_capped(path, "mesh file")
+        except LayoutError as exc:
+            raise ShapeFileError(f"mesh {mesh!r}: {exc}") from None
+    return path.read_bytes()   # shipped with the package
+
+
 def load_mesh_pieces(mesh: str, name: str, *, base_dir: Path | None = None, hull: bool = False
                      ) -> list[ConvexPiece]:
-    """Convex pieces of a mesh file (.stl or .obj) in the workpiece frame (metres)."""
-    path = resolve_mesh_path(mesh, base_dir)
-    data = path.read_bytes()
+    """Convex pieces of a mesh file (.stl or .obj) in the workpiece frame (metres).
+
+    Raises
+    ------
+    ShapeFileError
+        Missing, too large, empty, garbage, a binary STL whose header lies about its size,
+        vertices that are not finite or beyond +-MAX_LENGTH m, or flat pieces.
+    """
+    from .reading import MAX_LENGTH
+
     suffix = Path(str(mesh)).suffix.lower()
-    if suffix == ".stl":
-        blocks = _read_stl(data)
-    elif suffix == ".obj":
-        blocks = [("", _read_obj(data.decode("utf-8", errors="replace")))]
-    else:
+    if suffix not in (".stl", ".obj"):
         raise ShapeFileError(f"Expected a mesh ending .stl or .obj, got {mesh!r}")
-    blocks = [(label, b) for label, b in blocks if b.shape[0] > 0]
+    data = _mesh_bytes(resolve_mesh_path(mesh, base_dir), mesh)
+    try:
+        if suffix == ".stl":
+            blocks = _read_stl(data)
+        else:
+            blocks = [("", _read_obj(data.decode("utf-8", errors="replace")))]
+    except (ValueError, IndexError, struct.error) as exc:
+        raise ShapeFileError(f"Expected a valid {suffix[1:].upper()} mesh in {mesh!r}, got an "
+                             f"unreadable file ({str(exc)[:100]})") from None
+    blocks = [(label, b) for label, b in blocks if b.ndim == 3 and b.shape[0] > 0]
     if not blocks:
         raise ShapeFileError(f"Expected triangles in mesh {mesh!r}, found none")
+    for _, b in blocks:
+        if not np.all(np.isfinite(b)) or float(np.max(np.abs(b))) > MAX_LENGTH:
+            raise ShapeFileError(f"Expected mesh {mesh!r} vertices finite and within "
+                                 f"+-{MAX_LENGTH:g} m, got values up to "
+                                 f"{float(np.nanmax(np.abs(b))):g}; mesh files are in metres")
     if hull:
         return [piece_from_points(np.vstack([b.reshape(-1, 3) for _, b in blocks]),
                                   f"{name}/hull")]

@@ -29,13 +29,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from engine.errors import BadInput
 
 from .errors import LayoutError
-from .geometry_shapes import ShapeFileError
-from .problem import load_problem, problem_from_doc
+from .geometry_shapes import ShapeFileError, pieces_from_workpiece
+from .problem import check_starts, problem_from_dict, problem_from_doc
+from .reading import read_yaml
 from .solution import FEASIBILITY_TOL, LayoutSolution
 from .tasks import Cache, TaskMap, no_cache
 
@@ -48,19 +47,30 @@ def layout_params(path: str | Path, *, starts: int | None = None,
                   seed: int | None = None) -> tuple[dict[str, Any], str]:
     """Parameters ``{problem, source, starts, seed}`` of a ``layout`` job, and its label.
 
+    The file is read once, through the same safe reader as ``cell layout solve``
+    (:func:`sim.layout.reading.read_yaml`: size cap, UTF-8, no alias bombs, no duplicate keys),
+    and the stored mapping is the parsed one; its meshes are loaded now, so that a problem the
+    worker would fail on is refused at submit.
+
     Raises
     ------
     BadInput
-        When the file cannot be read or is not a valid layout problem, or ``starts < 1``.
+        When the file cannot be read or is not a valid layout problem (meshes included), or
+        ``starts`` is outside [1, max_starts].
     """
     source = Path(path).expanduser().absolute()
     try:
-        problem = load_problem(source)
-        data = yaml.safe_load(source.read_text(encoding="utf-8"))
-    except (LayoutError, ShapeFileError, ValueError, OSError, yaml.YAMLError) as exc:
+        data = read_yaml(source, "problem file")
+        problem = problem_from_dict(data, source=source)
+        if problem.collisions is not None:
+            for w in problem.workpieces:
+                pieces_from_workpiece(w)
+    except (LayoutError, ShapeFileError, ValueError) as exc:
         raise BadInput(f"{source}: not a usable layout problem: {exc}") from None
-    if starts is not None and starts < 1:
-        raise BadInput(f"Expected --starts >= 1, got {starts}")
+    try:
+        check_starts(starts)
+    except LayoutError as exc:
+        raise BadInput(str(exc)) from None
     params = {"problem": data, "source": str(source),
               "starts": int(problem.starts if starts is None else starts), "seed": seed}
     return params, source.name

@@ -119,15 +119,23 @@ def unpack(problem: LayoutProblem, x: FloatArray) -> tuple[FloatArray, FloatArra
 IterationHook = Callable[[int, float, float], bool]
 
 
-class _IterationCallback(ca.Callback):
-    """CasADi ``iteration_callback`` calling an :data:`IterationHook` after every IPOPT iteration
-    (iteration 0 is the start point); a true return value stops IPOPT (User_Requested_Stop)."""
+#: IPOPT return statuses of a solve stopped by its wall-clock limit.
+TIMED_OUT = frozenset({"Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"})
 
-    def __init__(self, hook: IterationHook, n_x: int, lbg: FloatArray, ubg: FloatArray,
+
+class _IterationCallback(ca.Callback):
+    """CasADi ``iteration_callback`` after every IPOPT iteration (iteration 0 is the start
+    point): stops IPOPT (User_Requested_Stop) once ``time.monotonic()`` passes ``deadline``
+    (setting ``timed_out``), else calls the :data:`IterationHook` (if any), whose true return
+    value stops IPOPT too."""
+
+    def __init__(self, hook: IterationHook | None, n_x: int, lbg: FloatArray, ubg: FloatArray,
                  scale: FloatArray) -> None:
         ca.Callback.__init__(self)
         self._hook, self._n_x, self._lbg, self._ubg, self._scale = hook, n_x, lbg, ubg, scale
         self.count = 0
+        self.deadline: float | None = None
+        self.timed_out = False
         self.construct("layout_iteration", {})
 
     def get_n_in(self) -> int:
@@ -148,6 +156,11 @@ class _IterationCallback(ca.Callback):
         return ca.Sparsity.dense(size) if size else ca.Sparsity(0, 0)
 
     def eval(self, arg: Sequence[ca.DM]) -> list[int]:
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            self.timed_out = True
+            return [1]
+        if self._hook is None:
+            return [0]
         g = np.array(arg[2]).ravel()
         viol = np.maximum(np.nan_to_num(self._lbg - g, neginf=0.0),
                           np.nan_to_num(g - self._ubg, neginf=0.0)) * self._scale
@@ -245,12 +258,11 @@ class LayoutNLP:
         options = {"tol": 1e-10, "constr_viol_tol": 1e-10, "acceptable_tol": 1e-8,
                    "acceptable_constr_viol_tol": 1e-10, "bound_relax_factor": 1e-10,
                    "max_iter": problem.max_iterations, "print_level": 0, "sb": "yes",
-                   "mu_strategy": "adaptive"}
+                   "mu_strategy": "adaptive", "max_wall_time": float(problem.time_limit)}
         options.update(ipopt_options or {})
         self.ipopt_options = options
-        self._hook = None if on_iteration is None else _IterationCallback(
-            on_iteration, self.n_x, self.lbg, self.ubg, self.scale)
-        hook_opts = {} if self._hook is None else {"iteration_callback": self._hook}
+        self._hook = _IterationCallback(on_iteration, self.n_x, self.lbg, self.ubg, self.scale)
+        hook_opts = {"iteration_callback": self._hook}
         self.solver = _nlpsol("layout", "ipopt", {"x": x, "f": cost, "g": self.g},
                                 {"ipopt": options, "print_time": False,
                                  "expand": self.expand, "error_on_fail": False, **hook_opts})
@@ -267,23 +279,35 @@ class LayoutNLP:
         """Constraint rows g(x), shape (n_rows,)."""
         return np.array(self._g_fn(x)).ravel()
 
-    def solve(self, x0: FloatArray) -> dict[str, Any]:
+    def solve(self, x0: FloatArray, deadline: float | None = None) -> dict[str, Any]:
         """Run IPOPT from x0.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n_x,)
+            Start point.
+        deadline : float, optional
+            ``time.monotonic()`` at which IPOPT is stopped (besides its own ``max_wall_time``
+            of ``problem.time_limit`` per solve).
 
         Returns
         -------
         dict
             ``x`` (n_x,), ``return_status`` (IPOPT's string), ``iterations``, ``seconds``,
-            ``lam_x`` (n_x,) bound multipliers.
+            ``lam_x`` (n_x,) bound multipliers, ``timed_out`` (stopped by the deadline or by
+            IPOPT's wall-time limit).
         """
         t = time.perf_counter()
-        if self._hook is not None:
-            self._hook.count = 0
+        self._hook.count = 0
+        self._hook.deadline = deadline
+        self._hook.timed_out = False
         out = self.solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         stats = self.solver.stats()
-        return {"x": np.array(out["x"]).ravel(), "return_status": stats["return_status"],
+        status = str(stats["return_status"])
+        return {"x": np.array(out["x"]).ravel(), "return_status": status,
                 "iterations": int(stats.get("iter_count", 0)),
-                "seconds": time.perf_counter() - t, "lam_x": np.array(out["lam_x"]).ravel()}
+                "seconds": time.perf_counter() - t, "lam_x": np.array(out["lam_x"]).ravel(),
+                "timed_out": self._hook.timed_out or status in TIMED_OUT}
 
     def elastic_solve(self, x0: FloatArray, criterion_weight: float = 1e-6) -> dict[str, Any]:
         """Elastic (L1 slack-penalised) re-solve: min sum(s) + w c(x) s.t. relaxed rows.

@@ -11,7 +11,12 @@ Statuses:
   followed by the variable bounds (3.19)-(3.21) that hold it there (non-zero multiplier);
 * ``iteration_limit`` -- no start converged, but the problem is not shown infeasible (the
   elastic re-solve found a feasible point and a restart from it did not converge either), or
-  IPOPT hit its iteration limit.
+  IPOPT hit its iteration limit;
+* ``time_limit`` -- the solve reached ``solver.time_limit`` (wall clock, from the start of
+  :func:`optimise`; IPOPT is stopped mid-solve and the remaining starts are skipped): the
+  layout is the best found until then (the best valid start, else the least-violating one)
+  and ``extra["time_limit"]`` records the limit, the starts done and whether the kept layout
+  is valid.
 """
 
 from __future__ import annotations
@@ -102,7 +107,8 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
              progress: Callable[[str], None] | None = None,
              nlp: LayoutNLP | None = None,
              on_iteration: IterationHook | None = None,
-             on_start: StartHook | None = None) -> LayoutSolution:
+             on_start: StartHook | None = None,
+             deadline: float | None = None) -> LayoutSolution:
     """Compute the fixture layout: bases p_b,i, workpiece poses p_w,j and cone angles theta_ij.
 
     Parameters
@@ -132,6 +138,9 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     on_start : StartHook, optional
         Called before each solve (:data:`StartHook`): which start, elastic re-solve or restart
         the iterations that follow belong to.
+    deadline : float, optional
+        ``time.monotonic()`` at which to stop (default: now + ``problem.time_limit``); the
+        collision rounds pass one deadline to all their solves.
 
     Returns
     -------
@@ -142,6 +151,7 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     n_starts = problem.starts if starts is None else int(starts)
     if n_starts < 1:
         raise ValueError(f"Expected starts >= 1, got {n_starts}")
+    stop_at = time.monotonic() + problem.time_limit if deadline is None else deadline
     if nlp is None:
         say(f"building the programme ({problem.n_workpieces} workpieces x "
             f"{problem.n_hexapods} hexapods)")
@@ -151,9 +161,14 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     say(f"built in {build_seconds:.3f} s: {nlp.n_x} variables, {nlp.n_rows} rows")
     t_solve = time.perf_counter()
     runs: list[dict[str, Any]] = []
+    timed_out = False
     for k, x0 in enumerate(start_points(problem, n_starts, seed)):
+        if k > 0 and time.monotonic() > stop_at:
+            timed_out = True
+            break
         begin("start", k, n_starts)
-        res = nlp.solve(x0)
+        res = nlp.solve(x0, deadline=stop_at)
+        timed_out = timed_out or bool(res.get("timed_out"))
         obj, margins = objective_and_margins(problem, res["x"], nlp.extra_constraints)
         res.update(objective=obj, margins=margins, max_violation=max_violation(margins), x0=x0)
         res["valid"] = res["return_status"] in CONVERGED and \
@@ -165,7 +180,13 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
     valid = [r for r in runs if r["valid"]]
     binding: list[dict[str, Any]] = []
     status: Status
-    if valid:
+    if timed_out:
+        best = min(valid, key=lambda r: r["objective"]) if valid else \
+            min(runs, key=lambda r: r["max_violation"])
+        status = "time_limit"
+        say(f"time limit of {problem.time_limit:g} s reached after {len(runs)}/{n_starts} "
+            f"start(s); keeping the best {'valid ' if valid else ''}layout found so far")
+    elif valid:
         best = min(valid, key=lambda r: r["objective"])
         status = "optimal"
     else:
@@ -178,7 +199,7 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
             # on the elastic programme when started at an infeasible end point
             begin("elastic", 0, 2)
             tries = [nlp.elastic_solve(best["x0"])]
-            if tries[0]["return_status"] not in CONVERGED:
+            if tries[0]["return_status"] not in CONVERGED and time.monotonic() < stop_at:
                 begin("elastic", 1, 2)
                 tries.append(nlp.elastic_solve(best["x"]))
             el = min(tries, key=lambda e: (e["return_status"] not in CONVERGED,
@@ -188,7 +209,11 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
             el_viol = max_violation(el_margins)
             say(f"elastic: {el['return_status']}, total slack {total:.3e}, "
                 f"max violation {el_viol:.3e}")
-            if el_viol > feasibility_tol and total > feasibility_tol:
+            if time.monotonic() > stop_at:
+                status = "time_limit"
+                say(f"time limit of {problem.time_limit:g} s reached during the elastic "
+                    "re-solve")
+            elif el_viol > feasibility_tol and total > feasibility_tol:
                 status = "infeasible"
                 binding = _binding(problem, nlp, el, tol=max(feasibility_tol, 1e-7))
                 best = {**best, "x": el["x"], "objective": el_obj, "margins": el_margins,
@@ -196,11 +221,13 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
                         "return_status": best["return_status"]}
             else:
                 begin("restart", 0, 1)
-                res = nlp.solve(el["x"])
+                res = nlp.solve(el["x"], deadline=stop_at)
                 obj, margins = objective_and_margins(problem, res["x"], nlp.extra_constraints)
                 viol = max_violation(margins)
                 say(f"restart from the elastic point: {res['return_status']}, "
                     f"max violation {viol:.2e}")
+                if res.get("timed_out"):
+                    status = "time_limit"
                 if res["return_status"] in CONVERGED and viol <= feasibility_tol:
                     status = "optimal"
                     res.update(objective=obj, margins=margins, max_violation=viol, valid=True)
@@ -219,4 +246,7 @@ def optimise(problem: LayoutProblem, *, starts: int | None = None, seed: int | N
         starts=[{"status": r["return_status"], "iterations": r["iterations"],
                  "objective": r["objective"], "max_violation": r["max_violation"],
                  "seconds": r["seconds"]} for r in runs],
-        solver_status=str(best["return_status"]))
+        solver_status=str(best["return_status"]),
+        extra={} if status != "time_limit" else {"time_limit": {
+            "seconds": problem.time_limit, "starts_done": len(runs), "starts": n_starts,
+            "best_valid": bool(best.get("valid"))}})

@@ -26,7 +26,11 @@ Keys (see issue 3; every key not marked *required* is optional)::
         boxes: [{pose: [...], size: [sx, sy, sz]}]    # convex collision pieces, workpiece frame
     weights: {orientation: 0.1, workpiece: 1.0}        # lambda_r, lambda_o (3.15)
     constraints: {min_base_distance: 0.28, collisions: {min_distance: 0.001, ...}}
-    solver: {starts: 1, seed: 0, max_iterations: 500}
+    solver: {starts: 1, seed: 0, max_iterations: 500, time_limit: 600}  # time_limit in s
+
+Limits (:mod:`sim.layout.reading`, each with a ``CELL_LAYOUT_MAX_*`` variable to raise it):
+at most 200 workpieces, 24 hexapods, 1000 starts, 100000 iterations, a time limit of one
+day, a 16 MiB file; positions and sizes within +-100 m, angles within +-100 rad.
 
 Poses are [x, y, z, a, b, g] (m, rad) with R = Rx(a) Ry(b) Rz(g) (A.4). Malformed input raises
 :class:`~sim.layout.errors.ProblemError` with one line naming the key.
@@ -34,7 +38,7 @@ Poses are [x, y, z, a, b, g] (m, rad) with R = Rx(a) Ry(b) Rz(g) (A.4). Malforme
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -51,12 +55,21 @@ from ._parse import (
     parse_bounds,
     parse_integer,
     parse_interval,
+    parse_length,
     parse_mapping,
     parse_number,
     parse_numbers,
     parse_pose,
 )
 from .errors import ProblemError
+from .reading import LIMIT_VARS, MAX_LENGTH, LayoutLimits, layout_limits, read_yaml
+
+#: Default wall-clock limit of one solve (s), ``solver.time_limit``.
+DEFAULT_TIME_LIMIT = 600.0
+#: Largest weight of the criterion (3.15).
+MAX_WEIGHT = 1e6
+#: Longest ``name`` / ``description`` of a problem (characters).
+MAX_TEXT = 10_000
 
 FloatArray = NDArray[np.float64]
 
@@ -126,6 +139,9 @@ class LayoutProblem:
         :mod:`sim.layout.collisions`.
     starts, seed, max_iterations : int
         Solver settings (multi-start count, seed of its rng, IPOPT iteration limit).
+    time_limit : float
+        Wall-clock limit of one solve (s): IPOPT stops there and the solve reports status
+        ``time_limit`` with the best layout found so far.
     source : Path or None
         The file it was read from.
     """
@@ -139,6 +155,7 @@ class LayoutProblem:
     starts: int = 1
     seed: int = 0
     max_iterations: int = 500
+    time_limit: float = DEFAULT_TIME_LIMIT
     source: Path | None = None
     raw: dict[str, Any] = field(default_factory=dict)
 
@@ -174,20 +191,48 @@ def _names(items: list[Any], key: str) -> None:
         seen.add(name)
 
 
-def problem_from_dict(d: Any, source: Path | None = None) -> LayoutProblem:
+def _raise_with(limit: str) -> str:
+    return f"raise the limit with ${LIMIT_VARS[limit]} if that is meant"
+
+
+def _count(items: list[Any], key: str, limit: str, limits: LayoutLimits) -> None:
+    most = getattr(limits, limit)
+    if len(items) > most:
+        raise fail(key, f"expected at most {most:,} entries, got {len(items):,}; split the "
+                        f"problem or {_raise_with(limit)}")
+
+
+def problem_from_dict(d: Any, source: Path | None = None,
+                      limits: LayoutLimits | None = None) -> LayoutProblem:
     """Validate a parsed problem mapping (see the module docstring for the keys).
+
+    Parameters
+    ----------
+    d : Any
+        The parsed file.
+    source : Path, optional
+        The file (resolves relative mesh paths).
+    limits : LayoutLimits, optional
+        Sizes allowed (default :func:`sim.layout.reading.layout_limits`).
 
     Raises
     ------
     ProblemError
         One line naming the first malformed key.
     """
+    lim = layout_limits() if limits is None else limits
     d = parse_mapping(d, "problem", _TOP_KEYS)
+    for key in ("name", "description"):
+        text = d.get(key)
+        if text is not None and (not isinstance(text, str) or len(text) > MAX_TEXT):
+            raise fail(key, f"expected text of at most {MAX_TEXT:,} characters, got "
+                            f"{type(text).__name__} {excerpt(text)}")
     geometry_keys = set(HexapodGeometry.__dataclass_fields__)
     shared = dict(parse_mapping(d.get("hexapod", {}) or {}, "hexapod", geometry_keys))
     hexapods_in = d.get("hexapods")
     if not isinstance(hexapods_in, list) or not hexapods_in:
         raise fail("hexapods", f"expected a non-empty list of hexapods, got {excerpt(hexapods_in)}")
+    _count(hexapods_in, "hexapods", "max_hexapods", lim)
     _names(hexapods_in, "hexapods")
     shared_geometry = _geometry(shared, {}, "hexapod")
     hexapods = []
@@ -206,33 +251,73 @@ def problem_from_dict(d: Any, source: Path | None = None) -> LayoutProblem:
     if not isinstance(workpieces_in, list) or not workpieces_in:
         raise fail("workpieces",
                     f"expected a non-empty list of workpieces, got {excerpt(workpieces_in)}")
+    _count(workpieces_in, "workpieces", "max_workpieces", lim)
     _names(workpieces_in, "workpieces")
     base_dir = source.parent if source is not None else None
     workpieces = [_workpiece(w, f"workpieces[{j}]", n, base_dir)
                   for j, w in enumerate(workpieces_in)]
 
     weights = parse_mapping(d.get("weights", {}) or {}, "weights", {"orientation", "workpiece"})
-    lam_r = parse_number(weights.get("orientation", 0.1), "weights.orientation", minimum=0.0)
-    lam_o = parse_number(weights.get("workpiece", 1.0), "weights.workpiece", minimum=0.0)
+    lam_r = parse_number(weights.get("orientation", 0.1), "weights.orientation", minimum=0.0,
+                         limit=MAX_WEIGHT)
+    lam_o = parse_number(weights.get("workpiece", 1.0), "weights.workpiece", minimum=0.0,
+                         limit=MAX_WEIGHT)
     cons = parse_mapping(d.get("constraints", {}) or {}, "constraints",
                     {"min_base_distance", "collisions"})
     a_h = cons.get("min_base_distance")
-    min_base = None if a_h is None else parse_number(a_h, "constraints.min_base_distance",
-                                                minimum=0.0)
+    min_base = None if a_h is None else parse_length(a_h, "constraints.min_base_distance",
+                                                     minimum=0.0)
     coll = cons.get("collisions")
     if coll is not None:
         coll = dict(parse_mapping(coll, "constraints.collisions"))
-        coll["min_distance"] = parse_number(coll.get("min_distance", 0.001),
-                                       "constraints.collisions.min_distance", minimum=0.0)
+        coll["min_distance"] = parse_length(coll.get("min_distance", 0.001),
+                                            "constraints.collisions.min_distance", minimum=0.0)
     solver = parse_mapping(d.get("solver", {}) or {}, "solver",
-                      {"starts", "seed", "max_iterations"})
+                      {"starts", "seed", "max_iterations", "time_limit"})
+    time_limit = parse_number(solver.get("time_limit", DEFAULT_TIME_LIMIT), "solver.time_limit",
+                              minimum=0.0, strict=True)
+    if time_limit > lim.max_time_limit:
+        raise fail("solver.time_limit", f"expected at most {lim.max_time_limit:g} s, got "
+                                        f"{time_limit:g}; {_raise_with('max_time_limit')}")
     return LayoutProblem(
         hexapods=tuple(hexapods), workpieces=tuple(workpieces), orientation_weight=lam_r,
         workpiece_weight=lam_o, min_base_distance=min_base, collisions=coll,
-        starts=parse_integer(solver.get("starts", 1), "solver.starts", 1),
-        seed=parse_integer(solver.get("seed", 0), "solver.seed", 0),
-        max_iterations=parse_integer(solver.get("max_iterations", 500), "solver.max_iterations", 1),
-        source=source, raw=d)
+        starts=parse_integer(solver.get("starts", 1), "solver.starts", 1, lim.max_starts,
+                             _raise_with("max_starts")),
+        seed=parse_integer(solver.get("seed", 0), "solver.seed", 0, 2**32 - 1),
+        max_iterations=parse_integer(solver.get("max_iterations", 500), "solver.max_iterations",
+                                     1, lim.max_iterations, _raise_with("max_iterations")),
+        time_limit=time_limit, source=source, raw=d)
+
+
+def with_time_limit(problem: LayoutProblem, seconds: float,
+                    limits: LayoutLimits | None = None) -> LayoutProblem:
+    """``problem`` with ``solver.time_limit`` replaced (``--time-limit``).
+
+    Raises
+    ------
+    ProblemError
+        Unless 0 < seconds <= max_time_limit.
+    """
+    lim = layout_limits() if limits is None else limits
+    t = parse_number(seconds, "--time-limit", minimum=0.0, strict=True)
+    if t > lim.max_time_limit:
+        raise ProblemError(f"--time-limit: expected at most {lim.max_time_limit:g} s, got "
+                           f"{t:g}; {_raise_with('max_time_limit')}")
+    raw = {**problem.raw, "solver": {**(problem.raw.get("solver") or {}), "time_limit": t}}
+    return replace(problem, time_limit=t, raw=raw)
+
+
+def check_starts(starts: int | None, limits: LayoutLimits | None = None) -> None:
+    """Refuse a ``--starts`` outside [1, max_starts] (ProblemError, one line)."""
+    if starts is None:
+        return
+    lim = layout_limits() if limits is None else limits
+    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
+        raise ProblemError(f"Expected --starts >= 1, got {excerpt(starts)}")
+    if starts > lim.max_starts:
+        raise ProblemError(f"Expected --starts <= {lim.max_starts:,}, got {starts:,}; "
+                           f"{_raise_with('max_starts')}")
 
 
 def _workpiece(w: Any, key: str, n: int, base_dir: Path | None) -> WorkpieceSpec:
@@ -260,7 +345,8 @@ def _workpiece(w: Any, key: str, n: int, base_dir: Path | None) -> WorkpieceSpec
     for k, b in enumerate(boxes_in):
         bkey = f"{key}.boxes[{k}]"
         b = parse_mapping(b, bkey, {"pose", "size"})
-        size = parse_numbers(b.get("size"), f"{bkey}.size", 3, "[sx, sy, sz] (m)")
+        size = parse_numbers(b.get("size"), f"{bkey}.size", 3, "[sx, sy, sz] (m)",
+                             ((MAX_LENGTH, "m"),) * 3)
         if np.any(size <= 0.0):
             raise fail(f"{bkey}.size", f"expected positive edge lengths, got {size.tolist()}")
         boxes.append(Box(parse_pose(b.get("pose", [0.0] * 6), f"{bkey}.pose"), size))
@@ -295,21 +381,12 @@ def load_problem(path: str | Path) -> LayoutProblem:
     Raises
     ------
     ProblemError
-        When the file cannot be read, is not YAML, or a key is malformed.
+        When the file cannot be read, is too large, is not UTF-8 YAML (or has duplicate
+        keys, or aliases that expand too far: :func:`sim.layout.reading.read_yaml`), or a key
+        is malformed.
     """
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise ProblemError(f"{p}: cannot read the problem file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ProblemError(f"{p}: not valid YAML{where}: "
-                           f"{getattr(exc, 'problem', None) or exc}") from None
-    return problem_from_dict(data, source=p)
+    return problem_from_dict(read_yaml(p, "problem file"), source=p)
 
 
 def _bounds_to_dict(b: FloatArray) -> dict[str, list[float]]:
@@ -371,7 +448,7 @@ def problem_to_dict(problem: LayoutProblem) -> dict[str, Any]:
     if cons:
         out["constraints"] = cons
     out["solver"] = {"starts": problem.starts, "seed": problem.seed,
-                     "max_iterations": problem.max_iterations}
+                     "max_iterations": problem.max_iterations, "time_limit": problem.time_limit}
     return out
 
 

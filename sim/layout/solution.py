@@ -8,6 +8,13 @@ constraint group, >= 0 when satisfied), ``max_violation``, ``binding`` (named vi
 binding constraints of infeasible runs), ``starts`` (per-start status and objective),
 ``solver_status`` (IPOPT's return status of the chosen start), ``min_clearance`` (exact
 collision clearance when collisions were checked, else null) and ``extra``.
+
+Status ``time_limit``: the solve stopped at ``solver.time_limit``; the layout is the best
+found until then (``extra["time_limit"]`` says how far it got).
+
+A solution file is read through :func:`sim.layout.reading.read_json` (size cap, UTF-8) and
+its numbers are held to the physical ranges of :mod:`sim.layout.reading` (positions within
++-100 m, angles within +-100 rad) before any of them reaches FCL.
 """
 
 from __future__ import annotations
@@ -23,12 +30,13 @@ from numpy.typing import NDArray
 from engine.errors import excerpt
 
 from .errors import ProblemError
+from .reading import MAX_ANGLE, MAX_LENGTH, read_json
 
 FloatArray = NDArray[np.float64]
 #: Largest margin violation (m or rad) of a valid layout (the optimiser's default tolerance).
 FEASIBILITY_TOL = 1e-8
-Status = Literal["optimal", "infeasible", "iteration_limit"]
-STATUSES = ("optimal", "infeasible", "iteration_limit")
+Status = Literal["optimal", "infeasible", "iteration_limit", "time_limit"]
+STATUSES = ("optimal", "infeasible", "iteration_limit", "time_limit")
 
 
 @dataclass(eq=False)
@@ -37,7 +45,7 @@ class LayoutSolution:
 
     Attributes
     ----------
-    status : {"optimal", "infeasible", "iteration_limit"}
+    status : {"optimal", "infeasible", "iteration_limit", "time_limit"}
     objective : float
         Criterion (3.15) at the returned point, exact rotation logarithm.
     iterations : int
@@ -130,27 +138,67 @@ class LayoutSolution:
                             dtype=np.float64).reshape(-1, n, 6)
             names_h = [str(h["name"]) for h in hexapods]
             names_w = [str(w["name"]) for w in workpieces]
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ProblemError(f"solution.hexapods/workpieces: malformed entry ({exc}); "
-                               "expected base (6), pose (6), theta (N), top_plates (N x 6)"
-                               ) from None
-        return cls(
-            status=d["status"], objective=float(d.get("objective", float("nan"))),
-            iterations=int(d.get("iterations", 0)),
-            build_seconds=float(d.get("build_seconds", 0.0)),
-            solve_seconds=float(d.get("solve_seconds", 0.0)),
-            hexapod_names=names_h, workpiece_names=names_w, bases=bases, workpieces=poses,
-            theta=theta, top_plates=tops,
-            margins={str(k): float(v) for k, v in (d.get("margins") or {}).items()},
-            max_violation=float(d.get("max_violation", 0.0)),
-            binding=list(d.get("binding") or []), starts=list(d.get("starts") or []),
-            solver_status=str(d.get("solver_status", "")),
-            min_clearance=None if d.get("min_clearance") is None else float(d["min_clearance"]),
-            extra=dict(d.get("extra") or {}))
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            raise ProblemError(f"solution.hexapods/workpieces: malformed entry "
+                               f"({str(exc)[:80]}); expected base (6), pose (6), theta (N), "
+                               "top_plates (N x 6)") from None
+        _in_range(bases, "hexapods[].base")
+        _in_range(poses, "workpieces[].pose")
+        _in_range(tops, "workpieces[].top_plates")
+        _in_range(theta[..., None], "workpieces[].theta")
+        try:
+            margins = {str(k): float(v) for k, v in _mapping(d.get("margins"), "margins")
+                       .items()}
+            return cls(
+                status=d["status"], objective=float(d.get("objective", float("nan"))),
+                iterations=int(d.get("iterations", 0)),
+                build_seconds=float(d.get("build_seconds", 0.0)),
+                solve_seconds=float(d.get("solve_seconds", 0.0)),
+                hexapod_names=names_h, workpiece_names=names_w, bases=bases, workpieces=poses,
+                theta=theta, top_plates=tops, margins=margins,
+                max_violation=float(d.get("max_violation", 0.0)),
+                binding=list(d.get("binding") or []), starts=list(d.get("starts") or []),
+                solver_status=str(d.get("solver_status", "")),
+                min_clearance=None if d.get("min_clearance") is None
+                else float(d["min_clearance"]),
+                extra=dict(_mapping(d.get("extra"), "extra")))
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ProblemError(f"solution: malformed figure ({str(exc)[:80]}); expected "
+                               "numbers for objective, iterations, seconds, margins and "
+                               "max_violation") from None
 
     def to_json(self) -> str:
         """Indented JSON text (non-finite floats written as null)."""
         return json.dumps(_finite(self.to_dict()), indent=2)
+
+
+def _mapping(value: Any, key: str) -> dict[Any, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ProblemError(f"solution.{key}: expected a JSON object, got "
+                           f"{type(value).__name__}")
+    return value
+
+
+def _in_range(values: FloatArray, key: str) -> None:
+    """Refuse non-finite values, positions beyond MAX_LENGTH m and angles beyond MAX_ANGLE rad
+    (columns 0-2 of a pose are positions, 3-5 angles; a single column is an angle)."""
+    if values.size == 0:
+        return
+    flat = values.reshape(-1, values.shape[-1])
+    if not np.all(np.isfinite(flat)):
+        raise ProblemError(f"solution.{key}: expected finite numbers, got NaN or infinity")
+    parts: tuple[tuple[FloatArray, float, str], ...]
+    if flat.shape[1] == 6:
+        parts = ((flat[:, :3], MAX_LENGTH, "m"), (flat[:, 3:], MAX_ANGLE, "rad"))
+    else:
+        parts = ((flat, MAX_ANGLE, "rad"),)
+    for block, limit, unit in parts:
+        worst = float(np.max(np.abs(block)))
+        if worst > limit:
+            raise ProblemError(f"solution.{key}: expected values within +-{limit:g} {unit}, "
+                               f"got {worst:g}; this is not a layout of a robot cell")
 
 
 def _finite(x: Any) -> Any:
@@ -169,13 +217,7 @@ def load_solution(path: str | Path) -> LayoutSolution:
     Raises
     ------
     ProblemError
-        When the file cannot be read, is not JSON, or a key is malformed.
+        When the file cannot be read, is too large, is not UTF-8 JSON, or a key is malformed
+        or out of range.
     """
-    p = Path(path)
-    try:
-        data = json.loads(p.read_text())
-    except OSError as exc:
-        raise ProblemError(f"{p}: cannot read the solution file ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
-        raise ProblemError(f"{p}: not valid JSON at line {exc.lineno}: {exc.msg}") from None
-    return LayoutSolution.from_dict(data)
+    return LayoutSolution.from_dict(read_json(Path(path), "solution file"))

@@ -13,6 +13,7 @@ frame); the top plate a cylinder of :data:`TOP_PLATE_THICKNESS` just above the t
 
 from __future__ import annotations
 
+import os
 import struct
 from dataclasses import dataclass
 from importlib import resources
@@ -260,18 +261,27 @@ def pieces_from_triangles(triangles: FloatArray, name: str, *, hull: bool = Fals
 def resolve_mesh_path(mesh: str, base_dir: Path | None = None) -> Path | Traversable:
     """Find a mesh file: absolute, next to the problem file, else shipped in :data:`DATA_PACKAGE`.
 
+    Symbolic links are followed; a candidate that exists but is not a regular file (a folder,
+    ``/dev/zero``, a pipe) or is a dangling link is refused by name.
+
     Raises
     ------
     ShapeFileError
-        When the file is in none of these places.
+        When the file is in none of these places, or is not a regular file.
     """
     p = Path(mesh)
-    if p.is_absolute() and p.is_file():
-        return p
-    if base_dir is not None and (base_dir / p).is_file():
-        return base_dir / p
-    if p.is_file():
-        return p
+    candidates = [p] if p.is_absolute() else (
+        ([base_dir / p] if base_dir is not None else []) + [p])
+    for c in candidates:
+        if c.is_file():
+            return c
+        if c.exists():
+            raise ShapeFileError(f"Expected mesh {mesh!r} to be a regular file, got "
+                                 f"{'a folder' if c.is_dir() else 'a special file'} at "
+                                 f"{c.resolve()}; fix the workpiece's 'mesh' key")
+        if c.is_symlink():
+            raise ShapeFileError(f"Expected mesh {mesh!r} to be a file, got a symbolic link "
+                                 f"to {os.readlink(c)!r}, which does not exist")
     shipped = resources.files(DATA_PACKAGE) / p.name
     if shipped.is_file():
         return shipped

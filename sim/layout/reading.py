@@ -223,6 +223,10 @@ class _Plain:
         raise ProblemError(f"{self.where}: line {line}: unsupported YAML node")
 
 
+def _first_line(message: object) -> str:
+    return str(message).strip().splitlines()[0][:200] if str(message).strip() else "?"
+
+
 def yaml_from_text(text: str, where: str) -> Any:
     """The plain value (dict, list, str, int, float, bool, None) of one YAML document.
 
@@ -236,12 +240,12 @@ def yaml_from_text(text: str, where: str) -> Any:
         node = yaml.compose(text, Loader=_LOADER)
     except yaml.composer.ComposerError as exc:
         raise ProblemError(f"{where}: expected one YAML document, got several "
-                           f"({getattr(exc, 'problem', None) or exc})") from None
+                           f"({_first_line(getattr(exc, 'problem', None) or exc)})") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
         raise ProblemError(f"{where}: not valid YAML{at}: "
-                           f"{getattr(exc, 'problem', None) or exc}") from None
+                           f"{_first_line(getattr(exc, 'problem', None) or exc)}") from None
     except RecursionError:
         raise ProblemError(f"{where}: nested more than {MAX_DEPTH} levels") from None
     if node is None:

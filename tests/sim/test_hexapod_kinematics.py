@@ -119,3 +119,58 @@ def test_geometry_round_trip_and_validation() -> None:
         HexapodGeometry.from_dict({"leg_lenght": [0.2, 0.3]})
     with pytest.raises(GeometryError, match="top2base"):
         leg_lengths(GEOM, np.eye(3))
+
+
+def test_leg_jacobian_matches_finite_differences_of_the_leg_lengths() -> None:
+    """Row k of the Jacobian times a small twist (v, w) is the change of leg length k."""
+    from sim.hexapod.geometry import leg_jacobian
+
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        T = _pose(*rng.uniform(-0.05, 0.05, 3), *rng.uniform(-0.3, 0.3, 3))
+        J = leg_jacobian(GEOM.base_joints, GEOM.top_joints, T)
+        twist = rng.normal(size=6) * 1e-6
+        dT = np.eye(4)
+        dT[:3, :3] = Rotation.from_rotvec(twist[3:]).as_matrix()
+        T2 = T.copy()
+        T2[:3, :3] = dT[:3, :3] @ T[:3, :3]
+        T2[:3, 3] = T[:3, 3] + twist[:3]
+        np.testing.assert_allclose(leg_lengths(GEOM, T2) - leg_lengths(GEOM, T), J @ twist,
+                                   atol=1e-11)
+
+
+def _joints(**change: object) -> dict[str, object]:
+    d = GEOM.to_dict()
+    d.update(change)
+    return d
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"base_joints": [[0.1, 0.0, 0.0]] * 2 + GEOM.base_joints[2:].tolist()},
+     "base_joints[0] and base_joints[1] 0 mm apart (coincident joints)"),
+    ({"top_joints": [[0.01 * k, 0.02 * k, 0.0] for k in range(6)]},
+     "top_joints to span a plate, got six joints on one line"),
+    ({"top_joints": (GEOM.base_joints - [0.0, 0.0, GEOM.neutral_height]).tolist()},
+     "got leg 0 of 0 mm (zero-length leg)"),
+    ({"top_joints": GEOM.base_joints.tolist()}, "singular one in the neutral pose"),
+    ({"top_joints": (GEOM.base_joints * 0.5).tolist()}, "singular one in the neutral pose"),
+    ({"base_joints": (GEOM.base_joints * 1e200).tolist()}, "base_joints within +-10 m"),
+    ({"centering": [0, 0, 0.03, 1e300, 0, 0]}, "centering within +-100 rad"),
+    ({"leg_length": [1e-9, 0.3]}, "leg_length within [0.001, 10] m"),
+    ({"top_plate_radius": 1e100}, "top_plate_radius <= 10 m"),
+])
+def test_degenerate_geometry_is_refused_naming_what_is_degenerate(
+        change: dict[str, object], words: str) -> None:
+    with pytest.raises(GeometryError) as info:
+        HexapodGeometry.from_dict(_joints(**change))
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=18, max_size=18))
+def test_random_joints_give_a_geometry_or_a_geometry_error(values: list[float]) -> None:
+    try:
+        geom = HexapodGeometry.from_dict(_joints(base_joints=np.reshape(values, (6, 3)).tolist()))
+    except GeometryError:
+        return
+    assert np.all(np.abs(geom.base_joints) <= 10.0)

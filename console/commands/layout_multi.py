@@ -22,7 +22,7 @@ from typing import Any
 
 import click
 
-from ._common import data_command, emit, note, or_dash
+from ._common import check_output, data_command, emit, note, or_dash
 
 #: Exit code when no start (multistart) or not every problem (batch) gave a valid layout.
 NO_VALID_LAYOUT = 1
@@ -106,6 +106,7 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
     from console.composition import layout as comp
     from engine.operations.layout_jobs import LAYOUT_MULTISTART
 
+    check_output(out, "--out")
     params, label = comp.multistart_params(problem, starts=starts, seed=seed, cluster=cluster,
                                            workers=workers)
     if submit:
@@ -221,6 +222,15 @@ def batch(problems: tuple[str, ...], starts: int | None, seed: int | None,
     from console.composition import layout as comp
     from engine.operations.layout_jobs import LAYOUT_BATCH
 
+    if out_dir and not submit:      # made (or refused) before the solves, not after them
+        from engine.errors import BadInput
+
+        try:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BadInput(f"--out-dir {out_dir}: cannot create the folder "
+                           f"({exc.strerror or exc})") from None
+        check_output(str(Path(out_dir) / "x.solution.json"), "--out-dir")
     params, label = comp.batch_params(list(problems), starts=starts, seed=seed,
                                       cluster=cluster, workers=workers)
     if submit:
@@ -251,7 +261,6 @@ def batch(problems: tuple[str, ...], starts: int | None, seed: int | None,
     files: list[str | None] = [None] * n
     if out_dir:
         folder = Path(out_dir)
-        folder.mkdir(parents=True, exist_ok=True)
         for i, (fname, r) in enumerate(zip(_out_names(names), doc["results"], strict=True)):
             if "error" not in r:
                 path = folder / fname

@@ -317,3 +317,18 @@ def test_a_solve_stopped_by_its_time_limit_keeps_the_best_layout(
     code, out, _ = _cli("solve", str(problem), "--time-limit", "1e-6")
     assert code == 1 and out.startswith("status: time_limit")
     assert "stopped at the time limit of 1e-06 s after 1/50 start(s)" in out
+
+
+def test_multistart_and_batch_check_their_outputs_before_solving(
+        tmp_path: Path, modular: dict[str, Any]) -> None:
+    problem = _write(tmp_path, modular)
+    home = str(tmp_path / "ws")
+    code, _, err = _cli("multistart", str(problem), "--out", str(tmp_path / "no" / "s.json"),
+                        "--home", home)
+    assert code == 2 and "does not exist; create it first" in _one_line(err)
+    (tmp_path / "afile").write_text("")
+    code, _, err = _cli("batch", str(problem), "--out-dir", str(tmp_path / "afile" / "sub"),
+                        "--home", home)
+    assert code == 2 and "cannot create the folder (Not a directory)" in _one_line(err)
+    code, _, err = _cli("multistart", str(problem), "--starts", "100000", "--home", home)
+    assert code == 2 and "Expected --starts <= 1,000, got 100,000" in _one_line(err)

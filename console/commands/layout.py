@@ -229,6 +229,17 @@ def example() -> None:
 def modular(workpieces: int, hexapods: int, seed: int, bases: str, box: float | None,
             min_base_distance: float) -> None:
     """The modular test workpiece of 4.2: hexagonal plate, arms a-f up or down."""
+    most = comp.layout_limits().max_workpieces
+    if workpieces > most:
+        _bad_input(ValueError(f"--workpieces: expected at most {most:,}, got {workpieces:,}; "
+                              "raise the limit with $CELL_LAYOUT_MAX_WORKPIECES if that is "
+                              "meant"))
+    if box is not None and not 0.0 < box <= comp.MAX_LENGTH:
+        _bad_input(ValueError(f"--box: expected a half width within (0, {comp.MAX_LENGTH:g}] m, "
+                              f"got {box}"))
+    if not 0.0 <= min_base_distance <= comp.MAX_LENGTH:
+        _bad_input(ValueError(f"--min-base-distance: expected a distance within [0, "
+                              f"{comp.MAX_LENGTH:g}] m, got {min_base_distance}"))
     click.echo(comp.example_modular_yaml(
         workpieces, hexapods, seed=seed, bases=bases, base_box=box,
         min_base_distance=min_base_distance if min_base_distance > 0 else None), nl=False)

@@ -36,13 +36,14 @@ from sim.layout.problem import (
     problem_to_yaml,
     with_time_limit,
 )
+from sim.layout.reading import MAX_LENGTH, layout_limits
 from sim.layout.solution import LayoutSolution, load_solution
 
-__all__ = ["CheckReport", "LayoutError", "LayoutProblem", "LayoutSolution", "ProblemError",
-           "ShapeFileError", "batch_params", "check", "check_starts", "example_headlights_yaml",
-           "example_modular_yaml", "load_problem", "load_solution", "multistart",
-           "multistart_params", "plan", "plot_layout", "plot_plan", "solution_json", "solve",
-           "solve_batch", "submit_layout", "with_time_limit"]
+__all__ = ["MAX_LENGTH", "CheckReport", "LayoutError", "LayoutProblem", "LayoutSolution",
+           "ProblemError", "ShapeFileError", "batch_params", "check", "check_starts",
+           "example_headlights_yaml", "example_modular_yaml", "layout_limits", "load_problem",
+           "load_solution", "multistart", "multistart_params", "plan", "plot_layout", "plot_plan",
+           "solution_json", "solve", "solve_batch", "submit_layout", "with_time_limit"]
 
 #: ``cell layout check``: independent re-derivation (plus FCL when configured).
 check = check_solution

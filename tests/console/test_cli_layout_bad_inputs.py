@@ -332,3 +332,13 @@ def test_multistart_and_batch_check_their_outputs_before_solving(
     assert code == 2 and "cannot create the folder (Not a directory)" in _one_line(err)
     code, _, err = _cli("multistart", str(problem), "--starts", "100000", "--home", home)
     assert code == 2 and "Expected --starts <= 1,000, got 100,000" in _one_line(err)
+
+
+@pytest.mark.parametrize("args, words", [
+    (("-m", "100000000"), "--workpieces: expected at most 200, got 100,000,000"),
+    (("--box", "nan"), "--box: expected a half width within (0, 100] m, got nan"),
+    (("--min-base-distance", "1e308"), "--min-base-distance: expected a distance within"),
+])
+def test_example_sizes_are_bounded(args: tuple[str, str], words: str) -> None:
+    code, out, err = _cli("example", "modular", *args)
+    assert code == 2 and words in _one_line(err) and out == ""

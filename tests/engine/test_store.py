@@ -273,7 +273,8 @@ def test_a_malformed_payload_of_every_primitive_kind_is_refused(
 
 def test_every_primitive_kind_has_its_class() -> None:
     assert set(payload_classes()) == set(PRIMITIVE_KINDS)
-    assert set(PRIMITIVE_KINDS) == set(KINDS) - {"joint_pose", "cartesian_pose", "ptp"}
+    assert set(PRIMITIVE_KINDS) == set(KINDS) - {"joint_pose", "cartesian_pose", "ptp",
+                                                        "reconfiguration"}
 
 
 def test_storing_poses_does_not_load_the_motion_primitives(tmp_path: Path) -> None:

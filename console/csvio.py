@@ -22,19 +22,48 @@ from numpy.typing import NDArray
 
 from engine.demonstration import Demonstration, space_of_columns
 from engine.errors import BadInput, excerpt
+from engine.store import MAX_PAYLOAD_BYTES
 
 FloatArray = NDArray[np.float64]
+
+
+#: Largest CSV file read [bytes]: the store's limit of a demonstration (32 MiB); a larger
+#: file is refused before it is read (``/dev/zero`` included: reading stops at the cap).
+MAX_CSV_BYTES = MAX_PAYLOAD_BYTES
+
+
+def read_text(path: str | Path, what: str = "file") -> str:
+    """The UTF-8 text of a CSV file, at most :data:`MAX_CSV_BYTES` (refused as BadInput, with
+    the limit, before parsing anything)."""
+    source = str(path)
+    limit = f"{MAX_CSV_BYTES / 2**20:.0f} MiB"
+    try:
+        p = Path(path)
+        if p.stat().st_size > MAX_CSV_BYTES:
+            raise BadInput(f"{source} is {p.stat().st_size / 2**20:.0f} MiB, more than the "
+                           f"{limit} a {what} may have; record it at a lower rate or split it")
+        with p.open("rb") as f:
+            data = f.read(MAX_CSV_BYTES + 1)
+    except FileNotFoundError:
+        raise BadInput(f"{what} {source} does not exist") from None
+    except IsADirectoryError:
+        raise BadInput(f"{source} is a folder, not a {what}") from None
+    except OSError as exc:
+        raise BadInput(f"cannot read {source}: {exc.strerror}") from None
+    if len(data) > MAX_CSV_BYTES:
+        raise BadInput(f"{source} is more than the {limit} a {what} may have (it is not a "
+                       "regular file, or grew while read)")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise BadInput(f"{source} is not UTF-8 text (byte {exc.start}); expected a CSV "
+                       "file") from None
 
 
 def read_demonstration(path: str | Path) -> Demonstration:
     """Read a demonstration CSV; :class:`BadInput` names the file and line of any problem."""
     source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise BadInput(f"demonstration file {source} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"cannot read {source}: {exc}") from None
+    text = read_text(path, "demonstration file")
     rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
     if not rows:
         raise BadInput(f"{source} is empty; expected a header t,q1..qn or t,x,y,z,qw,qx,qy,qz")
@@ -67,10 +96,7 @@ def read_demonstration(path: str | Path) -> Demonstration:
 def read_matrix(path: str | Path) -> FloatArray:
     """Numbers of a CSV file (an optional non-numeric header row is skipped), shape (n, m)."""
     source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise BadInput(f"file {source} does not exist") from None
+    text = read_text(path)
     rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
     out: list[list[float]] = []
     for i, row in enumerate(rows, start=1):

@@ -103,3 +103,22 @@ def test_rollout_with_a_step_that_is_too_fine(home: Path, tmp_path: Path) -> Non
     code, _, err = _cli(home, "skills", "rollout", "reach", "--dt", "1e-9", "--out",
                         str(tmp_path / "r.csv"))
     assert code == 2 and "use --dt" in _one_line(err)
+
+
+def test_fit_refuses_an_endless_file_after_the_cap(home: Path) -> None:
+    code, _, err = _cli(home, "skills", "fit", "/dev/zero", "--name", "z")
+    assert code == 2 and "more than the 32 MiB a demonstration file may have" in _one_line(err)
+
+
+def test_fit_refuses_an_oversized_csv_before_reading_it(home: Path, tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    from console import csvio
+
+    monkeypatch.setattr(csvio, "MAX_CSV_BYTES", 2 * 2**20)
+    path = tmp_path / "big.csv"
+    path.write_text("t,q1\n" + "0.0,0.0\n" * 400_000)
+    code, _, err = _cli(home, "skills", "fit", str(path), "--name", "big")
+    assert code == 2 and "is 3 MiB, more than the 2 MiB" in _one_line(err)
+    path.write_bytes(b"t,q1\n0,\xff\n")
+    code, _, err = _cli(home, "skills", "fit", str(path), "--name", "big")
+    assert code == 2 and "is not UTF-8 text" in _one_line(err)

@@ -47,13 +47,27 @@ class CommandError(click.ClickException):
         show_error(self.message, self.kind, self.exit_code, self.as_json)
 
 
+#: Longest error message printed for a person [characters]; the rest is summarised.
+MAX_ERROR_CHARS = 600
+
+
+def capped(message: str, limit: int = MAX_ERROR_CHARS) -> str:
+    """``message`` as it is when it has at most ``limit`` characters; a longer one (a list of
+    thousands of pauses) is cut there and ends in how much was left out (``--json`` has it
+    whole)."""
+    if len(message) <= limit:
+        return message
+    return (f"{message[:limit].rstrip()} ... ({len(message) - limit:,} more characters; "
+            "--json has all)")
+
+
 def show_error(message: str, kind: str, exit_code: int, as_json: bool) -> None:
     """Print an error on stderr: ``error: message`` or a JSON object."""
     if as_json:
         click.echo(json.dumps({"error": message, "kind": kind, "exit_code": exit_code}),
                    err=True)
     else:
-        click.echo(f"error: {message}", err=True)
+        click.echo(f"error: {capped(message)}", err=True)
 
 
 def error_from_exception(exc: BaseException, as_json: bool) -> CommandError:

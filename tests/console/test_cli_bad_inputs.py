@@ -122,3 +122,12 @@ def test_fit_refuses_an_oversized_csv_before_reading_it(home: Path, tmp_path: Pa
     path.write_bytes(b"t,q1\n0,\xff\n")
     code, _, err = _cli(home, "skills", "fit", str(path), "--name", "big")
     assert code == 2 and "is not UTF-8 text" in _one_line(err)
+
+
+def test_a_very_long_error_is_cut_and_says_how_much_was_left_out() -> None:
+    from console.commands._common import MAX_ERROR_CHARS, capped
+
+    long = "pauses at " + ", ".join(f"t = {k * 0.01:.2f} s" for k in range(6000))
+    short = capped(long)
+    assert len(short) < MAX_ERROR_CHARS + 80 and short.endswith("more characters; --json has all)")
+    assert capped("a\nb") == "a\nb"

@@ -75,10 +75,11 @@ class DMPStepper:
         np.dot(e, self._w, out=out)
 
     def reset(self) -> None:
-        """Return to rest at the start, ``t = 0``."""
+        """Return to the start state, ``t = 0``: at the start, moving with ``start_velocity_``
+        (zero: at rest)."""
         self.k = 0
         self._buf[0] = self.dmp.start_
-        self._buf[1] = 0.0
+        self._buf[1] = self._tau * self.dmp.start_velocity_
         self._forcing_into(1.0, self._buf[2])
 
     @property

@@ -73,13 +73,24 @@ from . import _aldmp_core as core
 from ._aldmp_core import aldmp_fit_parameters, aldmp_path, aldmp_rollout, aldmp_time_law
 from ._aldmp_stepper import ALDMPStepper
 from .arclength import (
-    PAUSE_END_FRACTION,
-    PAUSE_SPEED_FRACTION,
-    pause_index_ranges,
+    SMOOTHING_WINDOW,
+    check_smoothing,
+    smoothed_positions,
     speeds_and_arc_length,
 )
 from .dmp import AMPLITUDE_TOL, DMP, Scaling, check_gains, gain_params
-from .errors import PauseError, ShapeError, SkillsError, ZeroLengthError
+from .errors import PauseError, ShapeError, SkillsError, TooFewSamplesError, ZeroLengthError
+from .pauses import (
+    PAUSE_END_FRACTION,
+    PAUSE_SPEED_FRACTION,
+    PauseOption,
+    check_pause_definition,
+    check_pause_option,
+    describe_pauses,
+    pause_index_ranges,
+    removal_unchecked,
+    split_unchecked,
+)
 from .speed_profile import SPEED_FITS, hermite, speed_from_phase
 from .validation import (
     check_array,
@@ -181,8 +192,9 @@ class ALDMP:
     def fit(cls, t: ArrayLike, y: ArrayLike, n_weights: int = 20, n_speed_weights: int = 20, *,
             arc_step: float | None = None, alpha_z: float = 48.0, beta_z: float = 12.0,
             alpha_x: float = 2.0, scaling: Scaling = "none",
-            speed_fit: SpeedFit = "time",
-            pause_speed_fraction: float = PAUSE_SPEED_FRACTION) -> ALDMP:
+            speed_fit: SpeedFit = "time", pauses: PauseOption = "refuse",
+            pause_speed_fraction: float = PAUSE_SPEED_FRACTION,
+            smoothing: float | None = SMOOTHING_WINDOW) -> ALDMP:
         """Learn an AL-DMP from one demonstration (3.34)-(3.51).
 
         Parameters
@@ -203,18 +215,30 @@ class ALDMP:
             fit refined so that the reproduced time law matches the demonstration, see
             :func:`skills.speed_profile.speed_weights_from_samples` (the linear fit
             reproduces point-to-point durations only to about 5 %).
+        pauses : {"refuse", "remove", "split"}
+            What to do where the demonstration stops inside (:mod:`skills.pauses`):
+            "refuse" (default, the thesis's condition ``sdot > 0`` of 3.3.1 enforced) raises
+            :class:`PauseError`; "remove" cuts the standstills out of the time law first
+            (:func:`skills.pauses.remove_standstills`: the path keeps every point where the
+            demonstrator moved, the speed profile loses the waits); "split" fits a
+            demonstration without pauses as it is and refuses one with pauses, naming its
+            regular segments: one demonstration with pauses is several primitives, which
+            :meth:`fit_segments` returns.
         pause_speed_fraction : float
             Pause threshold (fraction of the peak speed) of
-            :func:`skills.arclength.find_pauses`.
+            :func:`skills.pauses.find_pauses`.
+        smoothing : float or None
+            Savitzky-Golay window [s] of the speed and arc-length estimate (noise filter,
+            :mod:`skills.arclength`); None: unfiltered differences.
 
         Raises
         ------
         PauseError
-            The demonstration stops (or reverses) in the middle; split it with
-            :func:`skills.arclength.split_at_pauses`.
+            The demonstration stops (or reverses) in the middle (with ``"remove"``: it
+            reverses, which no re-timing removes); the message names the times and the fix.
         ZeroLengthError
             The path has numerically zero length.
-        TooFewSamplesError, ShapeError, NonFiniteError, TimeError
+        TooFewSamplesError, ShapeError, NonFiniteError, TimeError, UnknownOptionError
             Invalid input.
         """
         n = check_count(n_weights, "n_weights")
@@ -222,23 +246,23 @@ class ALDMP:
         t_arr, y_arr = check_trajectory(t, y, min_samples=max(n, m, 3))
         az, bz, ax, scaling = check_gains(alpha_z, beta_z, alpha_x, scaling)
         check_option(speed_fit, "speed_fit", SPEED_FITS)
-        sdot, s = speeds_and_arc_length(t_arr, y_arr)
-        length = float(s[-1])
-        scale = float(np.abs(y_arr).max())
-        if not length > ZERO_LENGTH_TOL * scale:
-            raise ZeroLengthError(
-                f"Expected a path of non-zero length, got L = {length:.3g} for coordinates of "
-                f"magnitude {scale:.3g}; a demonstration that does not move cannot be "
-                f"parametrised by arc length")
-        frac = check_positive(pause_speed_fraction, "pause_speed_fraction")
+        how = check_pause_option(pauses)
+        frac, _, _ = check_pause_definition(pause_speed_fraction, 0.0, PAUSE_END_FRACTION)
+        smooth = check_smoothing(smoothing)
+        _check_length(t_arr, y_arr, smooth)
+        if how == "remove":
+            idx, t_arr = removal_unchecked(t_arr, y_arr, frac, 0.0, PAUSE_END_FRACTION, smooth)
+            y_arr = y_arr[idx]
+            if t_arr.size < max(n, m, 3):
+                raise TooFewSamplesError(
+                    f"Expected at least {max(n, m, 3)} samples of motion, got {t_arr.size} "
+                    f"after cutting the standstills out; record more motion or use fewer "
+                    f"kernels")
+        sdot, s = speeds_and_arc_length(t_arr, y_arr, smooth)
+        length = _check_length(t_arr, y_arr, smooth, s)
         runs = pause_index_ranges(t_arr, sdot, s, frac, 0.0, PAUSE_END_FRACTION)
         if runs:
-            when = ", ".join(f"t = {t_arr[a]:.4g} s" + ("" if a == b else f" to {t_arr[b]:.4g} s")
-                             for a, b in runs)
-            raise PauseError(
-                f"Expected a regular curve (speed above {frac:g} of its peak away from the ends, "
-                f"3.3.1), got {len(runs)} pause(s): {when}; split the demonstration with "
-                f"skills.arclength.split_at_pauses(t, y) and fit each segment")
+            raise PauseError(_pause_message(t_arr, y_arr, runs, frac, how, smooth))
         delta = core.ARC_STEP_FRACTION * length if arc_step is None else check_positive(
             arc_step, "arc_step")
         if delta > 0.25 * length:
@@ -253,10 +277,43 @@ class ALDMP:
                     f"scaling='amplitude', got {amp[j]:.3g} in dimension {j}; the weights "
                     f"would blow up. Use scaling='none'")
         weights, speed_weights, tangent = aldmp_fit_parameters(
-            t_arr, y_arr, sdot, s, n, m, delta, az, bz, ax, scaling, speed_fit)
+            t_arr, smoothed_positions(t_arr, y_arr, smooth), sdot, s, n, m, delta, az, bz, ax,
+            scaling, speed_fit)
         return cls(weights, speed_weights, length, y_arr[0], y_arr[-1], start_tangent=tangent,
                    duration=float(t_arr[-1] - t_arr[0]), alpha_z=az, beta_z=bz, alpha_x=ax,
                    scaling=scaling)
+
+    @classmethod
+    def fit_segments(cls, t: ArrayLike, y: ArrayLike, n_weights: int = 20,
+                     n_speed_weights: int = 20, *, pause_speed_fraction: float =
+                     PAUSE_SPEED_FRACTION, smoothing: float | None = SMOOTHING_WINDOW,
+                     **options: Any) -> list[ALDMP]:
+        """One AL-DMP per regular segment between the pauses (3.3.1: "segmented into
+        constituent parts with nonzero speed"), in time order.
+
+        The segments are those of :func:`skills.pauses.split_at_pauses`; each is fitted with
+        :meth:`fit` (``**options``: ``arc_step``, gains, ``scaling``, ``speed_fit``). A
+        demonstration without pauses gives a list of one.
+
+        Raises
+        ------
+        TooFewSamplesError
+            A segment is shorter than the kernels need (the message names its times).
+        """
+        n = check_count(n_weights, "n_weights")
+        m = check_count(n_speed_weights, "n_speed_weights")
+        t_arr, y_arr = check_trajectory(t, y, min_samples=max(n, m, 3))
+        frac, _, _ = check_pause_definition(pause_speed_fraction, 0.0, PAUSE_END_FRACTION)
+        smooth = check_smoothing(smoothing)
+        out = []
+        for ts, ys in split_unchecked(t_arr, y_arr, frac, 0.0, PAUSE_END_FRACTION, smooth):
+            try:
+                out.append(cls.fit(ts, ys, n, m, pause_speed_fraction=frac, smoothing=smooth,
+                                   **options))
+            except SkillsError as exc:
+                raise type(exc)(f"In the segment t = {ts[0]:.4g} s to {ts[-1]:.4g} s: {exc}"
+                                ) from exc
+        return out
 
     def _path_grid(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         return aldmp_path(self.weights_, self.start_, self.goal_, self.start_tangent_,
@@ -318,12 +375,18 @@ class ALDMP:
         n_weights : int, optional
             Kernels of the DMP; default ``max(2 * n_weights, 50)`` of this AL-DMP (the
             time-parametrised trajectory has sharper features than the path).
+
+        The reproduction starts moving (at the floored speed of the fitted profile, a few
+        percent of its peak), so the DMP starts with that velocity
+        (``DMP.fit(..., start="demonstrated")``, :attr:`DMP.start_velocity_`); from rest it
+        would lag behind for the first tens of milliseconds (6.5e-4 relative error instead
+        of 2e-5, see ``tests/skills/test_aldmp.py``).
         """
         t, y = self.rollout(dt)
         n = max(2 * self.n_weights, 50) if n_weights is None else check_count(n_weights,
                                                                                "n_weights")
         return DMP.fit(t, y, n, alpha_z=self.alpha_z, beta_z=self.beta_z,
-                       alpha_x=self.alpha_x, scaling=self.scaling)
+                       alpha_x=self.alpha_x, scaling=self.scaling, start="demonstrated")
 
     def retarget(self, *, start: ArrayLike | None = None, goal: ArrayLike | None = None,
                  length: float | None = None, speed_weights: ArrayLike | None = None) -> ALDMP:
@@ -378,3 +441,36 @@ class ALDMP:
         return (f"ALDMP(n_weights={self.n_weights}, n_speed_weights={self.n_speed_weights}, "
                 f"n_dims={self.n_dims}, length={self.length_:g}, scaling={self.scaling!r})")
 
+
+
+def _check_length(t: FloatArray, y: FloatArray, smoothing: float | None,
+                  s: FloatArray | None = None) -> float:
+    """The path length ``L`` (3.39), or :class:`ZeroLengthError` when it is numerically 0."""
+    if s is None:
+        s = speeds_and_arc_length(t, y, smoothing)[1]
+    length = float(s[-1])
+    scale = float(np.abs(y).max())
+    if not length > ZERO_LENGTH_TOL * scale:
+        raise ZeroLengthError(
+            f"Expected a path of non-zero length, got L = {length:.3g} for coordinates of "
+            f"magnitude {scale:.3g}; a demonstration that does not move cannot be "
+            f"parametrised by arc length")
+    return length
+
+
+def _pause_message(t: FloatArray, y: FloatArray, runs: list[tuple[int, int]], frac: float,
+                   how: str, smoothing: float | None) -> str:
+    """The refusal of :meth:`ALDMP.fit` for pauses at ``runs``: when, and what to do."""
+    when = describe_pauses(t, runs)
+    head = (f"Expected a regular curve (speed above {frac:g} of its peak away from the ends, "
+            f"3.3.1), got {len(runs)} pause(s): {when}")
+    if how == "remove":
+        return (f"{head} even with the standstills cut out: the demonstration reverses its "
+                f"direction there; fit one AL-DMP per segment with ALDMP.fit_segments(t, y)")
+    if how == "split":
+        segments = split_unchecked(t, y, frac, 0.0, PAUSE_END_FRACTION, smoothing)
+        spans = ", ".join(f"{ts[0]:.4g}-{ts[-1]:.4g} s" for ts, _ in segments)
+        return (f"{head}; it splits into {len(segments)} segments ({spans}), one AL-DMP each: "
+                f"ALDMP.fit_segments(t, y)")
+    return (f"{head}; pass pauses='remove' to cut the standstills out, or fit one AL-DMP per "
+            f"segment with ALDMP.fit_segments(t, y)")

@@ -1,23 +1,42 @@
-"""Arc length of sampled trajectories, arc-length derivatives and pause handling (3.3.1-3.3.2).
+"""Arc length of sampled trajectories and arc-length derivatives (3.3.1-3.3.2).
 
 A trajectory ``y(t)`` sampled at (possibly non-uniform) time stamps is re-parametrised by its
-arc length ``s(t) = int_0^t ||ydot|| du`` (3.26). The speeds ``||ydot_k||`` come from a
-second-order finite difference on the non-uniform time stamps (``np.gradient`` with
-``edge_order=2``; (3.40) is the first-order forward variant of the thesis) and ``s_k`` is their
-cumulative trapezoidal quadrature, which generalises (3.37)-(3.39) to non-uniform steps.
+arc length ``s(t) = int_0^t ||ydot|| du`` (3.26). The speeds ``||ydot_k||`` (3.28) are estimated
+by :func:`speeds_and_arc_length` and ``s_k`` is their cumulative trapezoidal quadrature, which
+generalises (3.37)-(3.39) to non-uniform steps.
+
+Speed estimate and measurement noise
+    (3.40) differentiates the samples directly. On a recorded demonstration that multiplies
+    the sensor noise by ``1 / dt``: 0.1 mm of white noise at 1 kHz adds speeds of about
+    0.14 m/s, which inflates the arc length by several percent and hides every standstill.
+    The field low-passes before it differentiates; here the velocity is the first derivative
+    of a Savitzky-Golay fit (:func:`scipy.signal.savgol_filter`, ``deriv=1``): a cubic least
+    squares polynomial over a sliding window of :data:`SMOOTHING_WINDOW` seconds (0.1 s,
+    ``polyorder`` :data:`SMOOTHING_ORDER` = 3), zero phase, with polynomial fits over the first
+    and last window at the ends. Chosen by measurement (``bench/bench_demos.py``, 4-s
+    handwriting-like curve at 1 kHz): with 0.1 mm noise the arc-length error is 0.02 % with a
+    0.1 s window (0.09 % at 0.05 s, 4 % unfiltered) and the bias on the noise-free curve stays
+    below 1e-5 relative. A cubic window of 0.1 s passes human motion (below about 10 Hz)
+    unchanged.
+    The filter needs a constant sample rate, as recorders deliver it; it is applied when the
+    time steps agree to :data:`UNIFORM_STEP_TOLERANCE` (1 %) and the window holds at least
+    :data:`MIN_SMOOTHING_SAMPLES` samples, otherwise (non-uniform stamps, or sparse samples
+    such as a 50 Hz recording) the speeds come from second-order non-uniform differences
+    (``np.gradient``, ``edge_order=2``; (3.40) is their first-order forward variant), as
+    before. ``smoothing=None`` turns the filter off.
 
 Arc-length derivatives ``y'(s_k)``, ``y''(s_k)`` follow the stable step rule under (3.41):
 only neighbours at least ``delta`` away in arc length are used, so samples crowded together at
 low speed (the start and end of a point-to-point movement) do not make the quotients unstable.
 See :func:`arc_derivatives` for the stencils.
 
-A demonstration that stops in the middle is not a regular curve (3.3.1) and must be split;
-:func:`find_pauses` and :func:`split_at_pauses` implement the definition of a pause used by
-:meth:`skills.aldmp.ALDMP.fit`. A demonstration guided in presses (the arm at rest between
-them) can instead have its standstills cut out in time: :func:`remove_standstills`.
+Where a demonstration stops (it is then not a regular curve, 3.3.1) is decided in
+:mod:`skills.pauses` from these speeds.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,13 +47,88 @@ from .validation import check_array, check_positive, check_trajectory, check_vec
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-#: A pause is a run of samples slower than this fraction of the peak speed ...
-PAUSE_SPEED_FRACTION = 0.02
-#: ... that starts and ends at least this fraction of the path length away from either end.
-PAUSE_END_FRACTION = 0.02
+#: Savitzky-Golay window of the speed estimate [s] (see the module docstring).
+SMOOTHING_WINDOW = 0.1
+#: Polynomial order of the Savitzky-Golay fit.
+SMOOTHING_ORDER = 3
+#: Fewest samples in a window for the filter to be applied (else plain differences).
+MIN_SMOOTHING_SAMPLES = 7
+#: Largest relative spread of the time steps, ``max |dt - median| / median``, for the filter.
+UNIFORM_STEP_TOLERANCE = 0.01
+#: Noise (:func:`noise_level`) below this fraction of the demonstrated range is no noise.
+NOISE_FLOOR = 1e-5
 
 
-def speeds_and_arc_length(t: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+def noise_level(y: FloatArray) -> float:
+    """Robust estimate of white measurement noise [units of y] in samples ``y`` (K, d).
+
+    The median absolute fourth difference over all coordinates, scaled to the standard
+    deviation of white noise (``Delta^4`` of white noise has standard deviation
+    ``sqrt(70) sigma``; MAD / 0.6745 estimates a normal standard deviation). The fourth
+    differences of a smooth motion, about ``y^(4) dt^4``, are far smaller, so this reads the
+    noise and not the motion. 0 for fewer than 5 samples.
+    """
+    if y.shape[0] < 5:
+        return 0.0
+    d4 = np.diff(y, n=4, axis=0)
+    return float(np.median(np.abs(d4))) / (0.6745 * np.sqrt(70.0))
+
+
+def smoothing_samples(t: FloatArray, y: FloatArray, smoothing: float | None) -> int:
+    """Odd window length (samples) of the Savitzky-Golay filter for samples ``t`` (K,),
+    ``y`` (K, d), or 0 when it does not apply: off, non-uniform steps, fewer than
+    :data:`MIN_SMOOTHING_SAMPLES` in a window, or no measurable noise (below
+    :data:`NOISE_FLOOR` of the demonstrated range, :func:`noise_level`). Trusted input."""
+    if smoothing is None or t.size < MIN_SMOOTHING_SAMPLES:
+        return 0
+    dt = np.diff(t)
+    step = float(np.median(dt))
+    if not step > 0.0 or float(np.max(np.abs(dt - step))) > UNIFORM_STEP_TOLERANCE * step:
+        return 0
+    n = int(round(smoothing / step)) | 1
+    n = min(n, t.size if t.size % 2 else t.size - 1)
+    if n < MIN_SMOOTHING_SAMPLES:
+        return 0
+    span = float(np.max(np.ptp(y, axis=0)))
+    return n if noise_level(y) > NOISE_FLOOR * span else 0
+
+
+def velocities(t: FloatArray, y: FloatArray, smoothing: float | None = SMOOTHING_WINDOW
+               ) -> FloatArray:
+    """Velocity estimate ``ydot_k`` (K, d) of the samples; inputs are trusted.
+
+    Savitzky-Golay derivative when it applies (:func:`smoothing_samples`), else second-order
+    non-uniform differences (first order if K = 2). See the module docstring.
+    """
+    n = smoothing_samples(t, y, smoothing)
+    if n:
+        from scipy.signal import savgol_filter  # scipy.signal costs ~0.5 s at import
+
+        step = float(t[-1] - t[0]) / (t.size - 1)
+        return np.asarray(savgol_filter(y, n, SMOOTHING_ORDER, deriv=1, delta=step, axis=0,
+                                        mode="interp"), dtype=np.float64)
+    return np.gradient(y, t, axis=0, edge_order=2 if t.size >= 3 else 1)
+
+
+def smoothed_positions(t: FloatArray, y: FloatArray, smoothing: float | None = SMOOTHING_WINDOW
+                       ) -> FloatArray:
+    """Positions (K, d) low-passed by the same Savitzky-Golay fit as :func:`velocities`, with
+    the first and last sample kept exact (they are the start and the goal); ``y`` itself when
+    the filter does not apply. Trusted input."""
+    n = smoothing_samples(t, y, smoothing)
+    if not n:
+        return y
+    from scipy.signal import savgol_filter
+
+    out = np.asarray(savgol_filter(y, n, SMOOTHING_ORDER, axis=0, mode="interp"),
+                     dtype=np.float64)
+    out[0], out[-1] = y[0], y[-1]
+    return out
+
+
+def speeds_and_arc_length(t: FloatArray, y: FloatArray,
+                          smoothing: float | None = SMOOTHING_WINDOW
+                          ) -> tuple[FloatArray, FloatArray]:
     """Speeds ``||ydot_k||`` (3.28) and arc lengths ``s_k`` (3.37); inputs are trusted.
 
     Parameters
@@ -43,26 +137,26 @@ def speeds_and_arc_length(t: FloatArray, y: FloatArray) -> tuple[FloatArray, Flo
         Strictly increasing time stamps [s], K >= 2.
     y : ndarray, shape (K, d)
         Positions.
+    smoothing : float or None
+        Savitzky-Golay window [s] of the velocity estimate; None: plain differences. See the
+        module docstring for when the filter applies.
 
     Returns
     -------
     sdot : ndarray, shape (K,)
-        Speeds [unit/s] from second-order non-uniform differences (first order if K = 2).
+        Speeds [unit/s].
     s : ndarray, shape (K,)
         Arc length [unit], ``s[0] = 0``, non-decreasing; ``s[-1]`` is ``L`` of (3.39).
     """
-    if t.size >= 3:
-        yd = np.gradient(y, t, axis=0, edge_order=2)
-    else:
-        yd = np.gradient(y, t, axis=0, edge_order=1)
-    sdot = np.linalg.norm(yd, axis=1)
+    sdot = np.linalg.norm(velocities(t, y, smoothing), axis=1)
     s = np.empty_like(sdot)
     s[0] = 0.0
     np.cumsum(0.5 * (sdot[1:] + sdot[:-1]) * np.diff(t), out=s[1:])
     return sdot, s
 
 
-def arc_length_from_trajectory(t: ArrayLike, y: ArrayLike) -> FloatArray:
+def arc_length_from_trajectory(t: ArrayLike, y: ArrayLike,
+                               smoothing: float | None = SMOOTHING_WINDOW) -> FloatArray:
     """Arc length ``s_k`` at every sample by the trapezoidal rule (3.37)-(3.39).
 
     Parameters
@@ -71,6 +165,8 @@ def arc_length_from_trajectory(t: ArrayLike, y: ArrayLike) -> FloatArray:
         Strictly increasing time stamps [s]; non-uniform steps are allowed.
     y : array-like, shape (K, d) or (K,)
         Positions.
+    smoothing : float or None
+        Savitzky-Golay window [s] of the speed estimate (module docstring); None: off.
 
     Returns
     -------
@@ -78,7 +174,12 @@ def arc_length_from_trajectory(t: ArrayLike, y: ArrayLike) -> FloatArray:
         ``s[0] = 0``; ``s[-1]`` is the path length ``L`` (3.39), in the units of ``y``.
     """
     t_arr, y_arr = check_trajectory(t, y, min_samples=2)
-    return speeds_and_arc_length(t_arr, y_arr)[1]
+    return speeds_and_arc_length(t_arr, y_arr, check_smoothing(smoothing))[1]
+
+
+def check_smoothing(smoothing: float | None) -> float | None:
+    """``smoothing`` as a positive float or None, else :class:`SkillsError`."""
+    return None if smoothing is None else check_positive(smoothing, "smoothing")
 
 
 def _stencil_weights(s: FloatArray, a: IntArray, b: IntArray, c: IntArray, k: IntArray
@@ -181,200 +282,11 @@ def arc_derivatives(s: ArrayLike, y: ArrayLike, delta: float) -> tuple[FloatArra
     return arc_derivatives_unchecked(s_arr - s_arr[0], y_arr, d)
 
 
-def pause_index_ranges(t: FloatArray, sdot: FloatArray, s: FloatArray, speed_fraction: float,
-               min_duration: float, end_fraction: float) -> list[tuple[int, int]]:
-    """Index ranges ``[k0, k1]`` (inclusive) of the pauses (:func:`find_pauses`); trusted input."""
-    length = s[-1]
-    peak = sdot.max()
-    if length <= 0.0 or peak <= 0.0:
-        return []
-    slow = np.concatenate([[False], sdot < speed_fraction * peak, [False]])
-    edges = np.flatnonzero(np.diff(slow.astype(np.int8)))
-    runs = []
-    for k0, k1 in zip(edges[::2], edges[1::2] - 1, strict=True):
-        interior = s[k0] >= end_fraction * length and length - s[k1] >= end_fraction * length
-        if interior and t[k1] - t[k0] >= min_duration:
-            runs.append((int(k0), int(k1)))
-    return runs
+def __getattr__(name: str) -> Any:
+    """The pause functions moved to :mod:`skills.pauses`; still importable from here."""
+    if name in ("find_pauses", "split_at_pauses", "remove_standstills", "PAUSE_SPEED_FRACTION",
+                "PAUSE_END_FRACTION"):
+        from . import pauses
 
-
-def _check_pause_options(speed_fraction: float, min_duration: float, end_fraction: float
-                         ) -> tuple[float, float, float]:
-    f = check_positive(speed_fraction, "speed_fraction")
-    e = check_positive(end_fraction, "end_fraction")
-    m = float(min_duration)
-    if not (f < 1.0 and e < 0.5 and np.isfinite(m) and m >= 0.0):
-        raise SkillsError(f"Expected 0 < speed_fraction < 1, 0 < end_fraction < 0.5 and "
-                          f"min_duration >= 0, got {speed_fraction!r}, {end_fraction!r} and "
-                          f"{min_duration!r}")
-    return f, m, e
-
-
-def find_pauses(t: ArrayLike, y: ArrayLike, *, speed_fraction: float = PAUSE_SPEED_FRACTION,
-                min_duration: float = 0.0, end_fraction: float = PAUSE_END_FRACTION
-                ) -> list[tuple[float, float]]:
-    """Interior pauses of a demonstration: where it is not a regular curve (3.3.1).
-
-    A pause is a maximal run of consecutive samples whose speed ``||ydot||`` (second-order
-    differences) is below ``speed_fraction`` times the peak speed, that lasts at least
-    ``min_duration`` seconds, and whose first and last samples both lie at least
-    ``end_fraction * L`` in arc length away from the ends of the path. The last condition
-    excludes the rest (and the sensor jitter in it) at the start and end of a point-to-point
-    movement, which the arc-length representation handles. A reversal of direction (a cusp)
-    slows to zero for an instant and counts as a pause with the default ``min_duration = 0``.
-
-    Parameters
-    ----------
-    t : array-like, shape (K,)
-        Strictly increasing time stamps [s].
-    y : array-like, shape (K, d) or (K,)
-        Positions.
-    speed_fraction : float
-        Speed threshold as a fraction of the peak speed, in (0, 1); default 0.02.
-    min_duration : float
-        Shortest run that counts, [s], >= 0; default 0 (a single slow sample counts).
-    end_fraction : float
-        Arc-length margin at both ends as a fraction of ``L``, in (0, 0.5); default 0.02.
-
-    Returns
-    -------
-    list of (float, float)
-        ``(t_begin, t_end)`` [s] of each pause, in time order (equal for a one-sample pause).
-    """
-    t_arr, y_arr = check_trajectory(t, y, min_samples=2)
-    f, m, e = _check_pause_options(speed_fraction, min_duration, end_fraction)
-    sdot, s = speeds_and_arc_length(t_arr, y_arr)
-    return [(float(t_arr[k0]), float(t_arr[k1]))
-            for k0, k1 in pause_index_ranges(t_arr, sdot, s, f, m, e)]
-
-
-def split_at_pauses(t: ArrayLike, y: ArrayLike, *,
-                    speed_fraction: float = PAUSE_SPEED_FRACTION, min_duration: float = 0.0,
-                    end_fraction: float = PAUSE_END_FRACTION
-                    ) -> list[tuple[FloatArray, FloatArray]]:
-    """Split a demonstration at its pauses (:func:`find_pauses`) into regular segments.
-
-    A pause over samples ``k0..k1`` ends the segment before it at sample ``k0`` and starts the
-    one after it at ``k1`` (the stationary samples in between are dropped; a one-sample pause
-    such as a cusp is shared by both). Segments are split again until none has a pause by its
-    own peak speed, and segments of zero length are dropped, so each returned segment has no
-    pause for :meth:`skills.aldmp.ALDMP.fit` with the same pause parameters. A segment may
-    still be too short for a given number of basis functions.
-
-    Parameters
-    ----------
-    t : array-like, shape (K,)
-        Strictly increasing time stamps [s].
-    y : array-like, shape (K, d) or (K,)
-        Positions.
-    speed_fraction, min_duration, end_fraction
-        Definition of a pause, see :func:`find_pauses`.
-
-    Returns
-    -------
-    list of (ndarray (K_i,), ndarray (K_i, d))
-        Time stamps (the original ones, not shifted to 0) and positions of each segment.
-    """
-    t_arr, y_arr = check_trajectory(t, y, min_samples=2)
-    f, m, e = _check_pause_options(speed_fraction, min_duration, end_fraction)
-    out: list[tuple[FloatArray, FloatArray]] = []
-    todo = [(t_arr, y_arr)]
-    while todo:
-        ts, ys = todo.pop()
-        if ts.size < 2:
-            continue
-        sdot, s = speeds_and_arc_length(ts, ys)
-        if s[-1] <= 0.0:
-            continue
-        runs = pause_index_ranges(ts, sdot, s, f, m, e)
-        if not runs:
-            out.append((ts, ys))
-            continue
-        bounds = [0] + [k for run in runs for k in run] + [ts.size - 1]
-        pieces = [(ts[a:b + 1], ys[a:b + 1]) for a, b in zip(bounds[::2], bounds[1::2],
-                                                                strict=True)]
-        todo.extend(reversed(pieces))
-    out.sort(key=lambda seg: float(seg[0][0]))
-    return out
-
-
-def remove_standstills(t: ArrayLike, y: ArrayLike, speed_fraction: float = PAUSE_SPEED_FRACTION
-                       ) -> tuple[FloatArray, FloatArray, float]:
-    """Cut the standstills out of a demonstration, keeping its course and its speeds.
-
-    Guiding in presses (from the keyboard, or by hand with stops) leaves the arm at rest
-    between the presses; such a demonstration is not a regular curve (3.3.1) and
-    :meth:`skills.aldmp.ALDMP.fit` refuses it. Here every sample interval ``[t_{k-1}, t_k]``
-    whose mean speed ``||y_k - y_{k-1}|| / (t_k - t_{k-1})`` is at most ``speed_fraction``
-    times the peak speed is a standstill: its end sample ``k`` is dropped and its duration is
-    taken out of every later time stamp. Samples that end a moving interval are all kept with
-    their positions, and each keeps the duration of its own interval, so the motion keeps its
-    speeds and loses only the waits (and the rest at either end). The first sample is always
-    kept, and so is the last one unless it repeats the last kept position (a hold), so the
-    start and the goal stay exact; after a final slow creep the goal follows the last kept
-    sample by the duration of the last step.
-
-    The threshold is the one of :func:`find_pauses` (the same ``speed_fraction`` of the peak
-    speed, default :data:`PAUSE_SPEED_FRACTION`). What still differs from a pause of
-    :func:`find_pauses`: speeds are the first-order mean speeds of the intervals (a standstill
-    lies between two samples), not the second-order sample speeds ``||ydot_k||`` of
-    :func:`speeds_and_arc_length` (3.28), and the peak is the peak of those interval speeds
-    (the two peaks differ by the overshoot of the one-sided end stencils; the interval peak
-    does not change when holds are removed, which makes the result a fixed point); the rest at
-    the start and the end counts too (``end_fraction`` does not apply); there is no
-    ``min_duration``; and a reversal of direction (a cusp) is not a standstill and stays.
-
-    On a demonstration whose standstills are holds (the same position repeated) every interval
-    left keeps its displacement and duration, hence its speed and the peak, so a second call
-    removes nothing.
-
-    Parameters
-    ----------
-    t : array-like, shape (K,)
-        Strictly increasing time stamps [s], K >= 2.
-    y : array-like, shape (K, d) or (K,)
-        Positions (joints [rad or m], or any coordinates).
-    speed_fraction : float
-        Standstill threshold as a fraction of the peak speed, in (0, 1); default 0.02.
-
-    Returns
-    -------
-    t : ndarray, shape (K',)
-        Strictly increasing time stamps of the kept samples [s], starting at 0.
-    y : ndarray, shape (K', d) or (K',)
-        The kept samples (same number of dimensions as the input ``y``), in order.
-    removed : float
-        Seconds of standstill taken out, ``(t[-1] - t[0]) - t_out[-1]``.
-    """
-    t_arr, y_arr = check_trajectory(t, y, min_samples=2)
-    f, _, _ = _check_pause_options(speed_fraction, 0.0, PAUSE_END_FRACTION)
-    keep, new_t = standstill_mask(t_arr, y_arr, f)
-    y_out = y_arr[keep]
-    removed = float(t_arr[-1] - t_arr[0] - new_t[-1])
-    return new_t, (y_out[:, 0] if np.ndim(y) == 1 else y_out), max(removed, 0.0)
-
-
-def standstill_mask(t: FloatArray, y: FloatArray, speed_fraction: float
-                    ) -> tuple[NDArray[np.bool_], FloatArray]:
-    """Samples kept by :func:`remove_standstills` and their new times; trusted input.
-
-    Returns
-    -------
-    keep : ndarray of bool, shape (K,)
-        True for the first sample, for every sample that ends a moving interval and for the
-        last sample unless it repeats the last kept position.
-    new_t : ndarray, shape (keep.sum(),)
-        Time stamps of the kept samples, starting at 0.
-    """
-    dt = np.diff(t)
-    speed = np.linalg.norm(np.diff(y, axis=0), axis=1) / dt
-    peak = float(speed.max())
-    if not peak > 0.0:
-        return np.ones(t.size, dtype=bool), t - t[0]
-    moving = speed > speed_fraction * peak
-    last = int(np.flatnonzero(np.concatenate([[True], moving]))[-1])
-    if last < t.size - 1 and np.any(y[-1] != y[last]):
-        moving[-1] = True              # a final creep: keep the goal, over the last step
-    keep = np.concatenate([[True], moving])
-    new_t = np.concatenate([[0.0], np.cumsum(np.where(moving, dt, 0.0))])[keep]
-    return keep, new_t
+        return getattr(pauses, name)
+    raise AttributeError(f"module 'skills.arclength' has no attribute {name!r}")

@@ -19,7 +19,7 @@ Poses are ``[x, y, z, qw, qx, qy, qz]`` (quaternion scalar first).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,7 +37,8 @@ from .dmp import (
     gain_params,
     n_steps_for,
 )
-from .errors import ShapeError, SkillsError, TimeError
+from .errors import ShapeError, SkillsError, TimeError, TooFewSamplesError
+from .pauses import standstill_removal
 from .rotations import (
     check_quaternion,
     compact_axis_angle_from_quaternion,
@@ -49,11 +50,14 @@ from .validation import (
     as_float_array,
     check_array,
     check_count,
+    check_option,
     check_positive,
     check_trajectory,
 )
 
 FloatArray = NDArray[np.float64]
+CartesianPauses = Literal["keep", "remove"]
+CARTESIAN_PAUSES: tuple[str, ...] = ("keep", "remove")
 
 
 def orientation_forcing_targets(t: FloatArray, q: FloatArray, alpha_z: float, beta_z: float
@@ -250,7 +254,7 @@ class CartesianDMP:
     @classmethod
     def fit(cls, t: ArrayLike, poses: ArrayLike, n_weights: int = 20, *, alpha_z: float = 48.0,
             beta_z: float = 12.0, alpha_x: float = 2.0, scaling: Scaling = "none",
-            regularization: float = 1e-10) -> CartesianDMP:
+            regularization: float = 1e-10, pauses: CartesianPauses = "keep") -> CartesianDMP:
         """Learn a Cartesian DMP from one demonstration.
 
         Parameters
@@ -262,14 +266,28 @@ class CartesianDMP:
             same orientation); the sequence is made sign-continuous first.
         n_weights, alpha_z, beta_z, alpha_x, scaling, regularization
             See :meth:`skills.dmp.DMP.fit`.
+        pauses : {"keep", "remove"}
+            A DMP reproduces a wait as a wait, so "keep" (default) fits the samples as
+            recorded; "remove" cuts the standstills out first
+            (:func:`skills.pauses.standstill_removal`) on ``[x, y, z, qw, qx, qy, qz]`` of the
+            sign-continuous poses: a pose is still when its position and its quaternion both
+            are, a quaternion change of 1 counting as 1 m (1 mrad as 0.5 mm). "refuse" and
+            "split" do not apply: a DMP has no regularity condition.
         """
         n = check_count(n_weights, "n_weights")
         t_arr, p_arr = check_trajectory(as_float_array(t, "t"), as_float_array(poses, "poses"),
                                         min_samples=max(n, 3), n_dims=7)
         az, bz, ax, scaling = check_gains(alpha_z, beta_z, alpha_x, scaling)
         reg = check_regularization(regularization)
+        check_option(pauses, "pauses", CARTESIAN_PAUSES)
         q = make_quaternions_continuous(check_quaternion(p_arr[:, 3:], "poses[:, 3:]", ndim=2))
         pos = p_arr[:, :3]
+        if pauses == "remove":
+            idx, t_arr = standstill_removal(t_arr, np.concatenate([pos, q], axis=1))
+            if idx.size < max(n, 3):
+                raise TooFewSamplesError(f"Expected at least {max(n, 3)} samples of motion, "
+                                         f"got {idx.size} after cutting the standstills out")
+            pos, q = pos[idx], q[idx]
         tau, x, f_pos = dmp_forcing_targets(t_arr, pos, az, bz, ax)
         if scaling == "amplitude":
             check_amplitude(pos)

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._dmp_stepper import TIME_TOL, DMPStepper, amplitude_factor
 from ._lti import integrate
+from .arclength import velocities
 from .basis import RBFBasis
 from .errors import ShapeError, SkillsError, TimeError
 from .trajectory import Trajectory
@@ -43,6 +44,8 @@ __all__ = ["DMP", "DMPStepper", "dmp_fit_weights", "dmp_forcing_targets", "dmp_r
 FloatArray = NDArray[np.float64]
 Scaling = Literal["none", "amplitude"]
 SCALINGS = ("none", "amplitude")
+StartState = Literal["rest", "demonstrated"]
+START_STATES = ("rest", "demonstrated")
 #: Relative size of ``|g - y0|`` (w.r.t. the demonstrated range) below which "amplitude"
 #: scaling refuses to fit: dividing the forcing targets by it would blow the weights up.
 AMPLITUDE_TOL = 1e-6
@@ -158,8 +161,10 @@ def n_steps_for(duration: float, dt: float) -> int:
 
 def dmp_rollout(weights: FloatArray, start: FloatArray, goal: FloatArray, tau: float,
                 dt: float, n_steps: int, alpha_z: float, beta_z: float, alpha_x: float,
-                scaling: str) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Exact open-loop roll-out from rest at ``start``; inputs are trusted.
+                scaling: str, start_velocity: FloatArray | None = None
+                ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Exact open-loop roll-out from ``start`` with velocity ``start_velocity`` (d,) [unit/s]
+    (None: from rest), i.e. ``z(0) = tau ydot(0)`` of (A.39); inputs are trusted.
 
     Returns
     -------
@@ -174,7 +179,8 @@ def dmp_rollout(weights: FloatArray, start: FloatArray, goal: FloatArray, tau: f
     f = RBFBasis(weights.shape[0], alpha_x).design(x) @ weights
     f *= amplitude_factor(start, goal, scaling)
     w = f + alpha_z * beta_z * goal
-    y, z = integrate(w, start, np.zeros_like(start), alpha_z, beta_z, h)
+    z0 = np.zeros_like(start) if start_velocity is None else tau * start_velocity
+    y, z = integrate(w, start, z0, alpha_z, beta_z, h)
     return t, y, z, f
 
 
@@ -191,6 +197,12 @@ class DMP:
         Attractor point ``g``.
     duration : float
         Time constant ``tau`` [s] (the demonstrated duration after :meth:`fit`).
+    start_velocity : array-like, shape (n_dims,), optional
+        Velocity ``ydot(0)`` [unit/s] that roll-outs and the stepper start with, i.e. the
+        initial state ``z(0) = tau ydot(0)`` of (A.38)-(A.39); default zeros (from rest).
+        The thesis's DMP starts at rest; a trajectory that is already moving at ``t = 0``
+        (the reproduction of an AL-DMP, whose speed profile starts at a few percent of its
+        peak, 3.3.4) is matched from the first sample only with its own start velocity.
     alpha_z, beta_z : float
         Gains of (A.38); ``alpha_z = 4 beta_z`` is critically damped.
     alpha_x : float
@@ -207,7 +219,7 @@ class DMP:
     Attributes
     ----------
     weights_ : ndarray, shape (n_weights, n_dims)
-    start_, goal_ : ndarray, shape (n_dims,)
+    start_, goal_, start_velocity_ : ndarray, shape (n_dims,)
     duration_ : float
         ``tau`` [s].
 
@@ -223,8 +235,9 @@ class DMP:
     """
 
     def __init__(self, weights: ArrayLike, start: ArrayLike, goal: ArrayLike, duration: float,
-                 *, alpha_z: float = 48.0, beta_z: float = 12.0, alpha_x: float = 2.0,
-                 scaling: Scaling = "none") -> None:
+                 *, start_velocity: ArrayLike | None = None, alpha_z: float = 48.0,
+                 beta_z: float = 12.0, alpha_x: float = 2.0, scaling: Scaling = "none"
+                 ) -> None:
         self.weights_ = check_array(weights, "weights", 2)
         if self.weights_.shape[0] < 1 or self.weights_.shape[1] < 1:
             raise ShapeError(f"Expected weights with shape (n_weights >= 1, n_dims >= 1), got "
@@ -232,10 +245,12 @@ class DMP:
         n_dims = self.weights_.shape[1]
         self.start_ = check_vector(start, "start", n_dims)
         self.goal_ = check_vector(goal, "goal", n_dims)
+        self.start_velocity_ = (np.zeros(n_dims) if start_velocity is None
+                                else check_vector(start_velocity, "start_velocity", n_dims))
         self.duration_ = check_positive(duration, "duration")
         self.alpha_z, self.beta_z, self.alpha_x, self.scaling = check_gains(
             alpha_z, beta_z, alpha_x, scaling)
-        for a in (self.weights_, self.start_, self.goal_):
+        for a in (self.weights_, self.start_, self.goal_, self.start_velocity_):
             a.setflags(write=False)
 
     @property
@@ -254,7 +269,7 @@ class DMP:
     @classmethod
     def fit(cls, t: ArrayLike, y: ArrayLike, n_weights: int = 20, *, alpha_z: float = 48.0,
             beta_z: float = 12.0, alpha_x: float = 2.0, scaling: Scaling = "none",
-            regularization: float = 1e-10) -> DMP:
+            regularization: float = 1e-10, start: StartState = "rest") -> DMP:
         """Learn a DMP from one demonstration.
 
         Parameters
@@ -270,6 +285,11 @@ class DMP:
         regularization : float
             Relative ridge term ``lam / mean(diag(P^T P))`` of the least-squares fit, >= 0.
             The default 1e-10 only guards against a singular normal matrix.
+        start : {"rest", "demonstrated"}
+            Initial state of the roll-outs: at rest (default, (A.38)-(A.39) as in the thesis)
+            or with the demonstrated start velocity (:attr:`start_velocity_`, estimated as
+            :func:`skills.arclength.velocities` does, i.e. noise-filtered when the samples are
+            noisy). The forcing targets are those of the demonstrated state either way.
         """
         n = check_count(n_weights, "n_weights")
         t_arr, y_arr = check_trajectory(as_float_array(t, "t"), as_float_array(y, "y"),
@@ -278,9 +298,11 @@ class DMP:
         reg = check_regularization(regularization)
         if scaling == "amplitude":
             check_amplitude(y_arr)
+        check_option(start, "start", START_STATES)
         weights, tau = dmp_fit_weights(t_arr, y_arr, n, az, bz, ax, scaling, reg)
-        return cls(weights, y_arr[0], y_arr[-1], tau, alpha_z=az, beta_z=bz, alpha_x=ax,
-                   scaling=scaling)
+        yd0 = velocities(t_arr, y_arr)[0] if start == "demonstrated" else None
+        return cls(weights, y_arr[0], y_arr[-1], tau, start_velocity=yd0, alpha_z=az,
+                   beta_z=bz, alpha_x=ax, scaling=scaling)
 
     def forcing(self, x: ArrayLike) -> FloatArray:
         """Forcing term ``F(x)`` (A.41) at phases ``x`` (K,), shape (K, n_dims)."""
@@ -296,11 +318,13 @@ class DMP:
         if n < 1:
             raise TimeError(f"Expected dt <= run time {end} s, got dt = {dt} s; use a smaller dt")
         return dmp_rollout(self.weights_, self.start_, self.goal_, self.duration_, dt, n,
-                           self.alpha_z, self.beta_z, self.alpha_x, self.scaling)
+                           self.alpha_z, self.beta_z, self.alpha_x, self.scaling,
+                           self.start_velocity_)
 
     def rollout(self, dt: float = 0.001, *, run_time: float | None = None
                 ) -> tuple[FloatArray, FloatArray]:
-        """Open-loop positions at ``t = k dt`` from rest at the start.
+        """Open-loop positions at ``t = k dt`` from the start (at rest, or moving with
+        :attr:`start_velocity_`).
 
         Parameters
         ----------
@@ -339,7 +363,8 @@ class DMP:
         gives the same samples."""
         return DMP(self.weights_, self.start_ if start is None else start,
                    self.goal_ if goal is None else goal,
-                   self.duration_ if duration is None else duration, **self._params())
+                   self.duration_ if duration is None else duration,
+                   start_velocity=self.start_velocity_, **self._params())
 
     def stepper(self, dt: float = 0.001) -> DMPStepper:
         """A control-loop integrator with step ``dt`` [s]; see :class:`DMPStepper`."""
@@ -347,8 +372,12 @@ class DMP:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON description that :meth:`from_dict` restores exactly."""
-        return {"kind": "dmp", "weights": self.weights_.tolist(), "start": self.start_.tolist(),
-                "goal": self.goal_.tolist(), "duration": self.duration_, **self._params()}
+        d: dict[str, Any] = {"kind": "dmp", "weights": self.weights_.tolist(),
+                             "start": self.start_.tolist(), "goal": self.goal_.tolist(),
+                             "duration": self.duration_, **self._params()}
+        if np.any(self.start_velocity_ != 0.0):       # optional key: old payloads stay valid
+            d["start_velocity"] = self.start_velocity_.tolist()
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> DMP:
@@ -361,7 +390,8 @@ class DMP:
         missing = [k for k in keys if k not in d]
         if missing:
             raise SkillsError(f"Expected keys {list(keys)} in a DMP dict, missing {missing}")
-        return cls(d["weights"], d["start"], d["goal"], d["duration"], alpha_z=d["alpha_z"],
+        return cls(d["weights"], d["start"], d["goal"], d["duration"],
+                   start_velocity=d.get("start_velocity"), alpha_z=d["alpha_z"],
                    beta_z=d["beta_z"], alpha_x=d["alpha_x"], scaling=d["scaling"])
 
     def __repr__(self) -> str:

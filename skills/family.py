@@ -36,12 +36,15 @@ from .aldmp import ALDMP
 from .dmp import DMP
 from .errors import ShapeError, SkillsError, TooFewSamplesError
 from .lwr import METHODS, Method, TaughtRegion, lwr_predict
+from .pauses import standstill_removal
 from .validation import check_array, check_count, check_option, check_trajectory
 
 FloatArray = NDArray[np.float64]
 Kind = Literal["aldmp", "dmp"]
 Primitive = ALDMP | DMP
 KINDS: tuple[str, ...] = ("aldmp", "dmp")
+FamilyPauses = Literal["refuse", "remove"]
+FAMILY_PAUSES: tuple[str, ...] = ("refuse", "remove")
 _SHARED = ("alpha_z", "beta_z", "alpha_x", "scaling")
 #: Phases at which the peak of a generalised speed profile is checked.
 _SPEED_CHECK_PHASES = 200
@@ -155,7 +158,7 @@ class SkillFamily:
             kind: Kind = "aldmp", n_weights: int = 20, n_speed_weights: int = 20, *,
             method: Method = "linear", n_neighbors: int | None = None,
             bandwidth: float | None = None, query_scale: ArrayLike | None = None,
-            **options: Any) -> SkillFamily:
+            pauses: FamilyPauses = "refuse", **options: Any) -> SkillFamily:
         """Fit one primitive per demonstration and build the family.
 
         Parameters
@@ -171,10 +174,17 @@ class SkillFamily:
             Kernels per dimension for the path (both kinds) and the speed (AL-DMP only).
         method, n_neighbors, bandwidth, query_scale
             LWR options, see :class:`SkillFamily`.
+        pauses : {"refuse", "remove"}
+            Pauses inside a demonstration (:mod:`skills.pauses`): "refuse" (default) fits the
+            samples as recorded (an AL-DMP then refuses one that stops inside); "remove" cuts
+            the standstills out of each demonstration first
+            (:func:`skills.pauses.remove_standstills`), for both kinds. "split" does not
+            apply: one demonstration is one member of the family.
         **options
             Passed to :meth:`ALDMP.fit` or :meth:`DMP.fit` (``alpha_z``, ``scaling``, ...).
         """
         check_option(kind, "kind", KINDS)
+        check_option(pauses, "pauses", FAMILY_PAUSES)
         demo_list = list(demos)
         Q = check_array(queries, "queries", 2)
         if len(demo_list) < 2:
@@ -190,6 +200,9 @@ class SkillFamily:
                                  f"{type(demo).__name__}")
             try:
                 t, y = check_trajectory(demo[0], demo[1])
+                if pauses == "remove":
+                    idx, t = standstill_removal(t, y)
+                    y = y[idx]
             except SkillsError as exc:
                 raise type(exc)(f"In demonstration {i}: {exc}") from exc
             if clean and y.shape[1] != clean[0][1].shape[1]:

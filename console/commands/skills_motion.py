@@ -28,10 +28,14 @@ from ._common import data_command, emit, note, open_store
 from .skills import skills
 
 FloatArray = NDArray[np.float64]
-_STANDSTILLS = click.option(
-    "--standstills", type=click.Choice(["keep", "remove"]), default="keep", show_default=True,
-    help="remove: cut the standstills (the arm at rest) out in time before fitting; keep: fit "
-         "as recorded (an aldmp refuses a demonstration that stops inside).")
+_PAUSES = click.option(
+    "--pauses", type=click.Choice(teach.PAUSE_OPTIONS), default=teach.FitOptions().pauses,
+    show_default=True,
+    help="Where the demonstration stops or slows to a standstill: remove = cut the "
+         "standstills out of the timing (the path keeps every point the arm moved through); "
+         "refuse = fit as recorded, an aldmp then refuses a demonstration that stops inside "
+         "(thesis 3.3.1) and names the times; split = name the regular segments it splits "
+         "into (a skill holds one primitive).")
 
 
 def _cell_state(tool: str | None, cell: tuple[str, ...]) -> dict[str, Any]:
@@ -79,7 +83,7 @@ def _summary(skill: Skill) -> dict[str, Any]:
               help="Speed-profile kernels (aldmp).")
 @click.option("--v-max", type=float, default=None, help="ptp: joint velocity limit.")
 @click.option("--a-max", type=float, default=None, help="ptp: joint acceleration limit.")
-@_STANDSTILLS
+@_PAUSES
 @click.option("--overwrite", is_flag=True, help="Replace the current version of NAME.")
 @click.option("--robot", default="", help="Robot model the demonstration was taken on.")
 @click.option("--tool", default=None, help="Tool mounted when taught.")
@@ -88,13 +92,12 @@ def _summary(skill: Skill) -> dict[str, Any]:
 @data_command
 def fit_command(home: str | None, as_json: bool, demo: str, name: str, kind: str,
                 n_weights: int, n_speed_weights: int, v_max: float | None,
-                a_max: float | None, standstills: str, overwrite: bool, robot: str,
+                a_max: float | None, pauses: str, overwrite: bool, robot: str,
                 tool: str | None, cell: tuple[str, ...], description: str) -> None:
     """Fit a skill to a demonstration CSV (t,q1..qn or t,x,y,z,qw,qx,qy,qz) and store it."""
     d = read_demonstration(demo)
     options = teach.FitOptions(n_weights=n_weights, n_speed_weights=n_speed_weights,
-                               v_max=v_max, a_max=a_max,
-                               standstills=cast(teach.Standstills, standstills))
+                               v_max=v_max, a_max=a_max, pauses=cast(teach.Pauses, pauses))
     prov = Provenance.now("teach", robot=robot, cell_state=_cell_state(tool, cell))
     store = open_store(home)
     prepared = teach.prepare_demonstration(store, name, kind, d, provenance=prov,
@@ -113,18 +116,18 @@ def fit_command(home: str | None, as_json: bool, demo: str, name: str, kind: str
               show_default=True, help="Primitive fitted to each demonstration.")
 @click.option("--n-weights", type=int, default=20, show_default=True)
 @click.option("--n-speed-weights", type=int, default=20, show_default=True)
-@_STANDSTILLS
+@_PAUSES
 @click.option("--overwrite", is_flag=True, help="Replace the current version of FAMILY.")
 @click.option("--robot", default="", help="Robot model.")
 @data_command
 def learn_command(home: str | None, as_json: bool, family: str, demos: tuple[str, ...],
                   queries: str, kind: str, n_weights: int, n_speed_weights: int,
-                  standstills: str, overwrite: bool, robot: str) -> None:
+                  pauses: str, overwrite: bool, robot: str) -> None:
     """Learn a skill family from demonstrations with query points (3.3.5)."""
     recorded = [read_demonstration(p) for p in demos]
     Q = read_matrix(queries)
     options = teach.FitOptions(n_weights=n_weights, n_speed_weights=n_speed_weights,
-                               standstills=cast(teach.Standstills, standstills),
+                               pauses=cast(teach.Pauses, pauses),
                                family_kind=cast(teach.PrimitiveKind, kind))
     store = open_store(home)
     prepared = teach.prepare_family(store, family, recorded, Q,

@@ -15,11 +15,15 @@ before the operator is asked whether to overwrite:
    :class:`~engine.errors.Conflict`, which the console answers by asking again
    (:func:`refresh`).
 
-Standstills (the arm at rest between presses when it is guided from the keyboard) are one
-option of the fit (:attr:`FitOptions.standstills`): ``"remove"`` cuts them out in time
-(:func:`skills.arclength.remove_standstills`), ``"keep"`` fits the samples as recorded, where an
-AL-DMP refuses a demonstration that stops inside (3.3.1) and the refusal says when it stops.
-The console removes them; the command line keeps them unless told ``--standstills remove``.
+Pauses (the arm at rest between presses when it is guided from the keyboard, a hand that stops
+or hesitates) are one option of the fit, :attr:`FitOptions.pauses`, with the meaning and the one
+implementation of :mod:`skills.pauses`: ``"remove"`` (the default of both front ends, the
+console's Teach screen and ``cell skills fit``) cuts the standstills out of the time law
+(:func:`skills.pauses.remove_standstills`) before any kind is fitted; ``"refuse"`` fits the
+samples as recorded, where an AL-DMP refuses a demonstration that stops inside (3.3.1) and the
+refusal says when it stops; ``"split"`` fits a demonstration without pauses and otherwise
+refuses it naming the regular segments it splits into (one skill holds one primitive). Noisy
+samples are low-passed by the skills' speed estimate (:mod:`skills.arclength`).
 
 >>> prepared = prepare_demonstration(store, "approach", "aldmp", demo,        # doctest: +SKIP
 ...                                  provenance=Provenance.now("teach"))
@@ -48,7 +52,9 @@ from ..store.entries import MAX_DESCRIPTION_LENGTH
 from ..store.kinds import check_kind, encoded_size
 
 FloatArray = NDArray[np.float64]
-Standstills = Literal["remove", "keep"]
+Pauses = Literal["remove", "refuse", "split"]
+#: Valid :attr:`FitOptions.pauses` (the order ``cell skills fit --pauses`` offers them).
+PAUSE_OPTIONS: tuple[str, ...] = ("remove", "refuse", "split")
 PrimitiveKind = Literal["aldmp", "dmp"]
 
 #: Kinds a mark (one configuration) can be saved as; the first is the default.
@@ -81,9 +87,8 @@ class FitOptions:
     v_max, a_max : float or None
         ``ptp`` in joint space: a trapezoidal profile with these limits (both or neither);
         without them, minimum-jerk timing with the demonstrated duration.
-    standstills : {"keep", "remove"}
-        Fit the samples as recorded, or cut the standstills out first
-        (:func:`skills.arclength.remove_standstills`).
+    pauses : {"remove", "refuse", "split"}
+        What to do where the demonstration stops (module docstring); default "remove".
     family_kind : {"aldmp", "dmp"}
         Primitive of a family.
     """
@@ -92,7 +97,7 @@ class FitOptions:
     n_speed_weights: int = 20
     v_max: float | None = None
     a_max: float | None = None
-    standstills: Standstills = "keep"
+    pauses: Pauses = "remove"
     family_kind: PrimitiveKind = "aldmp"
 
 
@@ -121,7 +126,7 @@ class Prepared:
 # -- the pipeline ---------------------------------------------------------------------------
 def prepare_capture(store: SkillStore, name: str, kind: str, capture: Capture, *,
                     members: Sequence[Capture] = (), robot: str = "",
-                    options: FitOptions = FitOptions(standstills="remove"),
+                    options: FitOptions = FitOptions(),
                     description: str = "") -> Prepared:
     """Prepare a capture of the console's buffer as skill ``name`` of ``kind``.
 
@@ -199,7 +204,7 @@ def prepare_demonstration(store: SkillStore, name: str, kind: str, demo: Demonst
         raise BadInput(f"a demonstration is fitted as one of {list(DEMONSTRATION_KINDS)}, not "
                        f"{excerpt(kind)}")
     _check_space(demo, kind)
-    fitted, removed = _standstills(demo, options.standstills)
+    fitted, removed = _standstills(demo, options.pauses)
     _check_length(fitted, kind, options, removed)
     payload = _fit(fitted, kind, options)
     return _prepared(store, Skill(name, kind, payload, provenance, description), fitted,
@@ -222,7 +227,7 @@ def prepare_family(store: SkillStore, name: str, demos: Sequence[Demonstration],
     removed = 0.0
     for demo in demos:
         _check_space(demo, "family")
-        d, r = _standstills(demo, options.standstills)
+        d, r = _standstills(demo, options.pauses)
         _check_length(d, options.family_kind, options, r)
         fitted.append(d)
         removed += r
@@ -234,7 +239,7 @@ def prepare_family(store: SkillStore, name: str, demos: Sequence[Demonstration],
                               n_speed_weights=options.n_speed_weights)
     except PauseError as exc:
         paused = next((d for d in fitted if _pauses(d)), fitted[0])
-        raise BadInput(_pause_message(paused, options.standstills, exc)) from None
+        raise BadInput(_pause_message(paused, options.pauses, exc)) from None
     except SkillsError as exc:
         raise BadInput(f"cannot learn a family of {options.family_kind} primitives from "
                        f"{len(fitted)} demonstrations: {exc}") from None
@@ -361,42 +366,58 @@ def _check_length(demo: Demonstration, kind: str, options: FitOptions, removed: 
                    "guiding the arm, or save it as ptp")
 
 
-def _standstills(demo: Demonstration, how: Standstills) -> tuple[Demonstration, float]:
-    if how == "keep":
-        return demo, 0.0
+def _standstills(demo: Demonstration, how: str) -> tuple[Demonstration, float]:
+    """``demo`` with its standstills cut out (:func:`skills.pauses.remove_standstills`) when
+    ``how`` is "remove", and the seconds cut."""
+    if how not in PAUSE_OPTIONS:
+        raise BadInput(f"pauses must be one of {list(PAUSE_OPTIONS)}, got {excerpt(how)}")
     if how != "remove":
-        raise BadInput(f"standstills must be 'remove' or 'keep', got {excerpt(how)}")
-    try:
-        from skills.arclength import remove_standstills
+        return demo, 0.0
+    from skills.pauses import standstill_removal
+    from skills.rotations import make_quaternions_continuous
 
-        t, y, removed = remove_standstills(demo.t, demo.y)
+    y = demo.y
+    if demo.space == "cartesian":   # still: position and quaternion (1 counts as 1 m) both
+        y = np.concatenate([y[:, :3], make_quaternions_continuous(y[:, 3:])], axis=1)
+    try:
+        keep, t = standstill_removal(demo.t, y)
     except SkillsError as exc:
         raise BadInput(f"{demo.source}: {exc}") from None
-    y = np.asarray(y)
-    if t.size < 3 or not np.any(y != y[0]):
+    t = t - t[0]
+    removed = max(demo.duration - float(t[-1]), 0.0)
+    kept = demo.y[keep]
+    if t.size < 3 or not np.any(kept != kept[0]):
         raise BadInput(f"{demo.source} does not move ({demo.duration:.2f} s recorded, "
                        f"{t.size} samples after cutting the standstills out); guide the arm "
                        "while recording")
-    return dataclasses.replace(demo, t=t, y=np.asarray(y).reshape(t.size, -1)), removed
+    return dataclasses.replace(demo, t=t, y=kept), removed
 
 
 def _pauses(demo: Demonstration) -> list[tuple[float, float]]:
     """The pauses :meth:`ALDMP.fit` refuses (same definition: :func:`find_pauses`)."""
-    from skills.arclength import find_pauses
+    from skills.pauses import find_pauses
 
     return find_pauses(demo.t, demo.y)
 
 
-def _pause_message(demo: Demonstration, how: Standstills, exc: PauseError) -> str:
+def _pause_message(demo: Demonstration, how: str, exc: PauseError) -> str:
     """The refusal of an AL-DMP fit (3.3.1) for the operator: when it stops and what to do."""
     pauses = _pauses(demo)
     if not pauses:
         return f"{demo.source}: {exc}"
     when = ", ".join(f"t = {a:.3g} s" + ("" if a == b else f" to {b:.3g} s") for a, b in pauses)
-    if how == "keep":
+    if how == "refuse":
         return (f"{demo.source} stops at {when}; an AL-DMP needs a motion without stops (a "
-                "regular curve, thesis 3.3.1): pass --standstills remove to cut the standstills "
+                "regular curve, thesis 3.3.1): pass --pauses remove to cut the standstills "
                 "out, or record it without stopping")
+    if how == "split":
+        from skills.pauses import split_at_pauses
+
+        spans = ", ".join(f"{ts[0]:.3g}-{ts[-1]:.3g} s" for ts, _ in split_at_pauses(demo.t,
+                                                                                    demo.y))
+        return (f"{demo.source} stops at {when} and splits into the regular segments {spans}; "
+                "a skill holds one primitive: save each segment from its own recording, or "
+                "pass --pauses remove to cut the standstills out")
     return (f"{demo.source} reverses or stops at {when} even with its standstills cut out; an "
             "AL-DMP needs a regular curve (thesis 3.3.1): record it in one sweep, or save it "
             "as a dmp")
@@ -415,7 +436,7 @@ def _fit(demo: Demonstration, kind: str, options: FitOptions) -> dict[str, Any]:
             return DMP.fit(demo.t, demo.y, options.n_weights).to_dict()
         return CartesianDMP.fit(demo.t, demo.y, options.n_weights).to_dict()
     except PauseError as exc:
-        raise BadInput(_pause_message(demo, options.standstills, exc)) from None
+        raise BadInput(_pause_message(demo, options.pauses, exc)) from None
     except SkillsError as exc:
         raise BadInput(f"{demo.source} cannot be fitted as {kind}: {exc}") from None
 

@@ -23,7 +23,8 @@ Payloads by kind (arrays are nested lists of numbers; ``d`` = degrees of freedom
     given, else ``minimum_jerk``.
 ``dmp``
     ``skills.dmp.DMP.to_dict()``: ``weights [N][d]``, ``start [d]``, ``goal [d]``,
-    ``duration > 0``, ``alpha_z``, ``beta_z``, ``alpha_x`` (> 0), ``scaling``.
+    ``duration > 0``, ``alpha_z``, ``beta_z``, ``alpha_x`` (> 0), ``scaling``; optional
+    ``start_velocity [d]`` (the velocity a roll-out starts with; missing: from rest).
 ``cartesian_dmp``
     ``skills.cartesian_dmp.CartesianDMP.to_dict()``: ``weights [N][6]``, ``start [7]``,
     ``goal [7]``, ``duration``, gains, ``scaling``.
@@ -242,6 +243,8 @@ def _check_dmp(p: Mapping[str, Any], where: str) -> None:
     _, d = _matrix(p, "weights", where)
     _vector(p, "start", where, d)
     _vector(p, "goal", where, d)
+    if "start_velocity" in p:
+        _vector(p, "start_velocity", where, d)
     _number(p, "duration", where, positive=True)
     _gains(p, where)
 

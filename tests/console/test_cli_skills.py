@@ -135,26 +135,39 @@ def test_rm_refused_while_a_behaviour_uses_the_skill(tmp_path: Path, demo: Path)
     assert _run(home, "rm", "grasp", "--force")[0] == 0
 
 
-def test_standstills_remove_fits_a_csv_that_keep_refuses(tmp_path: Path) -> None:
+def test_pauses_remove_by_default_refuse_and_split_say_what_to_do(tmp_path: Path) -> None:
     home = tmp_path / "ws"
     t = np.arange(0.0, 2.0, 0.01)           # two moves, at rest from 0.6 s to 1.0 s and after 1.6 s
     u1, u2 = np.clip(t / 0.6, 0, 1), np.clip((t - 1.0) / 0.6, 0, 1)
     s = 0.5 * (10 * u1**3 - 15 * u1**4 + 6 * u1**5) + 0.5 * (10 * u2**3 - 15 * u2**4 + 6 * u2**5)
     paused = _write_csv(tmp_path / "paused.csv", ["q1", "q2"], t, np.c_[s, 0.5 * s])
-    code, _, err = _run(home, "fit", str(paused), "--name", "reach")
+    code, _, err = _run(home, "fit", str(paused), "--name", "reach", "--pauses", "refuse")
     assert code == 2 and err.count("\n") == 1
-    assert "paused.csv stops at t = 0.58 s to 1.02 s" in err and "--standstills remove" in err
-    code, _, err = _run(home, "fit", str(paused), "--name", "reach", "--standstills", "keep")
-    assert code == 2 and "--standstills remove" in err
-    code, out, err = _run(home, "fit", str(paused), "--name", "reach", "--standstills",
-                          "remove", "--json")
+    assert "paused.csv stops at t = 0.58 s to 1.02 s" in err and "--pauses remove" in err
+    code, _, err = _run(home, "fit", str(paused), "--name", "reach", "--pauses", "split")
+    assert code == 2 and err.count("\n") == 1
+    assert "splits into the regular segments 0-0.58 s, 1.02-1.99 s" in err
+    assert "--pauses remove" in err
+    # the command the refusals suggest works, and it is the default
+    code, out, err = _run(home, "fit", str(paused), "--name", "reach", "--pauses", "remove",
+                          "--json")
     assert code == 0, err
     doc = json.loads(out)
     assert doc["skill"]["kind"] == "aldmp" and 0.7 < doc["standstill_seconds"] < 1.0
     code, out, _ = _run(home, "show", "reach", "--json")
     assert json.loads(out)["skill"]["payload"]["duration"] == pytest.approx(
         2.0 - 0.01 - doc["standstill_seconds"])
-    assert _run(home, "fit", str(paused), "--name", "x", "--standstills", "sometimes")[0] == 2
+    code, out, err = _run(home, "fit", str(paused), "--name", "again", "--json")
+    assert code == 0 and json.loads(out)["standstill_seconds"] == doc["standstill_seconds"]
+    assert _run(home, "fit", str(paused), "--name", "x", "--pauses", "sometimes")[0] == 2
+
+
+def test_fit_help_explains_the_pause_options(tmp_path: Path) -> None:
+    code, out, _ = _run(tmp_path / "ws", "fit", "--help")
+    assert code == 0
+    text = " ".join(out.split())
+    assert "--pauses [remove|refuse|split]" in text and "default: remove" in text
+    assert "cut the standstills out of the timing" in text and "3.3.1" in text
 
 
 def test_cartesian_and_ptp_fits(tmp_path: Path, demo: Path, pose_demo: Path) -> None:

@@ -14,7 +14,7 @@ from engine.operations import teach
 from engine.provenance import Provenance
 from engine.store import Skill, SkillStore
 from skills import ALDMP, DMP, CartesianDMP
-from skills.arclength import remove_standstills
+from skills.pauses import remove_standstills
 
 
 def _s(u: np.ndarray) -> np.ndarray:
@@ -66,14 +66,23 @@ PROV = Provenance("op", "cell", "2026-01-02T03:04:05Z", "teach")
 
 def test_every_demonstration_kind_fits_like_the_library(store: SkillStore) -> None:
     d = _joints()
+    raw = teach.FitOptions(pauses="refuse")
     expected = {"aldmp": ALDMP.fit(d.t, d.y).to_dict(), "dmp": DMP.fit(d.t, d.y).to_dict()}
     for kind, payload in expected.items():
-        prepared = teach.prepare_demonstration(store, kind, kind, d, provenance=PROV)
+        prepared = teach.prepare_demonstration(store, kind, kind, d, provenance=PROV,
+                                               options=raw)
         assert prepared.skill.payload == payload and prepared.existing is None
         assert prepared.demonstration is d and prepared.standstill_seconds == 0.0
+    # the default of both front ends cuts standstills out (the library's removal): a regular
+    # demonstration has none, so it is fitted as it is
+    default = teach.prepare_demonstration(store, "a", "aldmp", d, provenance=PROV)
+    assert default.skill.payload == expected["aldmp"] and default.standstill_seconds == 0.0
     p = _poses()
-    cart = teach.prepare_demonstration(store, "c", "cartesian_dmp", p, provenance=PROV)
+    cart = teach.prepare_demonstration(store, "c", "cartesian_dmp", p, provenance=PROV,
+                                       options=raw)
     assert cart.skill.payload == CartesianDMP.fit(p.t, p.y).to_dict()
+    cut = teach.prepare_demonstration(store, "c", "cartesian_dmp", p, provenance=PROV)
+    assert cut.skill.payload == CartesianDMP.fit(p.t, p.y, pauses="remove").to_dict()
     ptp = teach.prepare_demonstration(store, "p", "ptp", p, provenance=PROV).skill.payload
     assert ptp["space"] == "cartesian" and ptp["profile"] == "minimum_jerk"
     assert ptp["duration"] == pytest.approx(1.5)
@@ -106,15 +115,19 @@ def test_every_check_fails_before_anything_is_written(store: SkillStore) -> None
     assert store.names() == [] and store.trash() == []
 
 
-def test_keep_refuses_a_pause_naming_its_time_and_the_option(store: SkillStore) -> None:
+def test_refuse_names_the_pause_and_the_option_split_the_segments(store: SkillStore) -> None:
     d = _paused()
     with pytest.raises(BadInput) as err:
-        teach.prepare_demonstration(store, "x", "aldmp", d, provenance=PROV)
+        teach.prepare_demonstration(store, "x", "aldmp", d, provenance=PROV,
+                                    options=teach.FitOptions(pauses="refuse"))
     text = str(err.value)
     assert text.startswith("paused.csv stops at t = 0.58 s to 1.02 s; ")
-    assert "--standstills remove" in text and "3.3.1" in text
-    prepared = teach.prepare_demonstration(store, "x", "aldmp", d, provenance=PROV,
-                                           options=teach.FitOptions(standstills="remove"))
+    assert "--pauses remove" in text and "3.3.1" in text and "\n" not in text
+    with pytest.raises(BadInput, match=r"paused.csv stops at t = 0.58 s to 1.02 s and splits "
+                       r"into the regular segments 0-0.58 s, 1.02-1.99 s; .*--pauses remove"):
+        teach.prepare_demonstration(store, "x", "aldmp", d, provenance=PROV,
+                                    options=teach.FitOptions(pauses="split"))
+    prepared = teach.prepare_demonstration(store, "x", "aldmp", d, provenance=PROV)
     t2, y2, removed = remove_standstills(d.t, d.y)
     assert prepared.standstill_seconds == pytest.approx(removed) and removed > 0.4
     assert prepared.skill.payload == ALDMP.fit(t2, y2).to_dict()
@@ -126,14 +139,15 @@ def test_a_reversal_is_refused_even_with_standstills_removed(store: SkillStore) 
     t = np.linspace(0.0, 2.0, 201)
     y = np.sin(0.5 * np.pi * t)[:, None]                       # there and back
     d = Demonstration.of_joints(t, y, "back.csv")
-    with pytest.raises(BadInput, match="back.csv reverses or stops at t = 0.99 s even.*a dmp"):
+    with pytest.raises(BadInput, match="back.csv reverses or stops at t = 0.99 s.* even.*a dmp"):
         teach.prepare_demonstration(store, "x", "aldmp", d, provenance=PROV,
-                                    options=teach.FitOptions(standstills="remove"))
+                                    options=teach.FitOptions(pauses="remove"))
 
 
 def test_commit_stores_once_and_an_existing_name_needs_its_version(store: SkillStore) -> None:
     d = _joints()
-    first = teach.prepare_demonstration(store, "a", "dmp", d, provenance=PROV)
+    first = teach.prepare_demonstration(store, "a", "dmp", d, provenance=PROV,
+                                        options=teach.FitOptions(pauses="refuse"))
     stored = teach.commit(store, first, None)
     assert stored.version == 1 and store.demonstration("a") == d.to_dict()
     again = teach.prepare_demonstration(store, "a", "aldmp", d, provenance=PROV)
@@ -210,8 +224,11 @@ def test_learn_and_generalize_go_through_the_same_checks(store: SkillStore) -> N
         teach.prepare_family(store, "reach", [*demos[:3], _poses()], queries, provenance=PROV)
     fam = teach.prepare_family(store, "reach", demos, queries, provenance=PROV)
     teach.commit(store, fam, None)
-    with pytest.raises(BadInput, match="paused.csv stops"):
-        teach.prepare_family(store, "x", [*demos[:3], _paused()], queries, provenance=PROV)
+    with pytest.raises(BadInput, match="paused.csv stops.*--pauses remove"):
+        teach.prepare_family(store, "x", [*demos[:3], _paused()], queries, provenance=PROV,
+                             options=teach.FitOptions(pauses="refuse"))
+    cut = teach.prepare_family(store, "x", [*demos[:3], _paused()], queries, provenance=PROV)
+    assert cut.standstill_seconds > 0.4
     gen = teach.prepare_generalized(store, "reach_mid", "reach", [-0.2])
     assert gen.skill.kind == "aldmp" and gen.existing is None
     prov = gen.skill.provenance

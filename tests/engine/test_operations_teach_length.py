@@ -37,7 +37,7 @@ def store(tmp_path: Path) -> SkillStore:
 def test_too_little_motion_says_how_much_to_record(store: SkillStore, kind: str,
                                                    need: int) -> None:
     demo = _one_press(6)
-    options = teach.FitOptions(standstills="remove")
+    options = teach.FitOptions(pauses="remove")
     with pytest.raises(BadInput) as info:
         teach.prepare_demonstration(store, "reach", kind, demo, provenance=PROV,
                                     options=options)
@@ -51,7 +51,7 @@ def test_too_little_motion_says_how_much_to_record(store: SkillStore, kind: str,
 def test_the_same_recording_with_enough_motion_is_prepared(store: SkillStore) -> None:
     prepared = teach.prepare_demonstration(store, "reach", "dmp", _one_press(40),
                                            provenance=PROV,
-                                           options=teach.FitOptions(standstills="remove"))
+                                           options=teach.FitOptions(pauses="remove"))
     assert prepared.existing is not None and prepared.existing.version == 1
     assert prepared.standstill_seconds > 2.0
 
@@ -59,5 +59,5 @@ def test_the_same_recording_with_enough_motion_is_prepared(store: SkillStore) ->
 def test_a_point_to_point_move_needs_two_samples_only(store: SkillStore) -> None:
     prepared = teach.prepare_demonstration(store, "reach", "ptp", _one_press(3),
                                            provenance=PROV,
-                                           options=teach.FitOptions(standstills="remove"))
+                                           options=teach.FitOptions(pauses="remove"))
     assert prepared.skill.kind == "ptp"

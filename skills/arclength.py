@@ -93,6 +93,14 @@ def smoothing_samples(t: FloatArray, y: FloatArray, smoothing: float | None) -> 
     return n if noise_level(y) > NOISE_FLOOR * span else 0
 
 
+def smoothing_noise_gain(n: int) -> float:
+    """Standard deviation of white noise after the Savitzky-Golay smoothing of ``n`` samples,
+    relative to before (the root of the sum of the squared central coefficients)."""
+    from scipy.signal import savgol_coeffs
+
+    return float(np.sqrt(np.sum(savgol_coeffs(n, SMOOTHING_ORDER) ** 2)))
+
+
 def velocities(t: FloatArray, y: FloatArray, smoothing: float | None = SMOOTHING_WINDOW
                ) -> FloatArray:
     """Velocity estimate ``ydot_k`` (K, d) of the samples; inputs are trusted.

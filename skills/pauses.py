@@ -23,8 +23,9 @@ Three ways to deal with pauses (``pauses=`` of :meth:`ALDMP.fit`, :data:`PAUSE_O
     the first or the last position, compared low-passed) are dropped. Inside every pause,
     extended on both sides to where the speed reaches ``RETIME_MARGIN`` times the pause
     threshold, a sample is kept only once the demonstrator has moved at least ``v_min dt``
-    (the distance of the low-passed positions from the last kept sample, and at least the
-    rest tolerance, so that noise alone does not count as motion), ``v_min`` being
+    (the distance of the low-passed positions from the last kept sample, and at least three
+    standard deviations of the measured noise, so that noise alone does not count as
+    motion), ``v_min`` being
     that raised threshold and ``dt`` the sample's own time step; it keeps that one step as
     its duration, and the time of the samples dropped in between is taken out. A standstill thus
     disappears, a slow stretch keeps its points at a spacing of ``v_min dt`` and is re-timed
@@ -52,6 +53,7 @@ from .arclength import (
     check_smoothing,
     noise_level,
     smoothed_positions,
+    smoothing_noise_gain,
     smoothing_samples,
     speeds_and_arc_length,
 )
@@ -255,19 +257,20 @@ def _end_rests(t: FloatArray, y: FloatArray, smoothing: float | None) -> tuple[i
     tol = rest_tolerance(t, y, smoothing)
     moved0 = np.flatnonzero(np.linalg.norm(ys - ys[0], axis=1) > tol)
     moved1 = np.flatnonzero(np.linalg.norm(ys - ys[-1], axis=1) > tol)
-    a = int(moved0[0]) if moved0.size else t.size - 1
-    b = int(moved1[-1]) if moved1.size else 0
-    return a, max(b, a)
+    if not moved0.size or not moved1.size:          # it never moves: nothing is a rest
+        return 1, t.size - 2
+    return int(moved0[0]), max(int(moved1[-1]), int(moved0[0]))
 
 
 def rest_tolerance(t: FloatArray, y: FloatArray, smoothing: float | None) -> float:
-    """Distance [units of y] within which a sample at an end counts as at rest there:
-    :data:`REST_NOISE_FACTOR` times the measured noise (:func:`skills.arclength.noise_level`)
-    where the noise filter applies (:func:`skills.arclength.smoothing_samples`), at least
-    :data:`REST_FLOOR` of the demonstrated range (numerically the same position, as a hold
-    repeats it); trusted input."""
+    """Distance [units of y] within which a low-passed sample counts as at rest at the
+    position of another: :data:`REST_NOISE_FACTOR` times the noise left after the filter
+    (:func:`skills.arclength.noise_level` times the filter's noise gain) where it applies
+    (:func:`skills.arclength.smoothing_samples`), at least :data:`REST_FLOOR` of the
+    demonstrated range (numerically the same position, as a hold repeats it); trusted."""
     span = float(np.max(np.ptp(y, axis=0)))
-    sigma = noise_level(y) if smoothing_samples(t, y, smoothing) else 0.0
+    n = smoothing_samples(t, y, smoothing)
+    sigma = noise_level(y) * smoothing_noise_gain(n) if n else 0.0
     return max(REST_NOISE_FACTOR * sigma, REST_FLOOR * span)
 
 
@@ -299,6 +302,9 @@ def removal_unchecked(t: FloatArray, y: FloatArray, speed_fraction: float, min_d
     """Indices of the kept samples and their new time stamps (from ``t[0]``) after removing
     the standstills (module docstring); trusted input."""
     keep = np.ones(t.size, dtype=bool)
+    scale = float(np.abs(y).max()) if y.size else 0.0
+    if not float(np.max(np.ptp(y, axis=0))) > REST_FLOOR * scale:
+        return np.arange(t.size), t.copy()           # it never moves: nothing to cut
     if t.size >= 3:
         first, last = _end_rests(t, y, smoothing)
         keep[1:first] = False
@@ -318,7 +324,8 @@ def removal_unchecked(t: FloatArray, y: FloatArray, speed_fraction: float, min_d
             break
         v_min = RETIME_MARGIN * speed_fraction * float(sdot.max())
         kept = _thin(tt, ys, _slow_regions(sdot, runs, v_min), v_min,
-                     rest_tolerance(tt, yy, smoothing))
+                     REST_NOISE_FACTOR * noise_level(yy) if smoothing_samples(
+                         tt, yy, smoothing) else 0.0)
         if kept.all():
             # every sample moved far enough, yet the speed estimate across them is low (a
             # seam at a sharp turn): drop the slow samples themselves

@@ -1,9 +1,9 @@
 """Run every benchmark script ``bench/bench_*.py`` that exists, each in its own subprocess.
 
 Known benchmarks run in this order (others that exist follow alphabetically): ``skills``,
-``store``, ``layout``, ``layout_collisions``, ``startup``. Each script prints its own tables
-straight to this terminal and exits non-zero when one of its goals fails; this runner then
-exits non-zero too, after running the rest.
+``demos``, ``store``, ``layout``, ``layout_collisions``, ``startup``. Each script prints its
+own tables straight to this terminal and exits non-zero when one of its goals fails; this
+runner then exits non-zero too, after running the rest.
 
 Usage: ``python bench/run.py [--only NAME ...] [--quick] [--no-fail]``
 (``make bench`` runs ``python bench/run.py``.)
@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 BENCH_DIR = Path(__file__).resolve().parent
-ORDER = ("skills", "store", "layout", "layout_collisions", "startup")
+ORDER = ("skills", "demos", "store", "layout", "layout_collisions", "startup")
 
 
 def available() -> list[str]:

@@ -303,17 +303,31 @@ def _recognition_curve(p: FloatArray, goal: FloatArray, bulge: float) -> FloatAr
     return RECOGNITION_START + p[:, None] * chord + (bulge * np.sin(np.pi * p))[:, None] * normal
 
 
+def _dwell_progress(p: FloatArray, dt: float, start: int, n_dwell: int) -> FloatArray:
+    """Progress ``p`` (K,) with ``n_dwell`` samples of standstill inserted after sample
+    ``start`` (the motion stops there and goes on afterwards)."""
+    return np.concatenate([p[:start + 1], np.full(n_dwell, p[start]), p[start + 1:]])
+
+
 def recognition_dataset(rng: np.random.Generator, *, n_per_class: int = 161,
                         n_samples: int = 201, duration: float = 1.0,
-                        arm: PlanarArm2 | None = None) -> RecognitionDataset:
+                        arm: PlanarArm2 | None = None, dwell_fraction: float = 0.0,
+                        dwell: tuple[float, float] = (0.1, 0.5), noise: float = 0.0
+                        ) -> RecognitionDataset:
     """Thesis 4.4 replica: 5 classes of reaches x ``n_per_class``, original and warped.
 
     Class ``c`` ends at ``x = 0.20 + d_c`` (``d_c`` in :data:`RECOGNITION_DISTANCES`); the
     final y of the members spans [-0.05, 0.25] m (evenly, plus a +-0.5 mm jitter from ``rng``)
-    and the path bows out by ``0.03 + 0.04 (y_f + 0.05)`` m. The experiment is noiseless
-    otherwise.
+    and the path bows out by ``0.03 + 0.04 (y_f + 0.05)`` m. The thesis's experiment is
+    noiseless otherwise; for issue 14, ``dwell_fraction`` of the trajectories (drawn at
+    random, the same ones in both sets) stop mid-path for a random dwell in ``dwell`` [s]
+    (at 30-70 % of the duration; the trajectory gets longer by the dwell, same sample rate),
+    and white noise of standard deviation ``noise`` [m] is added to the Cartesian points
+    before the inverse kinematics (then ``t`` is the time stamps of the longest trajectory;
+    each one uses its first ``len(y)`` stamps).
     """
     arm = PlanarArm2() if arm is None else arm
+    dt = duration / (n_samples - 1)
     t = np.linspace(0.0, duration, n_samples)
     u = t / duration
     p_orig = minimum_jerk_progress(u)
@@ -322,13 +336,26 @@ def recognition_dataset(rng: np.random.Generator, *, n_per_class: int = 161,
     warped: list[FloatArray] = []
     labels: list[int] = []
     y_final = np.linspace(-0.05, 0.25, n_per_class)
+    longest = n_samples
     for c, dist in enumerate(RECOGNITION_DISTANCES):
         jitter = rng.uniform(-0.0005, 0.0005, n_per_class)
         for yf in y_final + jitter:
             goal = np.array([RECOGNITION_START[0] + dist, yf])
             bulge = 0.03 + 0.04 * (yf + 0.05)
-            original.append(arm.ik(_recognition_curve(p_orig, goal, bulge)))
-            warped.append(arm.ik(_recognition_curve(p_warp, goal, bulge)))
+            po, pw = p_orig, p_warp
+            if dwell_fraction > 0.0 and rng.uniform() < dwell_fraction:
+                n_dwell = int(round(rng.uniform(*dwell) / dt))
+                start = int(rng.integers(int(0.3 * n_samples), int(0.7 * n_samples)))
+                po = _dwell_progress(p_orig, dt, start, n_dwell)
+                pw = _dwell_progress(p_warp, dt, start, n_dwell)
+                longest = max(longest, po.size)
+            for p, out in ((po, original), (pw, warped)):
+                xy = _recognition_curve(p, goal, bulge)
+                if noise > 0.0:
+                    xy = xy + rng.normal(0.0, noise, xy.shape)
+                out.append(arm.ik(xy))
             labels.append(c)
+    if longest > n_samples:
+        t = np.arange(longest) * dt
     return RecognitionDataset(t=t, original=original, warped=warped,
                               labels=np.asarray(labels, dtype=np.int64), arm=arm)

@@ -39,18 +39,25 @@ Reproduction (3.3.3)
     of a point-to-point demonstration approaches or crosses zero; it stops when ``s`` reaches
     ``L`` (``x = exp(-ax)``), exactly at the end of the path. The fitted speed at ``x = 1``
     is a few percent of the peak, so a reproduction starts moving at that speed, not from
-    rest; a standard DMP, which starts from rest, therefore converts with about 6e-4 relative
-    error (:meth:`ALDMP.to_dmp`).
+    rest; :meth:`ALDMP.to_dmp` therefore gives the DMP that start velocity
+    (``DMP.start_velocity_``): the conversion reproduces the AL-DMP to 9e-5 relative RMSE
+    (6.5e-4 from rest), 4e-6 of the range per DoF with 50 + 50 kernels (7 DoF,
+    ``bench/bench_skills.py``).
 Initial state
     The arc-length velocity is a unit tangent everywhere (3.29), also at ``s = 0`` where the
     time velocity is zero. The fit stores it as ``start_tangent_`` and the path starts from
     ``z0 = L start_tangent_``; starting from ``z0 = 0`` instead deviates from the demonstrated
     path by 0.4 % of ``L`` (RMS; 1.1 % max, near the start). The thesis leaves ``z0`` open.
 Pauses and noise
-    A demonstration that stops inside is refused with :class:`~skills.errors.PauseError`
-    (definition in :func:`skills.arclength.find_pauses`); split it with
-    :func:`skills.arclength.split_at_pauses`. Measurement noise adds jitter to the arc
-    length (most where the movement is slow); low-pass filter noisy demonstrations first.
+    ``fit(pauses=...)``: a demonstration that stops inside is refused with
+    :class:`~skills.errors.PauseError` ("refuse", the default; one definition of a pause for
+    everything, :mod:`skills.pauses`), or has its standstills cut out of the time law first
+    ("remove", :func:`skills.pauses.remove_standstills`: what it returns, the fit accepts),
+    or is one primitive per regular segment (:meth:`ALDMP.fit_segments`; "split" refuses a
+    demonstration with pauses and names the segments). Measurement noise is low-passed by
+    the speed estimate (Savitzky-Golay, :mod:`skills.arclength`), and the forcing targets
+    use the same low-passed positions (start and goal exact): with 0.1 mm of noise at 1 kHz
+    the path stays within 0.06 mm and the length within 0.06 % (``bench/bench_demos.py``).
 
 Measured (3-D test curve, 1001 samples, 20 + 20 kernels): re-timing by the nonlinear warp of
 Fig. 3.6 changes the weights by 3e-5 (relative) and the path by 2e-6 L (RMS); 30 random
@@ -380,7 +387,7 @@ class ALDMP:
         percent of its peak), so the DMP starts with that velocity
         (``DMP.fit(..., start="demonstrated")``, :attr:`DMP.start_velocity_`); from rest it
         would lag behind for the first tens of milliseconds (6.5e-4 relative error instead
-        of 2e-5, see ``tests/skills/test_aldmp.py``).
+        of 9e-5, see ``tests/skills/test_aldmp.py``).
         """
         t, y = self.rollout(dt)
         n = max(2 * self.n_weights, 50) if n_weights is None else check_count(n_weights,

@@ -311,7 +311,7 @@ def removal_unchecked(t: FloatArray, y: FloatArray, speed_fraction: float, min_d
         keep[last + 1:-1] = False
     idx = np.flatnonzero(keep)
     tt, yy = _times(t, keep), y[keep]
-    for _ in range(MAX_REMOVAL_PASSES):
+    for p in range(MAX_REMOVAL_PASSES):
         if tt.size < 3:
             break
         sdot, s = speeds_and_arc_length(tt, yy, smoothing)
@@ -326,9 +326,9 @@ def removal_unchecked(t: FloatArray, y: FloatArray, speed_fraction: float, min_d
         kept = _thin(tt, ys, _slow_regions(sdot, runs, v_min), v_min,
                      REST_NOISE_FACTOR * noise_level(yy) if smoothing_samples(
                          tt, yy, smoothing) else 0.0)
-        if kept.all():
-            # every sample moved far enough, yet the speed estimate across them is low (a
-            # seam at a sharp turn): drop the slow samples themselves
+        if kept.all() or p > 0:
+            # what is still slow after a pass (the filter's response at a seam, a sharp turn
+            # whose samples all moved far enough): drop the slow samples themselves
             for a, b in runs:
                 kept[a:b + 1] = False
             kept[0] = kept[-1] = True

@@ -247,3 +247,23 @@ def test_demonstration_round_trips_as_stored(store: SkillStore) -> None:
     assert back.space == "cartesian" and back.columns == POSE_COLUMNS
     legacy = {"columns": ["q1", "q2"], "t": [0.0, 1.0], "y": [[0, 0], [1, 1]]}
     assert Demonstration.from_dict(legacy).space == "joint"
+
+
+def test_dmp_payload_may_carry_a_start_velocity(store: SkillStore) -> None:
+    """The store's ``dmp`` kind takes the optional ``start_velocity`` of an AL-DMP converted
+    for control (3.3.4); payloads without it still load."""
+    from engine.errors import SchemaError
+    from engine.store import check_payload
+
+    d = _joints()
+    al = ALDMP.fit(d.t, d.y)
+    payload = al.to_dmp(0.01).to_dict()
+    assert len(payload["start_velocity"]) == 3
+    check_payload("dmp", payload)
+    store.put(Skill("ctrl", "dmp", payload))
+    assert store.get("ctrl").to_object().start_velocity_.tolist() == payload["start_velocity"]
+    old = {k: v for k, v in payload.items() if k != "start_velocity"}
+    check_payload("dmp", old)
+    assert DMP.from_dict(old).start_velocity_.tolist() == [0.0, 0.0, 0.0]
+    with pytest.raises(SchemaError, match="start_velocity must have 3 numbers"):
+        check_payload("dmp", {**payload, "start_velocity": [0.0]})

@@ -281,8 +281,9 @@ def test_speed_tends_to_one_beyond_the_demonstration(fitted: ALDMP) -> None:
 # --- conversion, retargeting, serialisation ----------------------------------------------
 
 def test_to_dmp_reproduces_the_aldmp_trajectory(fitted: ALDMP) -> None:
-    # The DMP starts at rest, the AL-DMP reproduction at the floored speed of its fitted
-    # profile (~2.5 % of the peak): measured 6.5e-4 relative RMSE, limited by that start.
+    # The AL-DMP reproduction starts at the floored speed of its fitted profile (~2.5 % of the
+    # peak); the DMP starts with that velocity (3.3.4, issue 14): measured 9.3e-5 relative
+    # RMSE (6.5e-4 from rest).
     tr, yr = fitted.rollout(0.001)
     dmp = fitted.to_dmp(0.001)
     assert isinstance(dmp, DMP)
@@ -290,8 +291,14 @@ def test_to_dmp_reproduces_the_aldmp_trajectory(fitted: ALDMP) -> None:
     n = min(len(td), len(tr))
     assert abs(len(td) - len(tr)) <= 1
     rel = rms(yd[:n] - yr[:n]) / rms(yr - yr.mean(axis=0))
-    assert rel < 1e-3
+    assert rel < 1e-4
     np.testing.assert_allclose(dmp.goal_, yr[-1])
+    v0 = (yr[1] - yr[0]) / 0.001
+    np.testing.assert_allclose(dmp.start_velocity_, v0, atol=0.02 * np.abs(v0).max())
+    assert DMP.from_dict(dmp.to_dict()).start_velocity_.tolist() == dmp.start_velocity_.tolist()
+    from_rest = DMP(dmp.weights_, dmp.start_, dmp.goal_, dmp.duration_)
+    _, y0 = from_rest.rollout(0.001)
+    assert rms(y0[:n] - yr[:n]) / rms(yr - yr.mean(axis=0)) > 5 * rel
 
 
 def test_retarget(fitted: ALDMP) -> None:

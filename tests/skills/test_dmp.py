@@ -383,3 +383,29 @@ def test_rollout_and_stepper_reject_bad_steps() -> None:
         dmp.retarget(goal=[1.0, 2.0])
     with pytest.raises(ShapeError):
         dmp.forcing(np.ones((2, 2)))
+
+
+def test_start_velocity_is_the_initial_state_of_rollout_and_stepper() -> None:
+    """3.3.4 / issue 14: a DMP can start moving (z(0) = tau ydot(0) in (A.38)-(A.39))."""
+    t = np.linspace(0.0, 1.0, 1001)
+    y = np.stack([0.2 + 0.5 * t + 0.3 * t**2, np.sin(t)], axis=1)      # moving at t = 0
+    rest = DMP.fit(t, y, 30)
+    moving = DMP.fit(t, y, 30, start="demonstrated")
+    np.testing.assert_allclose(moving.start_velocity_, [0.5, 1.0], atol=1e-6)
+    assert rest.start_velocity_.tolist() == [0.0, 0.0]
+    err_rest = np.abs(rest.rollout(0.001)[1] - y).max()
+    err_moving = np.abs(moving.rollout(0.001)[1] - y).max()
+    assert err_moving < 1e-4 < err_rest
+    stepper = moving.stepper(0.001)
+    np.testing.assert_allclose(stepper.yd, moving.start_velocity_)
+    ys = np.array([stepper.step()[0] for _ in range(1000)])
+    np.testing.assert_allclose(ys, moving.rollout(0.001)[1][1:], atol=1e-12)
+    d = moving.to_dict()
+    assert d["start_velocity"] == moving.start_velocity_.tolist()
+    assert "start_velocity" not in rest.to_dict()                 # old payloads unchanged
+    assert DMP.from_dict(d).start_velocity_.tolist() == d["start_velocity"]
+    assert moving.retarget(goal=[1.0, 1.0]).start_velocity_.tolist() == d["start_velocity"]
+    with pytest.raises(ShapeError):
+        DMP(moving.weights_, moving.start_, moving.goal_, 1.0, start_velocity=[1.0])
+    with pytest.raises(UnknownOptionError):
+        DMP.fit(t, y, 30, start="moving")  # type: ignore[arg-type]

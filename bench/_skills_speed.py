@@ -247,6 +247,10 @@ def bench_accuracy(rng: np.random.Generator, quick: bool) -> Section:
     k = min(len(yc), len(y))
     sec.rows.append({"model": "ours AL-DMP -> DMP (3.3.4)", "weights": 50,
                      "relative RMSE": _relative_rmse(yc[:k], y[:k])})
+    k = min(len(yc), len(ya))
+    conversion = _relative_rmse(yc[:k], ya[:k])
+    sec.rows.append({"model": "ours AL-DMP -> DMP against its AL-DMP", "weights": 50,
+                     "relative RMSE": conversion})
     t, poses = pose_demo(1001)
     _, pc = CartesianDMP.fit(t, poses, n_weights=50).rollout(dt=DT)
     sec.rows.append({"model": "ours Cartesian DMP", "weights": 50,
@@ -263,4 +267,6 @@ def bench_accuracy(rng: np.random.Generator, quick: bool) -> Section:
                      "(position part for Cartesian). 'shifted +1' compares roll-out sample k with "
                      "demonstration sample k+1 and exposes a one-step phase lead.")
     sec.goals.append(Goal("DMP reproduction, relative RMSE (50 weights)", rel[50], 1e-5, "<="))
+    sec.goals.append(Goal("AL-DMP -> DMP conversion against the AL-DMP (3.3.4)", conversion,
+                          1e-4, "<="))
     return sec

@@ -48,7 +48,7 @@ from _skills_common import Goal, Section, fmt, interleaved_medians, json_default
 from _skills_learning import bspline_features  # noqa: E402
 
 from skills.aldmp import ALDMP  # noqa: E402
-from skills.arclength import speeds_and_arc_length  # noqa: E402
+from skills.arclength import arc_length_from_trajectory, speeds_and_arc_length  # noqa: E402
 from skills.dmp import DMP  # noqa: E402
 from skills.errors import PauseError  # noqa: E402
 from skills.pauses import find_pauses  # noqa: E402
@@ -104,18 +104,20 @@ def bench_noise(rng: np.random.Generator, quick: bool, seeds: int) -> Section:
                   f"{DURATION:g} s at {RATE:g} Hz, AL-DMP {N_KERNELS} + {N_KERNELS} kernels, "
                   f"{seeds} draws per level",
                   ["noise [mm]", "estimate", "mean path error [mm]", "max path error [mm]",
-                   "length error [%]", "speed ripple [% of peak]", "spurious pauses",
-                   "refused fits"])
+                   "length error [%]", "estimate's L error [%]", "speed ripple [% of peak]",
+                   "spurious pauses", "refused fits"])
     ref, length, p_tab, s_tab = true_stroke(N_PATH)
     measured: dict[tuple[float, str], dict[str, float]] = {}
     spurious_total = 0
     for sigma_mm in NOISE_LEVELS_MM:
         for name, smoothing in (("filtered (default)", "default"), ("unfiltered (3.40)", None)):
             errs: list[dict[str, float]] = []
+            estimated: list[float] = []
             pauses = refused = 0
             for _ in range(seeds):
                 t, y, p = noisy_stroke(rng, sigma_mm * 1e-3)
                 kw: dict[str, Any] = {} if smoothing == "default" else {"smoothing": None}
+                estimated.append(abs(arc_length_from_trajectory(t, y, **kw)[-1] / length - 1))
                 found = find_pauses(t, y, **kw)
                 pauses += len(found)
                 try:
@@ -135,6 +137,7 @@ def bench_noise(rng: np.random.Generator, quick: bool, seeds: int) -> Section:
                    "max path error [mm]": (float(np.max([x["path"] for x in errs])) * 1e3
                                            if errs else None),
                    "length error [%]": mean("length", 100.0),
+                   "estimate's L error [%]": float(np.mean(estimated)) * 100.0,
                    "speed ripple [% of peak]": mean("ripple", 100.0),
                    "spurious pauses": pauses, "refused fits": f"{refused}/{seeds}"}
             sec.rows.append(row)
@@ -154,7 +157,8 @@ def bench_noise(rng: np.random.Generator, quick: bool, seeds: int) -> Section:
                      f"at {N_PATH} equal arc-length fractions; it includes the model error of "
                      f"{N_KERNELS} kernels (the 0 mm row). Speed ripple: largest |sdot(x) - "
                      "true speed| over 5-95 % of the path. Refused fits: PauseError from a "
-                     "pause the noise made the estimate see.")
+                     "pause the noise made the estimate see. Estimate's L error: the arc length "
+                     "(3.39) of the speed estimate itself, before any fit.")
     key = (0.1, "filtered (default)")
     sec.goals.append(Goal("mean path error at 0.1 mm noise", measured[key]["mean path error [mm]"],
                           0.1, "<=", "mm"))

@@ -8,16 +8,21 @@ generalises (3.37)-(3.39) to non-uniform steps.
 Speed estimate and measurement noise
     (3.40) differentiates the samples directly. On a recorded demonstration that multiplies
     the sensor noise by ``1 / dt``: 0.1 mm of white noise at 1 kHz adds speeds of about
-    0.14 m/s, which inflates the arc length by several percent and hides every standstill.
-    The field low-passes before it differentiates; here the velocity is the first derivative
-    of a Savitzky-Golay fit (:func:`scipy.signal.savgol_filter`, ``deriv=1``): a cubic least
-    squares polynomial over a sliding window of :data:`SMOOTHING_WINDOW` seconds (0.1 s,
-    ``polyorder`` :data:`SMOOTHING_ORDER` = 3), zero phase, with polynomial fits over the first
-    and last window at the ends. Chosen by measurement (``bench/bench_demos.py``, 4-s
-    handwriting-like curve at 1 kHz): with 0.1 mm noise the arc-length error is 0.02 % with a
-    0.1 s window (0.09 % at 0.05 s, 4 % unfiltered) and the bias on the noise-free curve stays
-    below 1e-5 relative. A cubic window of 0.1 s passes human motion (below about 10 Hz)
-    unchanged.
+    0.14 m/s, which inflates the arc length of a 0.3 m stroke by 56 % and makes the speed
+    dip below any pause threshold many times. The field low-passes before it differentiates;
+    here the velocity is the first derivative of a Savitzky-Golay fit
+    (:func:`scipy.signal.savgol_filter`, ``deriv=1``): a cubic least-squares polynomial over a
+    sliding window of :data:`SMOOTHING_WINDOW` seconds (0.1 s, ``polyorder``
+    :data:`SMOOTHING_ORDER` = 3), zero phase, with polynomial fits over the first and last
+    window at the ends; :func:`smoothed_positions` is the same fit's value. Chosen by
+    measurement (``bench/bench_demos.py``: 0.3 m handwriting-like stroke, 4 s at 1 kHz,
+    0.1 mm noise): arc-length error of the estimate 0.31 % with a 0.05 s window, 0.057 % with
+    0.1 s, 0.030 % with 0.15 s; the 0.1 s window keeps the fitted path within 0.07 mm (0.03 mm
+    of it the 50-kernel model error) and passes human motion (below about 10 Hz).
+    The filter is applied only where there is measurable noise: :func:`noise_level` (from the
+    fourth differences) above :data:`NOISE_FLOOR` of the demonstrated range. Noise-free data
+    (simulated or synthetic) are thus differentiated exactly as before and keep their
+    accuracy; real recordings are filtered.
     The filter needs a constant sample rate, as recorders deliver it; it is applied when the
     time steps agree to :data:`UNIFORM_STEP_TOLERANCE` (1 %) and the window holds at least
     :data:`MIN_SMOOTHING_SAMPLES` samples, otherwise (non-uniform stamps, or sparse samples

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -39,6 +39,7 @@ def central_difference(t: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 @SETTINGS
 @given(joints, joints, limits, limits)
+@example(np.zeros(4), np.array([5e-324, 1.0, 0.0, 0.0]), np.ones(4), np.ones(4))
 def test_trapezoid_hits_goal_within_limits_and_synchronised(q0: np.ndarray, q1: np.ndarray,
                                                            v: np.ndarray, a: np.ndarray) -> None:
     p = trapezoidal_profile(q0, q1, v, a)
@@ -51,8 +52,10 @@ def test_trapezoid_hits_goal_within_limits_and_synchronised(q0: np.ndarray, q1: 
     np.testing.assert_allclose(p.sample(np.array([0.0])).y[0], q0, atol=0.0)
     assert np.all(np.abs(tr.yd) <= v * (1 + 1e-12))
     assert np.all(np.abs(tr.ydd) <= a * (1 + 1e-12))
-    # All joints share the phase times, so every moving joint arrives exactly at T.
-    moving = np.abs(q1 - q0) > 0
+    # All joints share the phase times, so every moving joint arrives exactly at T (a joint
+    # that moves by a denormal such as 5e-324 rad has a velocity that underflows to 0: that is
+    # not motion).
+    moving = np.abs(q1 - q0) > 1e-12
     late = p.sample(np.array([p.duration * (1 - 1e-3)]))
     assert np.all(np.abs(late.yd[0, moving]) > 0)
     after = t >= p.duration

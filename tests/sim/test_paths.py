@@ -9,6 +9,7 @@ import pytest
 
 from sim.hexapod import HexapodGeometry, check_pose, neutral_top2base
 from sim.hexapod.geometry import joints_on_circle
+from sim.hexapod.kinematics import leg_lengths
 from sim.layout.examples_headlights import headlights_problem
 from sim.layout.optimise import optimise
 from sim.layout.paths import (
@@ -28,9 +29,14 @@ from skills.rotations import (
     transform_from_pose,
 )
 
-#: Legs vertical in the neutral pose: joints on one circle of radius 0.1 m at both plates.
+#: Joints on one circle of radius 0.1 m at both plates, the top ones turned alternately by
+#: +-5 deg: legs nearly vertical in the neutral pose (the leg lengths are close to the plate
+#: height, which keeps the figures below simple). Exactly vertical legs would be a singular
+#: platform (it could not hold the plate sideways), which the geometry refuses.
 JOINTS = joints_on_circle(0.1, np.deg2rad([0, 60, 120, 180, 240, 300]))
-VERTICAL = HexapodGeometry(base_joints=JOINTS, top_joints=JOINTS, leg_length=(0.2, 0.32))
+TOP = joints_on_circle(0.1, np.deg2rad(np.array([0, 60, 120, 180, 240, 300])
+                                       + np.array([5, -5] * 3)))
+VERTICAL = HexapodGeometry(base_joints=JOINTS, top_joints=TOP, leg_length=(0.2, 0.32))
 
 
 def _pose(x: float, y: float, z: float, a: float = 0.0, b: float = 0.0, g: float = 0.0
@@ -69,13 +75,17 @@ def test_segment_is_a_straight_line_and_a_slerp() -> None:
 
 def test_dense_check_catches_a_violation_between_valid_endpoints() -> None:
     T0 = neutral_top2base(VERTICAL)
-    A, B = _pose(0.07, 0.0, 0.19), _pose(-0.07, 0.0, 0.19)
-    # Endpoint-only checking passes: every leg is sqrt(0.19^2 + 0.07^2) = 0.2025 m long.
+    A, B = _pose(0.08, 0.0, 0.19), _pose(-0.08, 0.0, 0.19)
+    # Endpoint-only checking passes: every leg is at least 0.203 m long at A and at B, but
+    # halfway the plate is 0.19 m above the base and the legs about as short.
     assert not check_pose(VERTICAL, A) and not check_pose(VERTICAL, B)
     kw = {"duration_per_segment": 1.0, "samples_per_segment": MIN_SAMPLES_PER_SEGMENT}
     direct = check_route(VERTICAL, [A, B], "direct", **kw)
     assert not direct.valid
-    assert direct.margins["leg_min"] == pytest.approx(0.19 - 0.2, abs=1e-5)  # near the middle
+    # Near the middle: no leg is shorter than the plate's height 0.19 m, and the middle pose
+    # itself already has its shortest leg there.
+    middle = leg_lengths(VERTICAL, _pose(0.0, 0.0, 0.19)[None])[0].min()
+    assert 0.19 - 0.2 - 1e-9 <= direct.margins["leg_min"] <= middle - 0.2
     assert "leg_min" in (direct.violation or "") and "segment 1 of 1" in (direct.violation or "")
     via = check_route(VERTICAL, [A, T0, B], "via_neutral", **kw)
     assert via.valid and via.times.shape == (2 * (MIN_SAMPLES_PER_SEGMENT - 1) + 1,)
@@ -105,7 +115,7 @@ def _one_hexapod_problem(geom: HexapodGeometry, tops: list[np.ndarray]
 
 
 def test_plan_outputs_world_trajectories_ready_for_the_robot() -> None:
-    A, B = _pose(0.07, 0.0, 0.19), _pose(-0.07, 0.0, 0.19)
+    A, B = _pose(0.08, 0.0, 0.19), _pose(-0.08, 0.0, 0.19)
     problem, sol = _one_hexapod_problem(VERTICAL, [A, B])
     plan = plan_reconfiguration(problem, sol, "W1", "W2", duration_per_segment=1.5)
     assert plan.status == "ok" and plan.reason is None
@@ -129,7 +139,7 @@ def test_plan_outputs_world_trajectories_ready_for_the_robot() -> None:
 
 def test_refusal_names_hexapod_leg_limit_and_where() -> None:
     # z0 = 0.40 m puts T0 (and every via pose tried) beyond d_max = 0.32 m.
-    geom = HexapodGeometry(base_joints=JOINTS, top_joints=JOINTS, leg_length=(0.2, 0.32),
+    geom = HexapodGeometry(base_joints=JOINTS, top_joints=TOP, leg_length=(0.2, 0.32),
                            neutral_height=0.40)
     problem, sol = _one_hexapod_problem(geom, [_pose(0.02, 0.0, 0.25), _pose(-0.02, 0.0, 0.25)])
     plan = plan_reconfiguration(problem, sol, "W1", "W2")
@@ -166,7 +176,7 @@ def test_headlight_change_goes_through_the_neutral_pose() -> None:
 
 def test_a_violating_neutral_pose_falls_back_to_a_shifted_via_pose() -> None:
     # z0 = 0.335 m: T0 itself is beyond d_max = 0.32 m, T0 lowered by 20 mm is inside.
-    geom = HexapodGeometry(base_joints=JOINTS, top_joints=JOINTS, leg_length=(0.2, 0.32),
+    geom = HexapodGeometry(base_joints=JOINTS, top_joints=TOP, leg_length=(0.2, 0.32),
                            neutral_height=0.335)
     A, B = _pose(0.03, 0.0, 0.25), _pose(-0.03, 0.01, 0.26)
     hp = plan_hexapod("H1", geom, np.eye(4), A, B, neutral_top2base(geom),

@@ -303,24 +303,54 @@ def store_group() -> None:
     """Check or repair the store files."""
 
 
+def _some(paths: list[Path], root: Path, n: int = 3) -> str:
+    """The first ``n`` paths relative to the store folder, and how many more."""
+    names = [str(p.relative_to(root)) if p.is_relative_to(root) else str(p) for p in paths]
+    more = f" and {len(names) - n} more" if len(names) > n else ""
+    return ", ".join(names[:n]) + more
+
+
 @store_group.command("check")
 @data_command
 def store_check_command(home: str | None, as_json: bool) -> None:
-    """Report damaged store files (exit 1 when there are any)."""
+    """Report damaged or inconsistent store files and blobs (exit 1 when there are any)."""
     store = open_store(home)
-    bad = store.check()
-    if bad:
-        raise CommandError("; ".join(r for _, r in bad), as_json=as_json)
-    emit({"store": str(store.path), "damaged": []}, as_json,
-         lambda: note(f"store {store.path}: every file parses"))
+    problems = store.check()
+    data = {"store": str(store.path),
+            "problems": [{"file": str(p.path), "problem": p.message} for p in problems]}
+    if problems:
+        if as_json:
+            emit(data, as_json, lambda: None)
+        more = f" ({len(problems) - 1} more: `cell skills store check --json` lists them)" \
+            if len(problems) > 1 else ""
+        raise CommandError(f"{problems[0].message}{more}", as_json=as_json)
+    emit(data, as_json, lambda: note(
+        f"store {store.path}: every file is intact (parses, has the expected layout, agrees "
+        "with the others; every blob matches its hash)"))
 
 
 @store_group.command("recover")
 @data_command
 def store_recover_command(home: str | None, as_json: bool) -> None:
-    """Restore damaged store files from their last good copies (.bak)."""
+    """Rebuild damaged store files from everything that survives (shards, history, trash,
+    backups, blobs); damaged copies are kept as <file>.corrupt-<n>. Exit 1 when something
+    survives nowhere."""
     store = open_store(home)
-    restored = store.recover()
-    emit({"restored": [str(p) for p in restored]}, as_json, lambda: note(
-        "nothing to recover: every store file parses" if not restored else
-        "restored from the last good copy: " + ", ".join(str(p) for p in restored)))
+    done = store.recover()
+    root = store.path.absolute()
+    data = {"store": str(store.path), "repaired": [str(p) for p in done.repaired],
+            "updated": [str(p) for p in done.updated],
+            "set_aside": [str(p) for p in done.set_aside], "lost": done.lost}
+    rebuilt = (f"rebuilt {len(done.repaired)} damaged file(s) ({_some(done.repaired, root)})"
+               if done.repaired else "no damaged file")
+    if done.lost:
+        more = f" ({len(done.lost) - 1} more in --json)" if len(done.lost) > 1 else ""
+        if as_json:
+            emit(data, as_json, lambda: None)
+        raise CommandError(f"store {store.path}: {rebuilt}, but {done.lost[0]}{more}",
+                           as_json=as_json)
+    updated = f"; brought {len(done.updated)} file(s) up to date" if done.updated else ""
+    emit(data, as_json, lambda: note(
+        f"store {store.path}: nothing to recover: every file is intact{updated}"
+        if not done.repaired else
+        f"store {store.path}: {rebuilt} from what survives; nothing lost{updated}"))

@@ -50,7 +50,7 @@ from tinydb import TinyDB
 from tinydb.storages import Storage
 from tinydb.table import Document, Table
 
-from engine.errors import NotFound, StoreBusy, StoreCorrupt
+from engine.errors import StoreBusy, StoreCorrupt
 
 from .files import (
     TMP_PREFIX,
@@ -58,7 +58,6 @@ from .files import (
     TableData,
     atomic_write,
     backup_path,
-    decode_tables,
     encode_tables,
     fsync_dir,
     remove_orphans,
@@ -125,6 +124,14 @@ def encode_blob(value: Any) -> bytes:
                       allow_nan=False).encode("utf-8")
 
 
+def blob_intact(path: Path, sha: str) -> bool:
+    """Whether the blob file ``path`` exists and its content has the SHA-256 ``sha``."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest() == sha
+    except FileNotFoundError:
+        return False
+
+
 class Transaction:
     """One unit of work on a :class:`Database` (see the module docstring)."""
 
@@ -134,6 +141,7 @@ class Transaction:
         self._tables: dict[Path, TableData] = {}
         self._blobs: dict[Path, bytes] = {}
         self._deletes: list[Path] = []
+        self._no_backup: set[Path] = set()
         self._after: list[Callable[[], None]] = []
 
     @property
@@ -178,7 +186,7 @@ class Transaction:
             raise ValueError(f"{len(data)} bytes > {max_bytes}")
         sha = hashlib.sha256(data).hexdigest()
         path = self._db.blob_path(folder, sha)
-        if not path.exists():
+        if not blob_intact(path, sha):   # missing, or damaged: the same content repairs it
             self._blobs[path] = data
         return {"sha256": sha, "bytes": len(data)}
 
@@ -194,12 +202,23 @@ class Transaction:
                 raw = path.read_bytes()
             except FileNotFoundError:
                 raise StoreCorrupt(f"blob {path} is missing; the entry that refers to it "
-                                   "cannot be read (restore an older version or the "
-                                   "folder from a backup)") from None
+                                   "cannot be read; writing the same content again repairs "
+                                   "it, or restore another version (`cell skills history "
+                                   "NAME`)") from None
             if hashlib.sha256(raw).hexdigest() != sha:
                 raise StoreCorrupt(f"blob {path} is damaged (its hash does not match); "
-                                   "restore an older version or the folder from a backup")
+                                   "writing the same content again repairs it, or restore "
+                                   "another version (`cell skills history NAME`)")
         return json.loads(raw)
+
+    def replace_tables(self, path: Path, tables: TableData) -> None:
+        """Stage the whole content of the table file ``path`` (inside the database folder)
+        without keeping the file it replaces as the last good copy: a repair writes over a
+        damaged file and keeps the backup it has (:mod:`engine.store.repair`)."""
+        self._require_writable()
+        path.relative_to(self._db.root)
+        self._stage_tables(path, tables)
+        self._no_backup.add(path)
 
     def delete_file(self, file: str) -> None:
         """Remove a table file and its backup at commit (used when emptying a trash)."""
@@ -242,7 +261,7 @@ class Transaction:
             fsync_dir(folder)
         for path, tables in self._tables.items():
             path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write(path, encode_tables(tables))
+            atomic_write(path, encode_tables(tables), backup=path not in self._no_backup)
             self._db._cache.remember(path, tables)
         for path in self._deletes:
             for p in (path, backup_path(path)):
@@ -347,53 +366,3 @@ class Database:
             return []
         return sorted(p for p in self.root.rglob("*.json")
                       if not p.name.startswith(".") and not _SHA_RE.match(p.stem))
-
-    def check(self) -> list[tuple[Path, str]]:
-        """Table files that do not parse, with the reason (an empty list when all are fine)."""
-        bad: list[tuple[Path, str]] = []
-        for path in self.table_files():
-            try:
-                decode_tables(path.read_bytes(), path)
-            except StoreCorrupt as exc:
-                bad.append((path, str(exc)))
-        for path in self.root.rglob("*.json" + ".bak") if self.root.exists() else []:
-            original = path.with_name(path.name[: -len(".bak")])
-            if not original.exists():
-                bad.append((original, f"store file {original} is missing but its backup "
-                                      "exists"))
-        return bad
-
-    def recover(self) -> list[Path]:
-        """Restore every damaged or missing table file from its last good copy.
-
-        Returns the files that were restored. A damaged file is kept as
-        ``<name>.corrupt-<n>`` for inspection.
-
-        Raises
-        ------
-        NotFound
-            When a damaged file has no usable backup.
-        """
-        restored: list[Path] = []
-        with self.transaction():
-            for path, _reason in self.check():
-                bak = backup_path(path)
-                if not bak.exists():
-                    raise NotFound(f"{path} is damaged and has no backup {bak.name}; move it "
-                                   "away by hand to start that table empty")
-                try:
-                    decode_tables(bak.read_bytes(), bak)
-                except StoreCorrupt:
-                    raise StoreCorrupt(f"{path} and its backup {bak.name} are both damaged; "
-                                       "restore the folder from a system backup") from None
-                if path.exists():
-                    n = 1
-                    while path.with_name(f"{path.name}.corrupt-{n}").exists():
-                        n += 1
-                    os.replace(path, path.with_name(f"{path.name}.corrupt-{n}"))
-                atomic_write(path, bak.read_bytes(), backup=False)
-                self._cache.forget(path)
-                restored.append(path)
-            if restored:
-                self._bump_stamp()
-        return restored

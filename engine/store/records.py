@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -15,6 +16,7 @@ from typing import Any
 from engine.errors import StoreCorrupt
 
 _DOC_KEYS = {"version", "body", "blobs", "written_by", "written_at"}
+_SHA_RE = re.compile(r"^[0-9a-f]{64}$")
 
 
 @dataclass(frozen=True)
@@ -56,13 +58,32 @@ class Record:
                 "restored_from": self.restored_from}
 
 
+def layout_problem(doc: Mapping[str, Any]) -> str | None:
+    """What is wrong with the layout of a stored version document, or None when it is fine."""
+    missing = sorted(_DOC_KEYS - doc.keys())
+    if missing:
+        return f"missing {missing}"
+    version = doc["version"]
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        return f"version {version!r} is not a whole number >= 1"
+    if not isinstance(doc["body"], dict):
+        return f"body is a {type(doc['body']).__name__}, expected an object"
+    blobs = doc["blobs"]
+    if not isinstance(blobs, dict) or not all(
+            isinstance(r, dict) and isinstance(r.get("sha256"), str)
+            and _SHA_RE.match(r["sha256"]) for r in blobs.values()):
+        return "blobs is not an object of {sha256, bytes} references"
+    return None
+
+
 def record_from_doc(key: str, doc: Mapping[str, Any], where: str) -> Record:
-    if not doc.keys() >= _DOC_KEYS or not isinstance(doc["version"], int) \
-            or not isinstance(doc["body"], dict) or not isinstance(doc["blobs"], dict):
-        missing = sorted(_DOC_KEYS - doc.keys())
+    """The :class:`Record` of a stored document; :class:`StoreCorrupt` when its layout is
+    wrong."""
+    problem = layout_problem(doc)
+    if problem is not None:
         raise StoreCorrupt(f"entry {key!r} in {where} does not have the expected layout "
-                           f"(missing {missing or 'nothing'}, or wrong types); run "
-                           "`cell skills store recover` or fix the file by hand")
+                           f"({problem}); run `cell skills store check` to see every damaged "
+                           "file, then `cell skills store recover`")
     return Record(key=key, version=doc["version"], body=copy.deepcopy(doc["body"]),
                   blobs=copy.deepcopy(doc["blobs"]), written_by=str(doc["written_by"]),
                   written_at=str(doc["written_at"]), restored_from=doc.get("restored_from"),
@@ -93,4 +114,24 @@ def current_file(table: str, key: str) -> str:
 
 def history_file(table: str, key: str) -> str:
     """Table-file name holding the history of ``key``."""
-    return f"{table}.history/{hashlib.sha1(key.encode('utf-8')).hexdigest()[:20]}"
+    return f"{table}.history/{history_stem(key)}"
+
+
+def history_stem(key: str) -> str:
+    """File stem of the history file of ``key`` (the first 20 hex digits of its SHA-1)."""
+    return hashlib.sha1(key.encode("utf-8")).hexdigest()[:20]
+
+
+def versions_table(table: str) -> str:
+    """TinyDB table, inside each shard file, of the highest version ever given to each key of
+    the shard (``{"last": int}`` by key; never removed, so a version number is never reused)."""
+    return f"{table}.versions"
+
+
+#: TinyDB table of a history file with its rows (document id = version; each row also holds
+#: its ``key``).
+HISTORY_TABLE = "history"
+#: TinyDB table of a history file with one document ``"key"``: ``{"key": str, "last": int,
+#: "purged_through": int}`` -- the key, its highest version and the versions up to which the
+#: trash was emptied (those rows are gone for good and never come back in a recovery).
+HISTORY_META_TABLE = "meta"

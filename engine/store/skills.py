@@ -32,6 +32,7 @@ from .kinds import (
     check_payload,
     encoded_size,
 )
+from .repair import Problem, Recovery, check_store, recover_store
 from .versioned import Record, VersionedTable
 
 
@@ -211,13 +212,15 @@ class SkillStore:
         """Delete the trash for good; returns the number of entries removed."""
         return self.table.empty_trash()
 
-    def recover(self) -> list[Path]:
-        """Restore damaged store files from their last good copies; returns those restored."""
-        return self.db.recover()
+    def recover(self) -> Recovery:
+        """Rebuild damaged store files from everything that survives
+        (:func:`engine.store.repair.recover_store`)."""
+        return recover_store(self.db)
 
-    def check(self) -> list[tuple[Path, str]]:
-        """Damaged store files with the reason (empty when the store is healthy)."""
-        return self.db.check()
+    def check(self) -> list[Problem]:
+        """Problems of the store files, one line each: files that do not parse, documents of
+        the wrong layout, inconsistent files, damaged blobs (empty when healthy)."""
+        return check_store(self.db)
 
     # -- helpers --------------------------------------------------------------------------
     def _validated_body(self, skill: Skill) -> dict[str, Any]:

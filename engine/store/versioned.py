@@ -6,18 +6,29 @@ A :class:`VersionedTable` named ``T`` keeps, inside the database folder:
   TinyDB document per key (the key is the document id):
   ``{"version": int, "body": {...}, "blobs": {"<name>": {"sha256", "bytes"}},
   "written_by": "user@host", "written_at": "<UTC ISO 8601>", "restored_from": int | null}``;
-* ``T.history/<sha1(key)[:20]>.json`` — every replaced version of one key (document id = the
-  version), so the hot file stays small however often an entry is overwritten;
+* ``T.history/<sha1(key)[:20]>.json`` — every version of one key, the current one included
+  (document id = the version; each row holds its ``key``), so the hot file stays small however
+  often an entry is overwritten, and a table ``meta`` with the key's highest version and the
+  versions up to which the trash was emptied (the file outlives an emptied trash);
 * ``T.trash.json`` — deleted entries (integer ids), with ``deleted_by`` / ``deleted_at``;
 * ``T.blobs/<sha256>.json`` — large values (skill payloads, demonstrations), immutable and
   content-addressed, written before the document that refers to them.
 
-Versions of a key start at 1 and increase by one with every write, across deletes: re-creating a
-deleted key continues after its last version, so ``(key, version)`` is unique for ever. A write
+Versions of a key start at 1 and increase by one with every write, across deletes and emptied
+trashes: re-creating a deleted key continues after its last version, so ``(key, version)`` is
+unique for ever. The highest version given to a key (its *high-water mark*) is kept in two files
+written by every write of the key: the ``T.versions`` table of its shard file and the ``meta``
+table of its history file (plus every version row), so damaging any one file cannot lose it
+and a recovery (:mod:`engine.store.repair`) never hands out a number twice. All writers hold
+the database's lock, so the mark is read and raised atomically. A write
 states the version it replaces (``expected_version``; None = the key must not exist yet) and a
 mismatch raises :class:`~engine.errors.Conflict` naming who wrote the current version and when.
-Order of a commit: blobs, history, trash, current entries; a process killed between two files
-leaves at worst a history or trash row that duplicates the current entry (ignored on read).
+Order of a commit: blobs, then for a write the current entry before its history row (the shard
+is the commit point; a process killed between the two leaves a history that lacks the current
+version, which the next write of the key adds), for a delete the trash row before the current
+entry (a killed delete leaves a trash row that duplicates the current entry, ignored on read).
+So a history row newer than the current entry never comes from a crash: :mod:`engine.store.
+repair` reads it as a rolled-back shard.
 Spreading the current entries over :data:`N_SHARDS` files keeps every write small and lets a
 reader re-parse only the shard another process replaced (TinyDB rewrites whole files).
 """
@@ -26,7 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import Any, cast
 
 from tinydb.table import Document, Table
 
@@ -34,12 +45,15 @@ from engine.errors import Conflict, NotFound, StoreCorrupt, excerpt
 
 from .database import Database, Transaction, get_doc, new_doc, remove_doc
 from .records import (
+    HISTORY_META_TABLE,
+    HISTORY_TABLE,
     N_SHARDS,
     Record,
     current_file,
     history_file,
     record_from_doc,
     shard_file,
+    versions_table,
 )
 
 
@@ -78,7 +92,13 @@ class VersionedTable:
         return out
 
     def _history(self, tx: Transaction, key: str) -> Table:
-        return tx.table(history_file(self.name, key), "history", keyed=False)
+        return tx.table(history_file(self.name, key), HISTORY_TABLE, keyed=False)
+
+    def _history_meta(self, tx: Transaction, key: str) -> Table:
+        return tx.table(history_file(self.name, key), HISTORY_META_TABLE)
+
+    def _versions(self, tx: Transaction, key: str) -> Table:
+        return tx.table(current_file(self.name, key), versions_table(self.name))
 
     def _trash(self, tx: Transaction) -> Table:
         return tx.table(f"{self.name}.trash", "trash", keyed=False)
@@ -118,15 +138,21 @@ class VersionedTable:
         return sorted(out, key=lambda r: r.key)
 
     def history(self, key: str) -> list[Record]:
-        """Replaced versions of ``key``, oldest first (the current version is not included)."""
+        """Replaced versions of ``key``, oldest first (neither the current version nor, for a
+        deleted key, the version in the trash is included)."""
         with self.db.snapshot() as tx:
             cur = self.find(tx, key)
             where = history_file(self.name, key)
             rows = [record_from_doc(key, d, where) for d in self._history(tx, key)]
+            if cur is None:
+                trashed = [int(d["version"]) for d in self._trash(tx) if d.get("key") == key]
+                head = max(trashed, default=None)
+            else:
+                head = cur.version
             if not rows and cur is None:
                 raise NotFound(self._not_found(tx, key))
-        if cur is not None:
-            rows = [r for r in rows if r.version < cur.version]
+        if head is not None:
+            rows = [r for r in rows if r.version < head]
         return sorted(rows, key=lambda r: r.version)
 
     def trash(self) -> list[Record]:
@@ -218,23 +244,50 @@ class VersionedTable:
 
     def _write(self, tx: Transaction, key: str, cur: Record | None, body: dict[str, Any],
                refs: dict[str, dict[str, Any]], restored_from: int | None) -> Record:
-        version = (cur.version if cur is not None else self._last_version(tx, key)) + 1
+        version = self._last_version(tx, key, cur) + 1
         by, at = self._stamp()
         rec = Record(key=key, version=version, body=body, blobs=refs, written_by=by,
                      written_at=at, restored_from=restored_from)
+        # The shard (the commit point) first, then the history row: see the module docstring.
         current = self._current(tx, key)
         if cur is not None:
-            hist = self._history(tx, key)
-            if get_doc(hist, cur.version) is None:
-                hist.insert(new_doc(cur.to_doc(), cur.version))
             remove_doc(current, key)
         current.insert(new_doc(rec.to_doc(), key))
+        self._raise_mark(tx, key, version)
+        hist = self._history(tx, key)
+        rows = [new_doc({**r.to_doc(), "key": key}, r.version)
+                for r in ([cur] if cur is not None else []) + [rec]
+                if get_doc(hist, r.version) is None]
+        hist.insert_multiple(rows)
+        meta = self._history_meta(tx, key)
+        old = get_doc(meta, "key")
+        remove_doc(meta, "key")
+        meta.insert(new_doc({"key": key, "purged_through": 0, **(old or {}), "last": version},
+                            "key"))
         return rec
 
-    def _last_version(self, tx: Transaction, key: str) -> int:
-        versions = [int(d.doc_id) for d in self._history(tx, key)]
-        versions += [int(d["version"]) for d in self._trash(tx) if d.get("key") == key]
-        return max(versions, default=0)
+    def _raise_mark(self, tx: Transaction, key: str, version: int) -> None:
+        """Record ``version`` as the highest given to ``key`` in its shard file."""
+        marks = self._versions(tx, key)
+        doc = get_doc(marks, key)
+        if doc is None or int(doc.get("last", 0)) < version:
+            remove_doc(marks, key)
+            marks.insert(new_doc({"last": version}, key))
+
+    def _last_version(self, tx: Transaction, key: str, cur: Record | None) -> int:
+        """Highest version ever given to ``key`` (its high-water mark; 0 for a new key)."""
+        versions = [0 if cur is None else cur.version]
+        mark = get_doc(self._versions(tx, key), key)
+        if mark is not None:
+            versions.append(int(mark.get("last", 0)))
+        meta = get_doc(self._history_meta(tx, key), "key")
+        if meta is not None:
+            versions.append(int(meta.get("last", 0)))
+            versions.append(int(meta.get("purged_through", 0)))
+        versions += [int(k) for k in tx.keys(history_file(self.name, key), HISTORY_TABLE)]
+        if cur is None:
+            versions += [int(d["version"]) for d in self._trash(tx) if d.get("key") == key]
+        return max(versions)
 
     def _check_expected(self, tx: Transaction, key: str, cur: Record | None,
                         expected: int | None) -> None:
@@ -266,7 +319,8 @@ class VersionedTable:
                                current=version)
             doc = get_doc(self._history(tx, key), version)
             if doc is None:
-                found = [int(d.doc_id) for d in self._history(tx, key)]
+                found = [int(d.doc_id) for d in self._history(tx, key)
+                         if cur is None or int(d.doc_id) < cur.version]
                 raise NotFound(f"{self.noun} {excerpt(key)} has no version {version} in its "
                                f"history (versions there: {sorted(found) or 'none'})")
             old = record_from_doc(key, doc, history_file(self.name, key))
@@ -325,23 +379,45 @@ class VersionedTable:
                               written_by=rec.written_by, written_at=rec.written_at,
                               restored_from=rec.restored_from)
             self._current(tx, key).insert(new_doc(restored.to_doc(), key))
+            self._raise_mark(tx, key, rec.version)
             remove_doc(trash, doc_id)
             return restored
 
     def empty_trash(self) -> int:
-        """Delete the trash for good (with the history of keys that no longer exist) and the
-        blobs nothing refers to any more. Returns the number of trash rows removed."""
+        """Delete the trash for good (with the history of keys that no longer exist, and the
+        deleted versions of keys that were created again) and the blobs nothing refers to any
+        more. Returns the number of trash rows removed.
+
+        The history file of every key stays, with its high-water mark and the versions that
+        were purged (``meta``), so a re-created key continues after its last version and a
+        recovery never brings a purged version back."""
         with self.db.transaction() as tx:
             trash = self._trash(tx)
             rows = list(trash)
-            current = self._all_current(tx)
-            live = {key for key, _ in current}
-            for key in {str(d.get("key")) for d in rows} - live:
-                if tx.file_exists(history_file(self.name, key)):
-                    tx.delete_file(history_file(self.name, key))
+            current = dict(self._all_current(tx))
+            live = set(current)
+            for key in sorted({str(d.get("key")) for d in rows}):
+                cur = self.find(tx, key) if key in live else None
+                gone = {int(d["version"]) for d in rows if d.get("key") == key} - \
+                    ({cur.version} if cur is not None else set())
+                last = self._last_version(tx, key, cur)
+                self._raise_mark(tx, key, last)
+                hist = self._history(tx, key)
+                meta = self._history_meta(tx, key)
+                old = dict(get_doc(meta, "key") or {})
+                if cur is None:
+                    hist.truncate()
+                    old["purged_through"] = last
+                else:
+                    hist.remove(doc_ids=[cast(Any, v) for v in gone
+                                         if get_doc(hist, v) is not None])
+                    old["purged"] = sorted(set(old.get("purged", [])) | gone)
+                remove_doc(meta, "key")
+                meta.insert(new_doc({"purged_through": 0, **old, "key": key, "last": last},
+                                    "key"))
             if rows:
                 trash.truncate()
-            used = {ref["sha256"] for _, d in current for ref in d["blobs"].values()}
+            used = {ref["sha256"] for d in current.values() for ref in d["blobs"].values()}
             for key in live:
                 for d in self._history(tx, key):
                     used.update(ref["sha256"] for ref in d["blobs"].values())

@@ -1,4 +1,5 @@
-"""Damaged store files: a clear error naming the file, nothing replaced, recovery from .bak."""
+"""Damaged store files: a clear error naming the file, nothing replaced, recovery from what
+survives (see also test_store_repair.py for every file kind and damage)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from engine.errors import NotFound, StoreCorrupt
+from engine.errors import StoreCorrupt
 from engine.store import Skill, SkillStore
 from engine.store.files import (
     atomic_write,
@@ -17,7 +18,7 @@ from engine.store.files import (
     encode_tables,
     remove_orphans,
 )
-from engine.store.records import current_file
+from engine.store.records import current_file, history_file
 
 
 def _jp(name: str, q: float) -> Skill:
@@ -61,13 +62,15 @@ def test_damaged_index_is_reported_never_replaced(store: SkillStore, damage: obj
     with pytest.raises(StoreCorrupt):
         fresh.get("a")
     assert _index(store).read_bytes() == bad          # never replaced by an empty store
-    assert [p for p, _ in fresh.check()] == [_index(store)]
-    assert fresh.recover() == [_index(store)]
-    # Last good copy: the state before the last write (a at version 1, b).
+    assert {p for p, _ in fresh.check()} == {_index(store)}
+    assert fresh.recover().repaired == [_index(store)]
+    # Rebuilt from the history: the newest acknowledged write (a at version 2) is kept.
     assert fresh.names() == ["a", "b"]
-    assert fresh.get("a").version == 1
+    assert fresh.get("a").version == 2 and fresh.get("a").payload == {"q": [3.0]}
     assert list(_index(store).parent.glob("*.json.corrupt-*"))
+    assert fresh.check() == []
     assert fresh.put(_jp("c", 0.0)).version == 1
+    assert fresh.put(_jp("a", 5.0), expected_version=2).version == 3
 
 
 def test_wrong_document_schema_is_store_corrupt(store: SkillStore) -> None:
@@ -99,28 +102,32 @@ def test_missing_index_with_backup_is_not_an_empty_store(store: SkillStore) -> N
     fresh = SkillStore(store.path)
     with pytest.raises(StoreCorrupt, match="missing"):
         fresh.put(_jp("z", 0.0))
-    assert fresh.recover() == [_index(store)]
+    assert fresh.recover().repaired == [_index(store)]
     assert fresh.names() == ["a", "b"]
+    assert fresh.get("a").version == 2
 
 
 def test_damaged_history_file_recovers(store: SkillStore) -> None:
     store.put(_jp("a", 4.0), expected_version=2)
-    hist = next((store.path / "skills.history").glob("*.json"))
+    hist = store.db.file_path(history_file("skills", "a"))
     hist.write_bytes(b'{"_write_id":"x"')
     with pytest.raises(StoreCorrupt, match=str(hist.name)):
         SkillStore(store.path).history("a")
     with pytest.raises(StoreCorrupt):
         SkillStore(store.path).put(_jp("a", 9.0), expected_version=3)
-    assert SkillStore(store.path).recover() == [hist]
-    assert [h.version for h in store.history("a")] == [1]   # the last good copy
+    assert SkillStore(store.path).recover().repaired == [hist]
+    # The last good copy (versions 1, 2) and the current version 3 from the shard.
+    assert [h.version for h in store.history("a")] == [1, 2]
+    assert store.get("a").version == 3
 
 
-def test_no_backup_no_recovery(tmp_path: Path) -> None:
+def test_shard_without_backup_is_rebuilt_from_the_history(tmp_path: Path) -> None:
     s = SkillStore(tmp_path / "s")
     s.put(_jp("a", 1.0))
+    assert not backup_path(_index(s)).exists()
     _index(s).write_bytes(b"{")
-    with pytest.raises(NotFound, match="no backup"):
-        s.recover()
+    assert s.recover().repaired == [_index(s)]
+    assert s.get("a").version == 1 and s.get("a").payload == {"q": [1.0]}
 
 
 def test_tampered_or_missing_blob(store: SkillStore) -> None:

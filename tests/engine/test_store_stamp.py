@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from engine.store import Database
+from engine.store.repair import recover_store
 
 _WRITE = """
 import sys
@@ -54,5 +55,5 @@ def test_recovering_a_damaged_file_bumps_the_stamp(tmp_path: Path) -> None:
             tx.table("notes", "notes", keyed=False).insert({"n": n})
     before = db.change_stamp()
     db.file_path("notes").write_text("{ not json")
-    assert db.recover() == [db.file_path("notes")]
+    assert recover_store(db).repaired == [db.file_path("notes")]
     assert db.change_stamp() > before

@@ -220,6 +220,21 @@ class Transaction:
         self._stage_tables(path, tables)
         self._no_backup.add(path)
 
+    def write_through(self, file: str) -> None:
+        """Commit what is staged for the table file ``file`` now, before the rest of the
+        transaction (which stays staged). Only for writes that are right whether or not the
+        rest commits, such as copying a version that is already committed into a second file.
+        """
+        self._require_writable()
+        path = self._db.file_path(file)
+        tables = self._tables.pop(path, None)
+        if tables is None:
+            return
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(path, encode_tables(tables))
+        self._db._cache.remember(path, tables)
+        self._db._bump_stamp()
+
     def delete_file(self, file: str) -> None:
         """Remove a table file and its backup at commit (used when emptying a trash)."""
         self._require_writable()

@@ -148,6 +148,13 @@ class _Versioned:
     purged: dict[str, int] = field(default_factory=dict)
     purged_set: dict[str, set[int]] = field(default_factory=dict)
     live_in_shard: dict[str, int] = field(default_factory=dict)
+    #: The high-water marks the (intact) shard files themselves hold.
+    shard_marks: dict[str, int] = field(default_factory=dict)
+    #: Meta document and versions of the rows of every (intact) history file, by stem.
+    hist_meta: dict[str, dict[str, Any]] = field(default_factory=dict)
+    hist_rows: dict[str, set[int]] = field(default_factory=dict)
+    #: The version each intact history file says was deleted last (its ``meta``).
+    deleted_mark: dict[str, int] = field(default_factory=dict)
     trash_rows: list[tuple[int, str, dict[str, Any]]] = field(default_factory=list)
     files: dict[Path, _File] = field(default_factory=dict)
     #: Rebuilt content of every file of the table.
@@ -173,6 +180,16 @@ class _Versioned:
         """Whether ``version`` of ``key`` was purged by emptying the trash."""
         return version <= self.purged.get(key, 0) or version in self.purged_set.get(key, ())
 
+    def purge(self, key: str, doc: dict[str, Any]) -> None:
+        """Note the versions a mark document says were purged by emptying the trash."""
+        through = _int(doc.get("purged_through"))
+        if through:
+            self.purged[key] = max(self.purged.get(key, 0), through)
+            self.mark(key, through)
+        extra = doc.get("purged", [])
+        if isinstance(extra, list) and extra:
+            self.purged_set.setdefault(key, set()).update(_int(v) for v in extra)
+
     def mark(self, key: str, version: int) -> None:
         self.marks[key] = max(self.marks.get(key, 0), version)
 
@@ -186,17 +203,23 @@ def _survey(db: Database, name: str) -> _Versioned:
         else set()
     stems |= {p.name[:-len(".json.bak")] for p in hist_dir.glob("*.json.bak")} \
         if hist_dir.exists() else set()
-    pending = [_survey_history(t, stem) for stem in sorted(stems)]
+    pending = [p for stem in sorted(stems) for p in _survey_history(t, stem)]
     _survey_trash(t)
+    _resolve(t, pending)
+    _resolve(t, _check_histories(t))
+    _decide(t)
+    return t
+
+
+def _resolve(t: _Versioned, pending: list[tuple[str, list[dict[str, Any]], int]]) -> None:
+    """Add history rows of the old layout (no key) to the key whose history file holds them."""
     by_stem = {history_stem(k): k for k in t.records} | {history_stem(k): k for k in t.marks}
-    for stem, rows, rank in [p for group in pending for p in group]:
+    for stem, rows, rank in pending:
         key = by_stem.get(stem)
         if key is None:
             continue                     # rows of an old layout whose key is known nowhere
         for doc in rows:
             t.add(key, doc, rank)
-    _decide(t)
-    return t
 
 
 def _survey_shard(t: _Versioned, shard: int) -> None:
@@ -204,6 +227,7 @@ def _survey_shard(t: _Versioned, shard: int) -> None:
     f = t.files[path] = _load(path)
     if f.problem:
         t.problem(path, f.problem)
+    _unexpected_tables(t, path, f, {t.name, versions_table(t.name)})
     for rank in (0, 3):
         if rank == 3 and path not in t.damaged:
             break                        # an intact file's backup is older: not a source
@@ -224,6 +248,13 @@ def _survey_shard(t: _Versioned, shard: int) -> None:
         for key, doc in data.get(versions_table(t.name), {}).items():
             if isinstance(doc.get("last"), int):
                 t.mark(key, doc["last"])
+                t.purge(key, doc)
+                if rank == 0 and shard_of(key) != shard:
+                    t.problem(path, f"the version mark of {t.name} entry {key!r} is in "
+                                    f"{path.name} but belongs in {shard_of(key):02d}.json "
+                                    f"(files swapped?); {_RECOVER}")
+                elif rank == 0:
+                    t.shard_marks[key] = doc["last"]
             elif rank == 0:
                 t.problem(path, f"the version mark of {key!r} in {path} is not a number; "
                                 f"{_RECOVER}")
@@ -236,11 +267,24 @@ def _survey_history(t: _Versioned, stem: str
     f = t.files[path] = _load(path)
     if f.problem:
         t.problem(path, f.problem)
+    _unexpected_tables(t, path, f, {HISTORY_TABLE, HISTORY_META_TABLE})
+    pending = _history_rows(t, path, stem, f.data, 1)
+    if path in t.damaged:
+        pending += _history_rows(t, path, stem, _load_backup(path), 3)
+    return pending
+
+
+def _unexpected_tables(t: _Versioned, path: Path, f: _File, expected: set[str]) -> None:
+    extra = sorted(set(f.data) - expected)
+    if extra and not f.problem:
+        t.problem(path, f"{path} holds table(s) {extra}, expected only {sorted(expected)} "
+                        f"(the file was replaced?); {_RECOVER}")
+
+
+def _history_rows(t: _Versioned, path: Path, stem: str, data: TableData, rank: int
+                  ) -> list[tuple[str, list[dict[str, Any]], int]]:
     pending = []
-    for rank in (1, 3):
-        if rank == 3 and path not in t.damaged:
-            break
-        data = f.data if rank == 1 else _load_backup(path)
+    if True:
         meta = data.get(HISTORY_META_TABLE, {}).get("key", {})
         meta_key = meta.get("key") if isinstance(meta.get("key"), str) else None
         if meta_key is not None:
@@ -248,14 +292,12 @@ def _survey_history(t: _Versioned, stem: str
                 t.problem(path, f"{path} holds the history of {t.name} entry {meta_key!r}, "
                                 f"whose history file is {history_stem(meta_key)}.json (files "
                                 f"swapped?); {_RECOVER}")
+            if rank == 1:
+                t.hist_meta[stem] = meta
+            if isinstance(meta.get("deleted"), int) and rank == 1:
+                t.deleted_mark[meta_key] = meta["deleted"]
             t.mark(meta_key, _int(meta.get("last")))
-            purged = _int(meta.get("purged_through"))
-            if purged:
-                t.purged[meta_key] = max(t.purged.get(meta_key, 0), purged)
-                t.mark(meta_key, purged)
-            extra = meta.get("purged", [])
-            if isinstance(extra, list):
-                t.purged_set.setdefault(meta_key, set()).update(_int(v) for v in extra)
+            t.purge(meta_key, meta)
         keyless = []
         for doc_id, doc in data.get(HISTORY_TABLE, {}).items():
             problem = layout_problem(doc)
@@ -272,6 +314,8 @@ def _survey_history(t: _Versioned, stem: str
             if key is None:
                 keyless.append(doc)
                 continue
+            if rank == 1:
+                t.hist_rows.setdefault(stem, set()).add(doc["version"])
             if history_stem(key) != stem and rank == 1 and meta_key is None:
                 t.problem(path, f"{path} holds rows of {t.name} entry {key!r}, whose history "
                                 f"file is {history_stem(key)}.json (files swapped?); "
@@ -279,6 +323,37 @@ def _survey_history(t: _Versioned, stem: str
             t.add(key, doc, rank)
         if keyless:
             pending.append((stem, keyless, rank))
+            if rank == 1:
+                t.hist_rows.setdefault(stem, set()).update(d["version"] for d in keyless)
+    return pending
+
+
+def _check_histories(t: _Versioned) -> list[tuple[str, list[dict[str, Any]], int]]:
+    """Flag history files that lack versions they must hold; their backups become sources."""
+    pending = []
+    for key, mark in sorted(t.shard_marks.items()):     # keys written by this layout
+        stem = history_stem(key)
+        path = t.path(f"{t.name}.history/{stem}")
+        if path in t.damaged or not path.exists():
+            continue
+        meta = t.hist_meta.get(stem)
+        if meta is None:
+            t.problem(path, f"{path} lacks the version mark of {t.name} entry {key!r} (its "
+                            f"shard says version {mark}; the file was replaced?); {_RECOVER}")
+        else:
+            rows = t.hist_rows.get(stem, set())
+            latest = max(t.records.get(key, {0: None}))
+            start = _int(meta.get("complete_from")) or latest
+            # A version the trash (or the shard) holds is safe: a writer killed between the
+            # shard and the history, then a delete, leaves it there.
+            elsewhere = {v for v, (rank, _) in t.records.get(key, {}).items() if rank in (0, 2)}
+            missing = [v for v in range(start, latest)
+                       if v not in rows and v not in elsewhere and not t.gone(key, v)]
+            if not missing:
+                continue
+            t.problem(path, f"{path} lacks version(s) {missing} of {t.name} entry {key!r} "
+                            f"(the file was rolled back or replaced?); {_RECOVER}")
+        pending += _history_rows(t, path, stem, _load_backup(path), 3)
     return pending
 
 
@@ -287,6 +362,7 @@ def _survey_trash(t: _Versioned) -> None:
     f = t.files[path] = _load(path)
     if f.problem:
         t.problem(path, f.problem)
+    _unexpected_tables(t, path, f, {"trash"})
     sources = [(2, f.data)] + ([(3, _load_backup(path))] if path in t.damaged else [])
     seen: set[tuple[str, int, str]] = set()
     for rank, data in sources:
@@ -323,22 +399,48 @@ def _decide(t: _Versioned) -> None:
         shard = shard_of(key)
         shard_path = t.path(f"{t.name}.current/{shard:02d}")
         mark = max([t.marks.get(key, 0), t.purged.get(key, 0), *versions])
-        shards[shard].setdefault(versions_table(t.name), {})[key] = {"last": mark}
+        purge: dict[str, Any] = {"purged_through": t.purged[key]} if t.purged.get(key) else {}
+        if t.purged_set.get(key):
+            purge["purged"] = sorted(t.purged_set[key])
+        shards[shard].setdefault(versions_table(t.name), {})[key] = {**purge, "last": mark}
         hist_path = t.path(f"{t.name}.history/{history_stem(key)}")
         t.truth[hist_path] = {
             HISTORY_TABLE: {str(v): {**d, "key": key} for v, d in sorted(versions.items())},
-            HISTORY_META_TABLE: {"key": {"key": key, "last": mark,
-                                         "purged_through": t.purged.get(key, 0),
-                                         **({"purged": sorted(t.purged_set[key])}
-                                            if t.purged_set.get(key) else {})}}}
+            HISTORY_META_TABLE: {"key": {"purged_through": 0, **purge, "key": key,
+                                         "complete_from": _complete_from(t, key, versions),
+                                         "last": mark,
+                                         "deleted": t.deleted_mark.get(key)}}}
         if not versions:
             continue
         latest = max(versions)
         in_trash = (key, latest) in trashed
         cur = t.live_in_shard.get(key)
-        live = not in_trash
-        if shard_path not in t.damaged:
-            if cur is None and not in_trash and not trash_damaged:
+        said_deleted = t.deleted_mark.get(key) == latest
+        live = not in_trash and not said_deleted
+        if shard_path not in t.damaged and cur == latest and said_deleted:
+            # Shard, history and trash vote: the one that disagrees was rolled back.
+            if in_trash:
+                t.problem(shard_path, f"{shard_path} holds version {cur} of {t.name} entry "
+                                      f"{key!r} although its history and the trash say it was "
+                                      f"deleted (file rolled back or replaced?); {_RECOVER}")
+            else:
+                t.problem(hist_path, f"{hist_path} says version {cur} of {t.name} entry "
+                                     f"{key!r} was deleted although it is current and not in "
+                                     f"the trash (file rolled back or replaced?); {_RECOVER}")
+                live = True
+        elif shard_path not in t.damaged:
+            # Deleted by the account of the history (which a delete writes last and an
+            # undelete first), or for a history of the first layout of the shard's mark.
+            deleted = said_deleted if history_stem(key) in t.hist_meta \
+                else t.shard_marks.get(key, 0) >= latest
+            if cur is None and not in_trash and not trash_damaged and deleted:
+                # The shard gave out this version and removed it: a delete whose trash row
+                # is gone (the trash was rolled back or replaced).
+                t.problem(trash_path, f"{t.name} entry {key!r} version {latest} was deleted "
+                                      f"but {trash_path} lacks it (file rolled back or "
+                                      f"replaced?); {_RECOVER}")
+                live = False
+            elif cur is None and not in_trash and not trash_damaged:
                 t.problem(shard_path, f"{t.name} entry {key!r} version {latest} is missing "
                                       f"from {shard_path} although its history holds it and "
                                       f"it is not in the trash (file rolled back or replaced?)"
@@ -351,6 +453,7 @@ def _decide(t: _Versioned) -> None:
                                       f"or replaced?); {_RECOVER}")
             elif cur == latest:
                 live = True
+        t.truth[hist_path][HISTORY_META_TABLE]["key"]["deleted"] = None if live else latest
         if live:
             shards[shard].setdefault(t.name, {})[key] = versions[latest]
         elif not in_trash:
@@ -371,6 +474,14 @@ def _decide(t: _Versioned) -> None:
         t.truth[t.path(f"{t.name}.current/{shard:02d}")] = {
             t.name: data.get(t.name, {}), versions_table(t.name): data.get(
                 versions_table(t.name), {})}
+
+
+def _complete_from(t: _Versioned, key: str, versions: dict[int, Any]) -> int:
+    """First version from which a rebuilt history holds every version (not purged)."""
+    start = max(versions, default=1)
+    while start - 1 >= 1 and (start - 1 in versions or t.gone(key, start - 1)):
+        start -= 1
+    return start
 
 
 # -- the whole folder --------------------------------------------------------------------------

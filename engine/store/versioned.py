@@ -248,31 +248,53 @@ class VersionedTable:
         by, at = self._stamp()
         rec = Record(key=key, version=version, body=body, blobs=refs, written_by=by,
                      written_at=at, restored_from=restored_from)
+        if cur is not None and get_doc(self._history(tx, key), cur.version) is None:
+            # A writer was killed between the shard and the history of the current version:
+            # copy it into the history *before* the shard replaces it (its only copy).
+            self._add_history(tx, key, cur)
+            tx.write_through(history_file(self.name, key))
         # The shard (the commit point) first, then the history row: see the module docstring.
         current = self._current(tx, key)
         if cur is not None:
             remove_doc(current, key)
         current.insert(new_doc(rec.to_doc(), key))
         self._raise_mark(tx, key, version)
-        hist = self._history(tx, key)
-        rows = [new_doc({**r.to_doc(), "key": key}, r.version)
-                for r in ([cur] if cur is not None else []) + [rec]
-                if get_doc(hist, r.version) is None]
-        hist.insert_multiple(rows)
-        meta = self._history_meta(tx, key)
-        old = get_doc(meta, "key")
-        remove_doc(meta, "key")
-        meta.insert(new_doc({"key": key, "purged_through": 0, **(old or {}), "last": version},
-                            "key"))
+        self._add_history(tx, key, rec)
         return rec
 
-    def _raise_mark(self, tx: Transaction, key: str, version: int) -> None:
-        """Record ``version`` as the highest given to ``key`` in its shard file."""
+    def _note_deleted(self, tx: Transaction, key: str, version: int | None) -> None:
+        """Record in the history ``meta`` of ``key`` that ``version`` was deleted (None: it
+        is current again). A delete writes it after the shard, an undelete before, so a shard
+        that holds a version its history calls deleted was rolled back (never a crash)."""
+        meta = self._history_meta(tx, key)
+        old: dict[str, Any] = dict(get_doc(meta, "key") or {})
+        if not old:
+            return                       # a history of the first layout: nothing to note
+        remove_doc(meta, "key")
+        meta.insert(new_doc({**old, "deleted": version}, "key"))
+
+    def _add_history(self, tx: Transaction, key: str, rec: Record) -> None:
+        """Add ``rec`` to the history of ``key`` and raise the mark in its ``meta``."""
+        self._history(tx, key).insert(new_doc({**rec.to_doc(), "key": key}, rec.version))
+        meta = self._history_meta(tx, key)
+        old: dict[str, Any] = dict(get_doc(meta, "key") or {})
+        remove_doc(meta, "key")
+        # From ``complete_from`` on the file holds every version (older rows of the first
+        # layout may have gaps), which lets a check see a history that lost rows.
+        meta.insert(new_doc({"key": key, "purged_through": 0, "complete_from": rec.version,
+                             **old, "last": max(rec.version, int(old.get("last", 0))),
+                             "deleted": None}, "key"))
+
+    def _raise_mark(self, tx: Transaction, key: str, version: int,
+                    purged: Mapping[str, Any] | None = None) -> None:
+        """Record ``version`` as the highest given to ``key`` in its shard file (and, after
+        emptying the trash, the purged versions: ``purged_through``, ``purged``)."""
         marks = self._versions(tx, key)
-        doc = get_doc(marks, key)
-        if doc is None or int(doc.get("last", 0)) < version:
+        doc: dict[str, Any] = dict(get_doc(marks, key) or {})
+        if int(doc.get("last", 0)) < version or purged:
             remove_doc(marks, key)
-            marks.insert(new_doc({"last": version}, key))
+            marks.insert(new_doc({**doc, **(purged or {}),
+                                  "last": max(version, int(doc.get("last", 0)))}, key))
 
     def _last_version(self, tx: Transaction, key: str, cur: Record | None) -> int:
         """Highest version ever given to ``key`` (its high-water mark; 0 for a new key)."""
@@ -338,6 +360,7 @@ class VersionedTable:
             self._trash(tx).insert({**cur.to_doc(), "key": key, "deleted_by": by,
                                     "deleted_at": at})
             remove_doc(self._current(tx, key), key)
+            self._note_deleted(tx, key, cur.version)
             return replace(cur, deleted_by=by, deleted_at=at)
 
     def rename(self, old: str, new: str, *, expected_version: int | None = None) -> Record:
@@ -357,6 +380,7 @@ class VersionedTable:
             self._trash(tx).insert({**cur.to_doc(), "key": old, "deleted_by": by,
                                     "deleted_at": at, "renamed_to": new})
             remove_doc(self._current(tx, old), old)
+            self._note_deleted(tx, old, cur.version)
             return rec
 
     def undelete(self, key: str) -> Record:
@@ -378,6 +402,7 @@ class VersionedTable:
             restored = Record(key=key, version=rec.version, body=rec.body, blobs=rec.blobs,
                               written_by=rec.written_by, written_at=rec.written_at,
                               restored_from=rec.restored_from)
+            self._note_deleted(tx, key, None)
             self._current(tx, key).insert(new_doc(restored.to_doc(), key))
             self._raise_mark(tx, key, rec.version)
             remove_doc(trash, doc_id)
@@ -401,7 +426,6 @@ class VersionedTable:
                 gone = {int(d["version"]) for d in rows if d.get("key") == key} - \
                     ({cur.version} if cur is not None else set())
                 last = self._last_version(tx, key, cur)
-                self._raise_mark(tx, key, last)
                 hist = self._history(tx, key)
                 meta = self._history_meta(tx, key)
                 old = dict(get_doc(meta, "key") or {})
@@ -412,6 +436,10 @@ class VersionedTable:
                     hist.remove(doc_ids=[cast(Any, v) for v in gone
                                          if get_doc(hist, v) is not None])
                     old["purged"] = sorted(set(old.get("purged", [])) | gone)
+                # The purge is recorded in both files that hold the mark.
+                self._raise_mark(tx, key, last, {
+                    "purged_through": int(old.get("purged_through", 0)),
+                    **({"purged": old["purged"]} if "purged" in old else {})})
                 remove_doc(meta, "key")
                 meta.insert(new_doc({"purged_through": 0, **old, "key": key, "last": last},
                                     "key"))

@@ -267,10 +267,10 @@ def test_damaged_store_and_recover(tmp_path: Path, demo: Path) -> None:
     assert code == 1 and str(index) in err and "store recover" in err
     assert _run(home, "store", "check")[0] == 1
     code, _, err = _run(home, "store", "recover")
-    assert code == 0 and "restored" in err
-    code, out, _ = _run(home, "ls", "--json")
+    assert code == 0 and "rebuilt 1 damaged file" in err and "nothing lost" in err
+    code, out, _ = _run(home, "ls", "--json")     # the newest write (a version 2) is kept
     assert [(s["name"], s["version"], s["kind"]) for s in json.loads(out)["skills"]] == [
-        ("a", 1, "dmp"), ("b", 1, "dmp")]
+        ("a", 2, "aldmp"), ("b", 1, "dmp")]
 
 
 def test_busy_store_exit_5(tmp_path: Path, demo: Path) -> None:

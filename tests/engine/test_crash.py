@@ -91,6 +91,10 @@ def test_sigkilled_writers_lose_no_acknowledged_write(tmp_path: Path) -> None:
     acks = _read_acks(ack_files)
     assert len(acks) > N_KILLS
     _check_store(path, acks)
+    # Kills are not damage: a recovery finds nothing to repair and loses nothing.
+    done = SkillStore(path).recover()
+    assert done.repaired == [] and done.lost == [], done
+    _check_store(path, acks)
     # The next writer removes temporary files the killed writers left behind.
     store = SkillStore(path)
     with store.db.transaction():

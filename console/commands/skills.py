@@ -342,7 +342,8 @@ def store_recover_command(home: str | None, as_json: bool) -> None:
             "updated": [str(p) for p in done.updated],
             "set_aside": [str(p) for p in done.set_aside], "lost": done.lost}
     rebuilt = (f"rebuilt {len(done.repaired)} damaged file(s) ({_some(done.repaired, root)})"
-               if done.repaired else "no damaged file")
+               if done.repaired else f"set aside {len(done.set_aside)} damaged file(s)"
+               if done.set_aside else "no damaged file")
     if done.lost:
         more = f" ({len(done.lost) - 1} more in --json)" if len(done.lost) > 1 else ""
         if as_json:

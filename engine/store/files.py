@@ -36,7 +36,7 @@ FILE_MODE = 0o644
 #: Suffix of the last-good copy kept next to every table file.
 BACKUP_SUFFIX = ".bak"
 _HEAD_BYTES = 64
-_RECOVER_HINT = "run `cell skills store recover` to restore the last good copy"
+_RECOVER_HINT = "run `cell skills store recover` to rebuild it from what survives"
 
 TableData = dict[str, dict[str, Any]]
 

@@ -585,13 +585,23 @@ def _survey_blobs(db: Database, tables: list[_Versioned], problems: list[Problem
             path = folder / f"{sha}.json"
             if path in fixed or blob_intact(path, sha):
                 continue
+            fix = _lost_hint(t.name, who[0])
             if not path.exists():
                 problems.append(Problem(path, f"blob {path} of {t.name} entry {who[0]} is "
-                                              f"missing; {_RECOVER}"))
+                                              f"missing and survives nowhere; {fix}"))
             lost.append(f"the content of {t.name} entry {', '.join(who[:3])} (blob "
-                        f"{sha[:12]}) survives nowhere: write the same content again to "
-                        "repair it, or restore another version")
+                        f"{sha[:12]}) survives nowhere; {fix}")
     return fixes, lost
+
+
+def _lost_hint(table: str, who: str) -> str:
+    """What to do about an entry whose blob is lost (``who``: ``'name' version N``)."""
+    if table != "skills":
+        return "write the same content again to repair it, or restore another version"
+    name = who.rsplit(" version ", 1)[0].strip("'\"")
+    return (f"teach it again from the same data (the same content repairs it), or make "
+            f"another version current: `cell skills history {name}` lists them, `cell skills "
+            f"restore {name} VERSION`")
 
 
 def check_store(db: Database) -> list[Problem]:

@@ -233,7 +233,9 @@ def test_damage_check_recover_keeps_every_acknowledged_write(tmp_path: Path, kin
     else:
         assert problems, "check missed the damage"
         assert damaged in {p.path for p in problems}, problems
-        assert all("\n" not in p.message and "recover" in p.message for p in problems)
+        assert all("\n" not in p.message and ("store recover" in p.message
+                                               or "teach it again" in p.message)
+                   for p in problems)
 
     done = SkillStore(store.path).recover()
     if lost_blob is not None:

@@ -24,7 +24,10 @@ kind                   data
 Entries are buffered and written in batches (every flush of the executor's heartbeat thread,
 at most ``flush_interval`` apart, and at once for errors and at the end), so a run killed with
 SIGKILL loses at most the last fraction of a second; its index entry then shows
-``interrupted`` with the last state from the live status.
+``interrupted`` with the last state from the live status. A journal file damaged afterwards
+(truncated, overwritten) is recovered by ``cell skills store recover`` to its last complete
+event: every event of its last good copy plus every complete event before the damage
+(:func:`engine.store.recover_store`).
 """
 
 from __future__ import annotations

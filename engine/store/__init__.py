@@ -12,7 +12,11 @@ Layers, bottom up:
   :mod:`engine.store.records` — its :class:`Record` values and file layout;
 * :mod:`engine.store.skills` — :class:`SkillStore`; :mod:`engine.store.entries` —
   :class:`Skill`, :class:`SkillInfo`, name rules and the export format;
-* :mod:`engine.store.kinds` — payload schemas of the skill kinds and the codec to ``skills``.
+* :mod:`engine.store.kinds` — payload schemas of the skill kinds and the codec to ``skills``;
+* :mod:`engine.store.repair` — :func:`check_store` and :func:`recover_store` (``cell skills
+  store check|recover``): every problem of the folder, and a rebuild from everything that
+  survives (no acknowledged write dropped, no version number reused);
+  :mod:`engine.store.salvage` — the complete documents of a damaged file.
 
 Example of another versioned table (calibrated component frames) on the same database::
 
@@ -54,10 +58,12 @@ from .entries import (
     skills_from_export,
 )
 from .kinds import KINDS, MAX_PAYLOAD_BYTES, Kind, check_payload, object_from_payload
+from .repair import Problem, Recovery, check_store, recover_store
 from .skills import SkillStore
 from .versioned import Record, VersionedTable
 
 __all__ = ["AtomicJSONStorage", "Database", "KINDS", "Kind", "KeyedTable", "MAX_NAME_LENGTH",
-           "MAX_PAYLOAD_BYTES", "Record", "Skill", "SkillInfo", "SkillStore", "Transaction",
-           "VersionedTable", "check_name", "check_payload", "export_document", "get_doc",
-           "new_doc", "object_from_payload", "remove_doc", "skills_from_export"]
+           "MAX_PAYLOAD_BYTES", "Problem", "Record", "Recovery", "Skill", "SkillInfo",
+           "SkillStore", "Transaction", "VersionedTable", "check_name", "check_payload",
+           "check_store", "export_document", "get_doc", "new_doc", "object_from_payload",
+           "recover_store", "remove_doc", "skills_from_export"]

@@ -51,7 +51,8 @@ class SkillStore:
         UTC ISO 8601 time source of write stamps and provenance.
 
     Files in the folder: ``skills.current/`` (current entries, spread over 32 files by a hash
-    of the name), ``skills.history/`` (one file of replaced versions per skill),
+    of the name, with each name's highest version), ``skills.history/`` (one file of every
+    version per skill, with its highest version),
     ``skills.trash.json``, ``skills.blobs/`` (payloads by SHA-256), a ``.bak`` last good copy
     of every table file and ``store.lock``.
     """

@@ -10,9 +10,16 @@ recovered to its last complete event and a shard keeps every entry before the cu
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-from .files import TableData
+from engine.errors import StoreCorrupt
+
+from .files import FORMAT_VERSION, TableData, backup_path, decode_tables
+
+#: The command that rebuilds damaged files, for messages.
+RECOVER_HINT = "run `cell skills store recover`"
 
 _DECODER = json.JSONDecoder(parse_constant=lambda token: float("nan"))
 _WS = " \t\n\r"
@@ -111,3 +118,51 @@ def _salvage_table(text: str, i: int, docs: dict[str, dict[str, Any]]) -> int:
         i = _skip(text, i)
         if i < len(text) and text[i] == ",":
             i += 1
+
+
+@dataclass
+class FoundFile:
+    """A table file as found: its documents (parsed, or salvaged when damaged)."""
+
+    path: Path
+    exists: bool
+    data: TableData
+    problem: str | None = None
+    newer: bool = False
+
+
+def load_found(path: Path) -> FoundFile:
+    """A table file as found: parsed, or the complete documents of a damaged one (with the
+    reason); a missing file whose last good copy exists is a problem too."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        bak = backup_path(path)
+        problem = (f"store file {path} is missing but its last good copy {bak.name} exists; "
+                   f"{RECOVER_HINT}") if bak.exists() else None
+        return FoundFile(path, False, {}, problem)
+    try:
+        return FoundFile(path, True, decode_tables(raw, path))
+    except StoreCorrupt as exc:
+        return FoundFile(path, True, salvage_tables(raw), str(exc), newer=_is_newer(raw))
+
+
+def _is_newer(raw: bytes) -> bool:
+    try:
+        fmt = json.loads(raw).get("_format")
+    except (ValueError, AttributeError, UnicodeDecodeError):
+        return False
+    return isinstance(fmt, int) and fmt > FORMAT_VERSION
+
+
+def load_backup(path: Path) -> TableData:
+    """Documents of the last good copy of ``path`` (salvaged when it is damaged too)."""
+    bak = backup_path(path)
+    try:
+        raw = bak.read_bytes()
+    except FileNotFoundError:
+        return {}
+    try:
+        return decode_tables(raw, bak)
+    except StoreCorrupt:
+        return salvage_tables(raw)

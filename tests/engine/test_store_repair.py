@@ -402,3 +402,29 @@ def test_a_truncated_run_journal_keeps_every_complete_event(tmp_path: Path) -> N
     assert [p.path for p in store.check()] == [path]
     assert store.recover().repaired == [path]
     assert read_journal(store.db, "run-1") == written[:5]
+
+
+def test_a_store_of_the_first_layout_checks_clean_and_upgrades(tmp_path: Path) -> None:
+    """Stores written before the high-water marks (history of replaced versions only, rows
+    without keys, no marks, no meta) are healthy: check passes, recover loses nothing and
+    brings them to the new layout, numbering continues."""
+    store, model = _build(tmp_path / "store")
+    before = _listing(store)
+    for path in sorted(store.path.rglob("*.json")):
+        if path.parent.name.endswith(".blobs"):
+            continue
+        data = json.loads(path.read_bytes())
+        data.pop("skills.versions", None)
+        meta = data.pop("meta", None)
+        rows = data.get("history", {})
+        if meta is not None:
+            current = model.current.get(meta["key"]["key"])
+            data["history"] = {v: {k: x for k, x in d.items() if k != "key"}
+                               for v, d in rows.items() if current is None or int(v) < current}
+        path.write_text(json.dumps(data))
+        backup_path(path).unlink(missing_ok=True)
+    assert SkillStore(store.path).check() == []
+    done = SkillStore(store.path).recover()
+    assert done.repaired == [] and done.lost == [] and done.updated
+    assert SkillStore(store.path).check() == []
+    _assert_whole(store, model, before)

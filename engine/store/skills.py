@@ -32,6 +32,7 @@ from .kinds import (
     check_payload,
     encoded_size,
 )
+from .repair import Problem, Recovery, check_store, recover_store
 from .versioned import Record, VersionedTable
 
 
@@ -50,7 +51,8 @@ class SkillStore:
         UTC ISO 8601 time source of write stamps and provenance.
 
     Files in the folder: ``skills.current/`` (current entries, spread over 32 files by a hash
-    of the name), ``skills.history/`` (one file of replaced versions per skill),
+    of the name, with each name's highest version), ``skills.history/`` (one file of every
+    version per skill, with its highest version),
     ``skills.trash.json``, ``skills.blobs/`` (payloads by SHA-256), a ``.bak`` last good copy
     of every table file and ``store.lock``.
     """
@@ -211,13 +213,15 @@ class SkillStore:
         """Delete the trash for good; returns the number of entries removed."""
         return self.table.empty_trash()
 
-    def recover(self) -> list[Path]:
-        """Restore damaged store files from their last good copies; returns those restored."""
-        return self.db.recover()
+    def recover(self) -> Recovery:
+        """Rebuild damaged store files from everything that survives
+        (:func:`engine.store.repair.recover_store`)."""
+        return recover_store(self.db)
 
-    def check(self) -> list[tuple[Path, str]]:
-        """Damaged store files with the reason (empty when the store is healthy)."""
-        return self.db.check()
+    def check(self) -> list[Problem]:
+        """Problems of the store files, one line each: files that do not parse, documents of
+        the wrong layout, inconsistent files, damaged blobs (empty when healthy)."""
+        return check_store(self.db)
 
     # -- helpers --------------------------------------------------------------------------
     def _validated_body(self, skill: Skill) -> dict[str, Any]:

@@ -291,9 +291,15 @@ def _thin(t: FloatArray, ys: FloatArray, regions: list[tuple[int, int]], v_min: 
     return keep
 
 
-def _times(t: FloatArray, keep: NDArray[np.bool_]) -> FloatArray:
-    """New time stamps (from ``t[0]``) of the kept samples: each keeps its own step."""
-    return t[0] + np.concatenate([[0.0], np.cumsum(np.diff(t)[keep[1:]])])
+def _times(t: FloatArray, keep: NDArray[np.bool_], min_step: float = 0.0) -> FloatArray:
+    """New time stamps (from ``t[0]``) of the kept samples: each keeps its own step, but at
+    least ``min_step`` (half the sampling period: a recorder that closes with a sample 1 ns
+    after the last one would otherwise give the motion up to a kept sample an infinite
+    speed)."""
+    steps = np.diff(t)[keep[1:]]
+    if keep.all() and not np.any(steps < min_step):
+        return t.copy()                              # nothing cut: the time stamps as they are
+    return t[0] + np.concatenate([[0.0], np.cumsum(np.maximum(steps, min_step))])
 
 
 def removal_unchecked(t: FloatArray, y: FloatArray, speed_fraction: float, min_duration: float,
@@ -310,7 +316,8 @@ def removal_unchecked(t: FloatArray, y: FloatArray, speed_fraction: float, min_d
         keep[1:first] = False
         keep[last + 1:-1] = False
     idx = np.flatnonzero(keep)
-    tt, yy = _times(t, keep), y[keep]
+    step = 0.5 * float(np.median(np.diff(t)))      # half the sampling period
+    tt, yy = _times(t, keep, step), y[keep]
     for p in range(MAX_REMOVAL_PASSES):
         if tt.size < 3:
             break
@@ -332,8 +339,27 @@ def removal_unchecked(t: FloatArray, y: FloatArray, speed_fraction: float, min_d
             for a, b in runs:
                 kept[a:b + 1] = False
             kept[0] = kept[-1] = True
-        idx, tt, yy = idx[kept], _times(tt, kept), yy[kept]
-    return idx, tt
+        idx, tt, yy = idx[kept], _times(tt, kept, step), yy[kept]
+    kept = _moved(yy, REST_FLOOR * scale)
+    return idx[kept], _times(tt, kept, step)
+
+
+def _moved(y: FloatArray, tiny: float) -> NDArray[np.bool_]:
+    """Keep mask that drops every sample at the position of the last kept one (within
+    ``tiny``): a repeated position is not a point the demonstrator moved by, and it would put
+    a zero-length step into the arc length (3.28). The last sample stays (the goal), in place of
+    a kept one at its position; trusted input."""
+    keep = np.ones(len(y), dtype=bool)
+    last = 0
+    for j in range(1, len(y)):
+        if float(np.linalg.norm(y[j] - y[last])) > tiny:
+            last = j
+        else:
+            keep[j] = False
+    if not keep[-1]:
+        keep[last] = last == 0
+        keep[-1] = True
+    return keep
 
 
 def remove_standstills(t: ArrayLike, y: ArrayLike, *,

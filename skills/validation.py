@@ -12,9 +12,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import NonFiniteError, ShapeError, TimeError, TooFewSamplesError, UnknownOptionError
+from .errors import (
+    LimitError,
+    NonFiniteError,
+    ShapeError,
+    TimeError,
+    TooFewSamplesError,
+    UnknownOptionError,
+)
 
 FloatArray = NDArray[np.float64]
+#: Largest position a trajectory may hold [m or rad]: far beyond any robot, small enough that
+#: squares and sums of positions stay finite in double precision (1e6).
+MAX_COORDINATE = 1e6
 
 
 def _describe(a: Any) -> str:
@@ -131,6 +141,10 @@ def check_trajectory(t: ArrayLike, y: ArrayLike, min_samples: int = 2,
     if y_arr.ndim == 1:
         y_arr = y_arr[:, None]
     y_arr = check_array(y_arr, "y", 2, (t_arr.size, n_dims))
+    big = float(np.max(np.abs(y_arr))) if y_arr.size else 0.0
+    if big > MAX_COORDINATE:
+        raise LimitError(f"Expected positions of at most {MAX_COORDINATE:g} (m or rad), got "
+                         f"{big:.3g}; a demonstration holds joint or Cartesian positions")
     if t_arr.size < min_samples:
         raise TooFewSamplesError(
             f"Expected at least {min_samples} samples, got {t_arr.size}; record a longer "

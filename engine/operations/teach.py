@@ -429,16 +429,51 @@ def _fit(demo: Demonstration, kind: str, options: FitOptions) -> dict[str, Any]:
     from skills import ALDMP, DMP, CartesianDMP  # scipy: loaded when a skill is fitted
 
     try:
+        obj: ALDMP | DMP | CartesianDMP
         if kind == "aldmp":
-            return ALDMP.fit(demo.t, demo.y, options.n_weights,
-                             options.n_speed_weights).to_dict()
-        if kind == "dmp":
-            return DMP.fit(demo.t, demo.y, options.n_weights).to_dict()
-        return CartesianDMP.fit(demo.t, demo.y, options.n_weights).to_dict()
+            obj = ALDMP.fit(demo.t, demo.y, options.n_weights, options.n_speed_weights)
+        elif kind == "dmp":
+            obj = DMP.fit(demo.t, demo.y, options.n_weights)
+        else:
+            obj = CartesianDMP.fit(demo.t, demo.y, options.n_weights)
+        _check_reproduction(demo, kind, obj)
+        return obj.to_dict()
     except PauseError as exc:
         raise BadInput(_pause_message(demo, options.pauses, exc)) from None
     except SkillsError as exc:
         raise BadInput(f"{demo.source} cannot be fitted as {kind}: {exc}") from None
+
+
+#: A fitted primitive must end within this fraction of the demonstration's extent of its goal
+#: (at least GOAL_FLOOR [m or rad]) and never leave the demonstrated box by more than it.
+REPRODUCTION_TOLERANCE = 0.05
+GOAL_FLOOR = 1e-3
+
+
+def _check_reproduction(demo: Demonstration, kind: str, obj: Any) -> None:
+    """BadInput when the fitted primitive does not reproduce ``demo``: its roll-out ends
+    farther from the demonstrated goal, or strays farther outside the demonstrated range, than
+    :data:`REPRODUCTION_TOLERANCE` of the demonstration's extent. Whatever the fit's numerics
+    did, a skill that would carry the robot elsewhere is never stored."""
+    cols = 3 if kind == "cartesian_dmp" else demo.y.shape[1]
+    y = demo.y[:, :cols]
+    extent = float(np.max(np.ptp(y, axis=0))) if y.size else 0.0
+    tol = max(GOAL_FLOOR, REPRODUCTION_TOLERANCE * extent)
+    dt = float(np.clip(np.median(np.diff(demo.t)), 1e-3, 0.02)) if demo.t.size > 1 else 0.01
+    _, rep = obj.rollout(dt)
+    rep = np.asarray(rep)[:, :cols]
+    if not np.all(np.isfinite(rep)):
+        raise BadInput(f"{demo.source}: the fitted {kind} does not reproduce the demonstration "
+                       "(its roll-out is not finite); record the motion again more smoothly, "
+                       "or save it as ptp")
+    miss = float(np.linalg.norm(rep[-1] - y[-1]))
+    stray = float(np.max(np.maximum(rep - y.max(axis=0), y.min(axis=0) - rep)))
+    if miss > tol or stray > tol:
+        what = (f"ends {miss:.3g} from the demonstrated goal" if miss > tol else
+                f"strays {stray:.3g} outside the demonstrated range")
+        raise BadInput(f"{demo.source}: the fitted {kind} does not reproduce the demonstration "
+                       f"(it {what}; accepted: {tol:.3g}); record the motion again more "
+                       "smoothly, or save it as ptp")
 
 
 def _ptp_payload(demo: Demonstration, v_max: float | None, a_max: float | None

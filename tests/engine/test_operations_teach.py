@@ -267,3 +267,17 @@ def test_dmp_payload_may_carry_a_start_velocity(store: SkillStore) -> None:
     assert DMP.from_dict(old).start_velocity_.tolist() == [0.0, 0.0, 0.0]
     with pytest.raises(SchemaError, match="start_velocity must have 3 numbers"):
         check_payload("dmp", {**payload, "start_velocity": [0.0]})
+
+
+def test_a_fit_that_does_not_reproduce_its_demonstration_is_refused() -> None:
+    """Whatever the numerics of a fit did, a primitive whose roll-out ends elsewhere is never
+    stored: the check rolls the fitted primitive out against its demonstration."""
+    from engine.operations.teach import _check_reproduction
+
+    t = np.linspace(0.0, 1.0, 101)
+    y = np.outer(t, [0.3, -0.2])
+    other = DMP.fit(t, np.outer(t, [0.3, 0.4]), 10)          # goes somewhere else
+    demo = Demonstration.of_joints(t, y, source="demo.csv")
+    with pytest.raises(BadInput, match="does not reproduce the demonstration .it ends"):
+        _check_reproduction(demo, "dmp", other)
+    _check_reproduction(demo, "dmp", DMP.fit(t, y, 10))        # its own fit passes

@@ -332,3 +332,31 @@ def test_standstill_edge_cases_and_errors() -> None:
     with pytest.raises(TooFewSamplesError, match="after cutting the standstills out"):
         ALDMP.fit(tt, yy, 25, 25, pauses="remove")
     assert speeds_and_arc_length(tt, yy[:, None])[1][-1] > 0.0
+
+
+def test_a_keyboard_staircase_closed_by_a_sample_one_nanosecond_later_fits() -> None:
+    """Regression (console recording): presses move a joint in steps with holds between, and
+    the recorder closes with a sample 1 ns after the last one. Removing the standstills must
+    not give the last step a 1 ns duration (the AL-DMP's speed profile then blew the roll-out
+    up to -4037 rad)."""
+    from skills import ALDMP
+
+    q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    t, y, now = [], [], 0.0
+    for joint, presses in ((0, 6), (1, 4)):
+        for _ in range(presses):
+            for k in range(4):                      # a press moves over 2 samples, then holds
+                if k < 2:
+                    q[joint] += (0.008 if k == 0 else 0.004)
+                t.append(now)
+                y.append(q.copy())
+                now += 0.04
+    t.append(now - 0.04 + 1e-9)
+    y.append(q.copy())
+    t_arr, y_arr = np.array(t), np.array(y)
+    removed_t, _, _ = remove_standstills(t_arr, y_arr)
+    assert np.min(np.diff(removed_t)) >= 0.02 - 1e-12
+    model = ALDMP.fit(t_arr, y_arr, 20, 20, pauses="remove")
+    _, rollout = model.rollout(0.01)
+    np.testing.assert_allclose(rollout[-1], y_arr[-1], atol=1e-2)
+    assert np.abs(rollout).max() < 3.0

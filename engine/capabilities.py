@@ -251,3 +251,44 @@ class LinkedCell(Protocol):
         """Seconds [wall] the oldest request now waiting has waited beyond the cell time it
         asked to sleep (0 when none waits); never sends anything."""
         ...
+
+
+# -- appended by the `rate` helper (issue 15): per-run variation and the measuring station --
+@dataclass(frozen=True)
+class SeatReading:
+    """What a measuring station reads of the part inserted last (thesis 4.1.3, Table 4.3).
+
+    Attributes
+    ----------
+    height : float
+        Height [m] of the part's top above the datum (world z).
+    seated : bool
+        The part went in without damage (the binary KPIs' OK).
+    reason : str
+        Why not, one line ("" when seated).
+    """
+
+    height: float
+    seated: bool
+    reason: str
+
+
+@runtime_checkable
+class Reseedable(Protocol):
+    """A cell whose tolerances and noise are drawn per run from a seed (Run@Rate): the same
+    seed and the same run give the same assembly, bit for bit."""
+
+    def reseed(self, seed: int) -> None:
+        """Draw this run's deviations from ``seed`` (the housing is placed anew)."""
+        ...
+
+
+@runtime_checkable
+class MeasuringStation(Protocol):
+    """A cell that measures the assembly itself (a measuring station), not the robot's pose."""
+
+    def measure_seated(self, feature: str, datum: ArrayLike | None) -> SeatReading:
+        """Reading of part ``feature`` inserted (or screw fastened) last at the tool frame;
+        heights above the taught reference pose ``datum`` (7,) of the nominal housing
+        (None: from the seat)."""
+        ...

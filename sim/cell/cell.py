@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from engine.capabilities import HexapodRoutes, MotionTelemetry
+from engine.capabilities import HexapodRoutes, MotionTelemetry, SeatReading
 from engine.errors import BadInput, DeviceError
 from engine.events import DeviceEvent
 from engine.interlocks import CHANGER
@@ -30,7 +30,7 @@ from sim.conventions import pose7_from_transform, transform_from_pose7
 
 from . import planning, reach
 from .clock import SimClock
-from .config import CellConfig, load_config, parse_config
+from .config import CellConfig, load_config, parse_config, variation_config
 from .core import CellCore
 from .devices.arm import SimArm
 from .devices.frames import SimFrames
@@ -44,6 +44,7 @@ from .poses import transform_from_euler, translation
 from .recording import Telemetry, motion_telemetry
 from .snapshot import Camera, write_png
 from .stepper import Stepper
+from .variation import RunVariation, ToolKind, draw_run_variation, seated_reading
 
 #: Peak joint speed of :meth:`SimCell.go_ready` [rad/s].
 READY_SPEED = 0.8
@@ -61,7 +62,8 @@ class SimCell:
     ----------
     config : CellConfig
     seed : int
-        Seeds the calibration noise (``calibration.pose_noise``) and IK restarts.
+        Seeds the calibration noise (``calibration.pose_noise``), IK restarts and the first
+        run's variation (:meth:`reseed` draws another run's).
     frames_path : Path, optional
         JSON file the calibrated frames persist to.
     """
@@ -97,6 +99,47 @@ class SimCell:
                 T = translation(rng.normal(0.0, noise, 3)) @ T
             nominal[comp.name] = pose7_from_transform(T)
         self.frames = SimFrames(nominal, frames_path)
+        self._variation_cfg = variation_config(config)
+        self._set_variation(draw_run_variation(self._variation_cfg, seed))
+
+    # ------------------------------------------------------------ run variation
+    def _set_variation(self, v: RunVariation) -> None:
+        self.variation = v
+        self._core.housings.set_variation(v)
+        self.gripper.variation = v
+        self.screwdriver.variation = v
+
+    def reseed(self, seed: int) -> None:
+        """Draw this run's tolerances and noise from ``seed`` (:mod:`sim.cell.variation`,
+        :class:`engine.capabilities.Reseedable`); the housing is placed anew. The draw is
+        journalled as the device event ``variation``."""
+        v = draw_run_variation(self._variation_cfg, int(seed))
+        self._set_variation(v)
+        summary = v.summary()
+        self._core.emit("cell", "variation", f"cell: run variation drawn from seed {seed} "
+                        f"(housing off by {summary['housing_offset_mm']} mm)", **summary)
+
+    def measure_seated(self, feature: str, datum: ArrayLike | None) -> SeatReading:
+        """The measuring station's reading of part ``feature`` inserted last at the tool frame
+        (or the screw fastened there), heights above the taught reference pose ``datum``
+        (7,) of the nominal housing (:func:`sim.cell.variation.seated_reading`;
+        :class:`engine.capabilities.MeasuringStation`)."""
+        c = self._core
+        v = self.variation
+        mounted = c.rack.tools.get(c.rack.mounted_name)
+        kind: ToolKind = "screwdriver" if mounted is not None and \
+            mounted.tool_kind == "screwdriver" else "gripper"
+        if kind == "gripper":
+            part2tool, slip = self.gripper.grasp_
+            depth, seating = 0.0, 0.0
+        else:
+            part2tool, slip = np.eye(4), 0.0
+            depth, seating = self.screwdriver.depth_, self.screwdriver.seating_
+        datum2world = None if datum is None else transform_from_pose7(datum)
+        return seated_reading(feature, kind, c.tool2world(), datum2world,
+                              c.housings.delta2world(), part2tool, slip,
+                              v.dimension(feature) + seating, depth, v.station_noise(),
+                              v.config.insertion)
 
     # ------------------------------------------------------------ lifetime
     def close(self) -> None:

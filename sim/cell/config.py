@@ -24,6 +24,8 @@ API
 ---
 ``default_config_dict() -> dict``; ``parse_config(d, base_dir=None) -> CellConfig``;
 ``load_config(path) -> CellConfig``; ``config_yaml(d) -> str``; ``CellConfig.to_dict()``;
+``variation_config(cfg) -> VariationConfig`` (the ``variation:`` section, Run@Rate tolerances
+and noise: :mod:`sim.cell.variation`);
 ``with_solution(cfg, solution, folder) -> CellConfig`` (the hexapods placed from a layout
 solution other than ``hexapods.solution``, e.g. the accepted one in the store).
 """
@@ -44,6 +46,8 @@ import yaml
 from numpy.typing import NDArray
 
 from engine.errors import BadInput
+
+from .variation import DEFAULT_VARIATION, VariationConfig, parse_variation
 
 FloatArray = NDArray[np.float64]
 
@@ -108,6 +112,9 @@ DEFAULTS: dict[str, Any] = {
     "housings": {"X07": "hexapods", "X82": "trolley2"},
     "screwdriver": {"stiffness": 4.0},             # N m per rad after the head seats (assumed)
     "calibration": {"pose_noise": 0.0},            # m, true couplings vs nominal frames
+    # Run@Rate tolerances and noise, per source (sim/cell/variation.py lists each magnitude
+    # and where it comes from); `enabled: false` switches a source off.
+    "variation": copy.deepcopy(DEFAULT_VARIATION),
 }
 
 
@@ -338,6 +345,7 @@ def parse_config(d: Any, base_dir: Path | None = None) -> CellConfig:
     vector(fs["pose"], "fingertip_station.pose", 6)
     number(raw["screwdriver"]["stiffness"], "screwdriver.stiffness", 1e-6)
     number(raw["calibration"]["pose_noise"], "calibration.pose_noise", 0.0)
+    parse_variation(raw["variation"])
     lt = raw["latch"]
     for k in ("position_tolerance", "angle_tolerance", "max_force"):
         number(lt[k], f"latch.{k}", 1e-9)
@@ -346,6 +354,11 @@ def parse_config(d: Any, base_dir: Path | None = None) -> CellConfig:
         raise _fail("name", f"expected a non-empty string, got {name!r}")
     return CellConfig(name, physics, raw, base_dir, tuple(tools), tuple(trolleys), problem_path,
                       solution_path)
+
+
+def variation_config(cfg: CellConfig) -> VariationConfig:
+    """The cell's ``variation:`` section, parsed (checked already by :func:`parse_config`)."""
+    return parse_variation(cfg.section("variation"))
 
 
 def load_config(path: str | Path) -> CellConfig:

@@ -8,6 +8,12 @@ seats after ``seat_angle`` = 4 pi rad (two turns), then the torque rises linearl
 ``screwdriver.stiffness`` [N m/rad]. Torque mode succeeds when the target torque is reached
 before the angle limit; angle mode when the target angle is reached below the torque limit.
 ``screw_short`` makes the joint stall at 60 % of the target torque.
+
+Run variation (:mod:`sim.cell.variation`, set by :meth:`sim.cell.SimCell.reseed`): each close
+of the gripper draws where the part sits in the fingers (``grasp_``: offset and slip); each
+fastening draws the torque scatter (the joint turns on until the actual torque, ``factor``
+times the target, is reached; the extra turn pulls the head in by ``pitch`` per turn:
+``depth_``) and the head's seating height (``seating_``). The measuring station reads them.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ from sim.conventions import transform_from_pose7
 
 from ..core import CellCore
 from ..motion import TimedMotion
-from ..poses import alignment_error, transform_from_euler
+from ..poses import alignment_error, transform_from_euler, translation
+from ..variation import RunVariation
 
 GRASP_TOLERANCE = (0.005, 0.05)
 STATION_TOLERANCE = (0.005, 0.05)
@@ -52,6 +59,10 @@ class SimGripper:
         self.width = MAX_WIDTH
         tool = next(t for t in core.cfg.tools if t.name == self.name)
         self.fingertips = tool.fingertips or "standard"
+        #: The run's deviations (None: the nominal cell).
+        self.variation: RunVariation | None = None
+        #: The last grasp: the part in the tool frame (4, 4) and its slip [m].
+        self.grasp_: tuple[FloatArray, float] = (np.eye(4), 0.0)
         #: Width [m] of every part on the trolleys, by name.
         self._widths = {pt.name: pt.width for tr in core.cfg.trolleys for pt in tr.parts}
 
@@ -94,6 +105,9 @@ class SimGripper:
             if d <= GRASP_TOLERANCE[0] and a <= GRASP_TOLERANCE[1] and name != rack.holding:
                 part = name
         slips = c.faults.take("gripper_slips", self.name)
+        if self.variation is not None:
+            offset, slip = self.variation.grasp_offset()
+            self.grasp_ = (translation(offset), slip)
 
         def finish() -> DeviceError | None:
             if slips:
@@ -160,6 +174,12 @@ class SimScrewdriver:
         self.torque = 0.0
         self.angle = 0.0
         self.last: ScrewResult | None = None
+        #: The run's deviations (None: the nominal cell).
+        self.variation: RunVariation | None = None
+        #: Of the last fastening: head pulled in beyond nominal by the torque scatter [m],
+        #: head seating height deviation [m].
+        self.depth_ = 0.0
+        self.seating_ = 0.0
 
     def state(self) -> ScrewdriverState:
         """Running flag, torque [N m] and angle [rad]."""
@@ -177,6 +197,13 @@ class SimScrewdriver:
             raise DeviceError(f"{self.name}: expected mode torque|angle and positive target, "
                               f"limit and speed, got {program}", device=self.name)
         short = c.faults.take("screw_short", self.name)
+        v = self.variation
+        factor = 1.0 if v is None else v.torque_factor()
+        self.seating_ = 0.0 if v is None else v.screw_seating()
+        pitch = 0.0 if v is None else float(v.config.magnitudes["screw"]["pitch"])
+        self.depth_ = 0.0
+        if program.mode == "torque" and not short:
+            self.depth_ = (factor - 1.0) * program.target / self.stiffness * pitch / (2 * np.pi)
         if program.mode == "torque":
             cap = 0.6 * program.target if short else np.inf
             needed = SEAT_ANGLE + program.target / self.stiffness

@@ -18,6 +18,7 @@ from engine.behaviours.operator import OperatorMode
 from engine.behaviours.schema import AUTONOMY_LEVELS, Behaviour, BehaviourError
 from engine.behaviours.validate import check as check_tree
 from engine.operations.runs import (
+    SEED_MAX,
     CellSource,
     RunRequest,
     load_behaviour,
@@ -162,12 +163,16 @@ class _Progress:
               "confirm` from another process.")
 @click.option("--tick", type=click.FloatRange(0.0001, 1.0), default=0.01, show_default=True,
               help="Executor period [s of cell time].")
+@click.option("--seed", type=click.IntRange(0, SEED_MAX), default=None,
+              help="Seed of the simulated cell's tolerances and noise (cell.yaml variation:); "
+              "the same seed reproduces a run. Default: a fresh seed, journalled in "
+              "run_started (`cell runs show RUN`).")
 @click.option("--launch", "launch_id", default=None, hidden=True,
               help="Launch this process was started for (the console's detached runs).")
 @_cell_option
 @data_command
 def run(name: str, params: tuple[str, ...], autonomy: str, start_at: str | None,
-        userdata: tuple[str, ...], repeat: int, operator: str, tick: float,
+        userdata: tuple[str, ...], repeat: int, operator: str, tick: float, seed: int | None,
         launch_id: str | None, cell_kind: str, home: str | None, as_json: bool) -> None:
     """Run behaviour NAME on the cell (validated first; refused while another run holds it)."""
     ws = workspace(home)
@@ -177,7 +182,7 @@ def run(name: str, params: tuple[str, ...], autonomy: str, start_at: str | None,
     request = RunRequest(name, params=dict(pairs_from_items(params, "--param")),
                          autonomy=autonomy, start_at=start_at,
                          userdata=dict(pairs_from_items(userdata, "--userdata")),
-                         repeat=repeat, operator=mode, tick=tick)
+                         repeat=repeat, operator=mode, tick=tick, seed=seed)
     kind: CellKind = cell_kind  # type: ignore[assignment]
     cells = CellSource(open=lambda: make_cell(kind, ws.root, note),
                        keep=lambda cell: keep_cell(kind, cell, ws.root), close=close_cell)

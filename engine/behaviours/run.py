@@ -143,7 +143,8 @@ class Run:
         self.journal.record("run_started", behaviour=self.tree.name, file=str(self.tree.path),
                             parameters=self.params, userdata=o.userdata,
                             autonomy=self.autonomy, start_at=o.start_at or "",
-                            cell=self.cell.name, operator=self.operator.mode)
+                            cell=self.cell.name, operator=self.operator.mode,
+                            **({} if o.seed is None else {"seed": o.seed}))
         self.supervision.start()
         try:
             self.set_up_states()

@@ -38,6 +38,9 @@ class RunOptions:
         Run-lock lease [s] (default :func:`control.lease_seconds`).
     flush_interval : float
         Wall-clock period of journal flushes and heartbeats [s].
+    seed : int or None
+        Seed the cell's tolerances were drawn from for this run (journalled in
+        ``run_started``; None: not recorded).
     """
 
     autonomy: Autonomy = "high"
@@ -48,6 +51,7 @@ class RunOptions:
     tick: float = 0.01
     lease: float | None = None
     flush_interval: float = 0.2
+    seed: int | None = None
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,9 @@ Order of steps and what an error does
 1   find and parse the behaviour               refused (reported to the launch), raised
 2   type ``params`` / ``userdata``, options     refused (reported to the launch), raised
 3   ``cells.open()``                           refused (reported to the launch), raised
-4   ``Executor.run()`` per repetition; its     the first run refused (``cell busy``, validation):
+4   ``cell.reseed(seed_i)`` when the cell      -
+    draws tolerances per run; then
+    ``Executor.run()`` per repetition; its     the first run refused (``cell busy``, validation):
     first journal entry reports the run id     reported to the launch, raised; later: raised
 5   ``cells.keep(cell)`` after at least one    raised (the cell is still closed)
     run, ``cells.close(cell)`` always
@@ -33,14 +35,16 @@ Order of steps and what an error does
 
 from __future__ import annotations
 
+import secrets
 import signal
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from ..behaviours.builtin import FOLDER as BUILTIN
@@ -48,6 +52,7 @@ from ..behaviours.executor import Executor, RunOptions, RunResult
 from ..behaviours.format import coerce_param, find_behaviour, load_tree
 from ..behaviours.operator import OPERATOR_MODES, OperatorMode
 from ..behaviours.schema import Behaviour, BehaviourError, check_autonomy
+from ..capabilities import Reseedable
 from ..errors import BadInput, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
@@ -105,6 +110,11 @@ class RunRequest:
         Who answers operator requests.
     tick : float
         Executor period [s of cell time], > 0.
+    seed : int or None
+        Seed of the cell's tolerances and noise (:class:`engine.capabilities.Reseedable`, thesis
+        4.1.3 Run@Rate): the same seed reproduces a run from the same cell state; None draws a
+        fresh one. With ``repeat`` > 1, run i gets :func:`run_seeds` ``(seed, repeat)[i]``.
+        Each run's seed is journalled in ``run_started``.
     """
 
     behaviour: str
@@ -115,6 +125,29 @@ class RunRequest:
     repeat: int = 1
     operator: OperatorMode = "none"
     tick: float = 0.01
+    seed: int | None = None
+
+
+#: Seeds are drawn and derived in [0, SEED_MAX].
+SEED_MAX = 2 ** 63 - 1
+
+
+def fresh_seed() -> int:
+    """A seed from the operating system's entropy (a run without ``--seed``)."""
+    return secrets.randbits(63)
+
+
+def run_seeds(base: int, repeat: int) -> list[int]:
+    """The seed of each of ``repeat`` runs made from ``base``: ``[base]`` for one run, else
+    independent seeds derived from ``(base, i)`` (``numpy.random.SeedSequence``), so that any
+    run of a Run@Rate can be made again alone with its journalled seed."""
+    if repeat == 1:
+        return [int(base)]
+    out = []
+    for i in range(repeat):
+        hi, lo = np.random.SeedSequence([int(base), i]).generate_state(2)
+        out.append(((int(hi) << 32) | int(lo)) & SEED_MAX)
+    return out
 
 
 @dataclass(frozen=True)
@@ -224,6 +257,8 @@ def options_from_request(tree: Behaviour, request: RunRequest) -> RunOptions:
         raise BadInput(f"repeat must be >= 1 run, got {request.repeat}")
     if not request.tick > 0:
         raise BadInput(f"tick must be > 0 s, got {request.tick}")
+    if request.seed is not None and not 0 <= request.seed <= SEED_MAX:
+        raise BadInput(f"seed must be an integer in [0, {SEED_MAX}], got {request.seed}")
     if request.operator not in OPERATOR_MODES:
         raise BadInput(f"operator {excerpt(request.operator)} is not one of {list(OPERATOR_MODES)}")
     return RunOptions(autonomy=check_autonomy(request.autonomy),
@@ -327,12 +362,19 @@ def run_here(request: RunRequest, *, store: SkillStore, behaviours: Path, cells:
         reporter.refused(exc)
         raise
     results: list[RunResult] = []
+    seeds = run_seeds(fresh_seed() if request.seed is None else request.seed, request.repeat)
+    if request.seed is not None and not isinstance(cell, Reseedable) and note is not None:
+        note("note: this cell draws no tolerances per run (the fake cell, or a cell server's "
+             "cell); --seed is journalled but changes nothing")
     try:
         with aborting_on_signals():
             for i in range(request.repeat):
                 if request.repeat > 1 and note is not None:
-                    note(f"-- run {i + 1}/{request.repeat}")
-                results.append(_run_once(tree, cell, store, options, listener, reporter))
+                    note(f"-- run {i + 1}/{request.repeat} (seed {seeds[i]})")
+                if isinstance(cell, Reseedable):
+                    cell.reseed(seeds[i])
+                results.append(_run_once(tree, cell, store, replace(options, seed=seeds[i]),
+                                         listener, reporter))
                 if note is not None:
                     note(describe_result(results[-1]))
                 if not results[-1].ok:
@@ -369,6 +411,7 @@ def _run_once(tree: Behaviour, cell: Cell, store: SkillStore, options: RunOption
         raise
 
 
-__all__ = ["CellSource", "EntryListener", "Note", "RunReport", "RunRequest",
-           "aborting_on_signals", "describe_result", "load_behaviour", "options_from_request",
-           "pairs_from_items", "run_here", "typed_params", "typed_userdata"]
+__all__ = ["SEED_MAX", "CellSource", "EntryListener", "Note", "RunReport", "RunRequest",
+           "aborting_on_signals", "describe_result", "fresh_seed", "load_behaviour",
+           "options_from_request", "pairs_from_items", "run_here", "run_seeds", "typed_params",
+           "typed_userdata"]

@@ -4,9 +4,12 @@
 # path from wherever the top plates are, 3.23). KPIs as in Table 4.3:
 # heat-shield height and screw height [mm] against LSL/USL (Table 4.4), LWR drive and bulb
 # holder OK/NOK. `cell run headlight_x07 --autonomy full`; `cell kpi report` after repeats.
-# The OK/NOK parts are judged by a person in the thesis (visual inspection); here a part is
-# recorded OK when its insertion ended without a device fault (a fault ends the run first).
-# Heights are the flange height above the taught housing datum at the end of the insertion.
+# The OK/NOK parts are judged by a person in the thesis (visual inspection); here the cell's
+# measuring station judges them (`source: station_seated`): NOK when the part missed its seat,
+# stands short of it or was pressed into it (the run then ends failed). Heights are measured by
+# the station on the assembly as it came out (`source: station_height`), above the taught
+# housing datum: the run's tolerances (cell.yaml `variation:`) move them. On a cell without a
+# station (the fake cell) the station is ideal: the flange height above the datum.
 behaviour: headlight_x07
 description: Assemble headlight housing X07 (LWR drive, heat shield, bulb holder, screw).
 outcomes: [finished, failed]
@@ -60,7 +63,7 @@ states:
     transitions: {done: lwr_drive_check, failed: failed}
   lwr_drive_check:
     type: measure
-    args: {kpi: lwr_drive_ok, value: true}
+    args: {kpi: lwr_drive_ok, source: station_seated, feature: lwr_drive}
     transitions: {ok: lwr_drive_retreat, nok: lwr_drive_nok, failed: failed}
   lwr_drive_retreat:
     type: move_cartesian_pose
@@ -106,7 +109,8 @@ states:
     transitions: {done: heat_shield_check, failed: failed}
   heat_shield_check:
     type: measure
-    args: {kpi: heat_shield_height, source: flange_z, datum: x07_housing_datum, scale: 1000.0,
+    args: {kpi: heat_shield_height, source: station_height, feature: heat_shield,
+           datum: x07_housing_datum, scale: 1000.0,
            lsl: 10.5, usl: 11.5, target: 11.0, unit: mm}
     transitions: {ok: heat_shield_retreat, nok: heat_shield_nok, failed: failed}
   heat_shield_retreat:
@@ -154,7 +158,7 @@ states:
     transitions: {done: bulb_holder_check, failed: failed}
   bulb_holder_check:
     type: measure
-    args: {kpi: bulb_holder_ok, value: true}
+    args: {kpi: bulb_holder_ok, source: station_seated, feature: bulb_holder}
     transitions: {ok: bulb_holder_retreat, nok: bulb_holder_nok, failed: failed}
   bulb_holder_retreat:
     type: move_cartesian_pose
@@ -194,7 +198,8 @@ states:
     transitions: {done: screw_check, failed: failed}
   screw_check:
     type: measure
-    args: {kpi: screw_height, source: flange_z, datum: x07_screw_datum, scale: 1000.0,
+    args: {kpi: screw_height, source: station_height, feature: screw, datum: x07_screw_datum,
+           scale: 1000.0,
            lsl: 21.8, usl: 22.8, target: 22.3, unit: mm}
     transitions: {ok: screw_retreat, nok: screw_retreat, failed: failed}
   screw_retreat:

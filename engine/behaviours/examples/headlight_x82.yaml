@@ -1,7 +1,7 @@
 # Headlight X82 (thesis 4.1.3, Fig. 4.2a): insert the LWR drive only. Switching from X07 needs
 # only the hexapod reconfiguration in the first state. KPI: LWR drive OK/NOK (Table 4.3).
-# The OK/NOK parts are judged by a person in the thesis (visual inspection); here a part is
-# recorded OK when its insertion ended without a device fault (a fault ends the run first).
+# The OK/NOK parts are judged by a person in the thesis (visual inspection); here the cell's
+# measuring station judges them (`source: station_seated`; ideal on the fake cell).
 behaviour: headlight_x82
 description: Assemble headlight housing X82 (LWR drive).
 outcomes: [finished, failed]
@@ -55,7 +55,7 @@ states:
     transitions: {done: lwr_drive_check, failed: failed}
   lwr_drive_check:
     type: measure
-    args: {kpi: lwr_drive_ok, value: true}
+    args: {kpi: lwr_drive_ok, source: station_seated, feature: lwr_drive}
     transitions: {ok: lwr_drive_retreat, nok: lwr_drive_nok, failed: failed}
   lwr_drive_retreat:
     type: move_cartesian_pose

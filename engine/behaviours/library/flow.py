@@ -12,6 +12,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ...capabilities import MeasuringStation
 from ..schema import Ref
 from ..state import ArgSpec, Context
 from ._base import LibraryState
@@ -104,7 +105,26 @@ class SetUserdata(LibraryState):
 
 #: Where a measure state reads its value.
 MEASURE_SOURCES = ("value", "flange_x", "flange_y", "flange_z", "gripper_width",
-                   "screw_torque", "screw_angle", "userdata")
+                   "screw_torque", "screw_angle", "userdata", "station_height", "station_seated")
+
+
+def _read_station(ctx: Context, source: str, feature: str, datum: str | None
+                  ) -> tuple[Any, str]:
+    """The measuring station's reading and, when the part is not seated, the reason."""
+    cell = ctx.cell
+    pose = None
+    if datum:
+        _, _, pose = ctx.skills.load(datum)
+    if isinstance(cell, MeasuringStation):
+        reading = cell.measure_seated(feature, pose)
+        if source == "station_seated":
+            return reading.seated, reading.reason
+        return reading.height, reading.reason
+    # a cell without a station (the fake cell): the ideal station, the flange geometry
+    if source == "station_seated":
+        return True, ""
+    z = float(np.asarray(cell.arm.state().tool_pose)[2])
+    return (z - float(np.asarray(pose, dtype=np.float64)[2]) if pose is not None else 0.0), ""
 
 
 def _read_source(ctx: Context, source: str, key: str | None, datum: str | None) -> Any:
@@ -137,8 +157,14 @@ class Measure(LibraryState):
     ``value`` argument, e.g. a reference to a parameter), ``flange_x|y|z`` (the flange position
     [m]; minus that coordinate of the taught pose ``datum`` when given, e.g. the height of the
     flange above a housing's reference surface), ``gripper_width`` [m], ``screw_torque``
-    [N m], ``screw_angle`` [rad], or ``userdata``
-    (``key``, dotted for nested keys, e.g. ``screw_result.angle``). A boolean value is a
+    [N m], ``screw_angle`` [rad], ``userdata``
+    (``key``, dotted for nested keys, e.g. ``screw_result.angle``), or the cell's measuring
+    station (:class:`engine.capabilities.MeasuringStation`) reading the part ``feature``
+    inserted last at the tool frame: ``station_height`` (height [m] of its top above the
+    housing's reference pose ``datum`` as the assembly came out, e.g. displaced by the run's
+    tolerances) or ``station_seated`` (OK when it went in undamaged). A station NOK records its
+    ``reason`` (e.g. "missed the seat by 1.2 mm"). On a cell without a station (the fake cell)
+    the station is ideal: the flange height above ``datum``, always seated. A boolean value is a
     binary OK/NOK KPI (the LWR drive and bulb holder of Table 4.3): it is recorded with
     ``binary: true`` and passes when true. Otherwise it passes when ``lsl <= value <= usl``
     (a missing limit is not checked).
@@ -157,6 +183,8 @@ class Measure(LibraryState):
         "key": ArgSpec("text", required=False, doc="userdata key (source: userdata)"),
         "datum": ArgSpec("skill", required=False, kinds=("cartesian_pose",),
                          doc="reference pose subtracted from a flange coordinate"),
+        "feature": ArgSpec("text", required=False, default="part",
+                           doc="the inserted part the station measures (source: station_*)"),
         "scale": ArgSpec("number", required=False, default=1.0, doc="unit conversion factor"),
         "offset": ArgSpec("number", required=False, default=0.0, doc="added after scaling"),
         "lsl": ArgSpec("number", required=False, doc="lower specification limit"),
@@ -167,10 +195,15 @@ class Measure(LibraryState):
 
     def update(self, ctx: Context) -> str | None:
         source = str(self.arg("source"))
+        reason = ""
         try:
-            raw = self.args.get("value") if source == "value" else \
-                _read_source(ctx, source, self.args.get("key"),
-                                                  self.args.get("datum"))
+            if source == "value":
+                raw = self.args.get("value")
+            elif source.startswith("station_"):
+                raw, reason = _read_station(ctx, source, str(self.arg("feature")),
+                                            self.args.get("datum"))
+            else:
+                raw = _read_source(ctx, source, self.args.get("key"), self.args.get("datum"))
         except (KeyError, IndexError, TypeError):
             raw = None
         if raw is None:
@@ -197,6 +230,9 @@ class Measure(LibraryState):
                                            "finite number")
             ok = (lsl is None or value >= float(lsl)) and (usl is None or value <= float(usl))
             record.update(value=value, binary=False, ok=ok)
+        if reason:              # the station found the part damaged or not seated
+            ok = False
+            record.update(ok=False, reason=reason)
         ctx.journal.record("kpi", **record)
         ctx.userdata.setdefault("kpis", {})[record["name"]] = record["value"]
         return "ok" if ok else "nok"

@@ -11,10 +11,13 @@ kind ``kpi`` per measurement: ``{"name", "value", "lsl", "usl", "target", "unit"
 * ``Cp = (USL - LSL) / (6 sigma)`` (4.1) and ``Cpk = min(USL - mu, mu - LSL) / (3 sigma)``
   (4.2); a process is confirmed when ``Cpk >= 1.33`` (the thesis cites [104]).
 
-``Cp``/``Cpk`` are ``None`` (shown as "n/a") for binary KPIs, when a limit is missing, with
-fewer than two values, or when ``sigma == 0`` (every value equal: capability is unbounded,
-which a JSON number cannot say). Runs are summarised too: how many ended ``finished`` and the
-cycle time (run duration) statistics, to compare with Table 4.2.
+``Cp``/``Cpk`` are ``None`` (shown as "n/a", with the reason in ``KpiStats.capability_na``:
+:func:`capability_na`) for binary KPIs, when a limit is missing, with fewer than two values,
+or when ``sigma == 0`` (every value equal: capability is unbounded, which a JSON number cannot
+say). The acceptance verdict per KPI (``KpiStats.verdict``) is ``confirmed`` when
+``Cpk >= 1.33``, ``not confirmed`` below, ``n/a`` when Cpk is. Runs are summarised too: how
+many ended ``finished`` and the cycle time (run duration) statistics, to compare with
+Table 4.2.
 """
 
 from __future__ import annotations
@@ -77,9 +80,41 @@ def process_capability(values: Sequence[float], lsl: float | None, usl: float | 
     return mu, sigma, cp, cpk
 
 
+def capability_na(binary: bool, n: int, sigma: float | None, lsl: float | None,
+                  usl: float | None) -> str:
+    """Why Cp and Cpk (4.1, 4.2) of a KPI are not numbers; "" when they are.
+
+    Parameters
+    ----------
+    binary : bool
+        An OK/NOK KPI.
+    n : int
+        Number of measurements.
+    sigma : float or None
+        Their standard deviation (as :func:`process_capability` gives it).
+    lsl, usl : float or None
+        Specification limits.
+    """
+    if binary:
+        return "binary OK/NOK KPI: success rate only"
+    missing = [name for name, v in (("LSL", lsl), ("USL", usl)) if v is None]
+    if missing:
+        return f"no {' and no '.join(missing)} given (the measure state's lsl/usl)"
+    if n < 2:
+        return f"needs at least 2 values, got {n}"
+    if sigma is None or sigma == 0.0:
+        return f"sigma = 0: all {n} values are equal (no spread to estimate)"
+    return ""
+
+
 @dataclass(frozen=True)
 class KpiStats:
-    """Run@Rate statistics of one KPI (one column of Table 4.4)."""
+    """Run@Rate statistics of one KPI (one column of Table 4.4).
+
+    ``capability_na`` says why ``cp``/``cpk`` are None ("" when they are numbers);
+    ``nok_reasons`` are the distinct reasons journalled with NOK measurements (a measuring
+    station's "missed the seat by 1.2 mm"), oldest first.
+    """
 
     name: str
     unit: str
@@ -95,11 +130,19 @@ class KpiStats:
     cp: float | None
     cpk: float | None
     values: tuple[float, ...] = field(default=(), repr=False)
+    capability_na: str = ""
+    nok_reasons: tuple[str, ...] = ()
 
     @property
     def capable(self) -> bool | None:
         """Cpk >= 1.33 (None when Cpk is undefined)."""
         return None if self.cpk is None else self.cpk >= CPK_REQUIRED
+
+    @property
+    def verdict(self) -> str:
+        """``confirmed`` (Cpk >= 1.33), ``not confirmed``, or ``n/a`` (no Cpk)."""
+        capable = self.capable
+        return "n/a" if capable is None else ("confirmed" if capable else "not confirmed")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types."""
@@ -107,7 +150,8 @@ class KpiStats:
                 "n_ok": self.n_ok, "success_rate": self.success_rate, "lsl": self.lsl,
                 "usl": self.usl, "target": self.target, "mean": self.mean, "std": self.std,
                 "cp": self.cp, "cpk": self.cpk, "capable": self.capable,
-                "values": list(self.values)}
+                "verdict": self.verdict, "capability_na": self.capability_na,
+                "nok_reasons": list(self.nok_reasons), "values": list(self.values)}
 
 
 def _opt(v: Any) -> float | None:
@@ -136,16 +180,20 @@ def kpi_statistics(records: Iterable[Mapping[str, Any]]) -> list[KpiStats]:
         if binary:
             oks = [bool(r.get("ok", r["value"] >= 0.5)) for r in recs]
         else:
-            oks = [(lsl is None or v >= lsl) and (usl is None or v <= usl) for v in values]
+            oks = [(lsl is None or v >= lsl) and (usl is None or v <= usl)
+                   and not r.get("reason") for v, r in zip(values, recs, strict=True)]
         n_ok = sum(oks)
         if binary:
             mean = std = cp = cpk = None
         else:
             mean, std, cp, cpk = process_capability(values, lsl, usl)
+        reasons = tuple(dict.fromkeys(str(r["reason"]) for r in recs if r.get("reason")))
         out.append(KpiStats(name=name, unit=str(last.get("unit") or ""), binary=binary,
                             n=len(values), n_ok=n_ok, success_rate=100.0 * n_ok / len(values),
                             lsl=lsl, usl=usl, target=_opt(last.get("target")), mean=mean,
-                            std=std, cp=cp, cpk=cpk, values=tuple(values)))
+                            std=std, cp=cp, cpk=cpk, values=tuple(values),
+                            capability_na=capability_na(binary, len(values), std, lsl, usl),
+                            nok_reasons=reasons))
     return out
 
 

@@ -131,10 +131,13 @@ class _Progress:
             forced = " (forced)" if entry.get("forced") else ""
             note(f"{t} {entry['state']} --{entry['outcome']}--> {entry['to']}{forced}")
         elif kind == "run_started":
-            note(f"{t} run of {entry.get('behaviour')} (autonomy {entry.get('autonomy')})")
+            seed = f", seed {entry['seed']}" if "seed" in entry else ""
+            note(f"{t} run of {entry.get('behaviour')} (autonomy {entry.get('autonomy')}{seed})")
         elif kind in ("state_failed", "error"):
             note(f"{t} {kind}: {entry.get('state') or entry.get('where', '')}: "
                  f"{entry.get('error')}")
+        elif kind == "kpi" and entry.get("reason"):
+            note(f"{t} KPI {entry.get('name')} NOK: {entry['reason']}")
         elif kind == "operator":
             note(f"{t} operator {entry.get('user')}: {entry.get('action')} "
                  f"{entry.get('arg', '')} -> {entry.get('result')}")

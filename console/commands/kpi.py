@@ -47,18 +47,24 @@ def report_lines(rep: RunAtRate) -> list[str]:
                      "`cell run NAME --repeat N`)")
         return lines
     header = f"{'KPI':<28}{'n':>5}{'LSL':>9}{'USL':>9}{'target':>9}{'success %':>11}" \
-             f"{'mean':>10}{'sigma':>9}{'Cp':>8}{'Cpk':>8}"
+             f"{'mean':>10}{'sigma':>9}{'Cp':>8}{'Cpk':>8}  {'Cpk >= ' + str(CPK_REQUIRED)}"
     lines += ["", header, "-" * len(header)]
     for k in rep.kpis:
         unit = f" [{k.unit}]" if k.unit else (" [OK/NOK]" if k.binary else "")
+        verdict = {"confirmed": "yes", "not confirmed": "NO"}.get(k.verdict, "n/a")
         lines.append(f"{(k.name + unit)[:27]:<28}{k.n:>5}{_limit(k.lsl):>9}{_limit(k.usl):>9}"
                      f"{_limit(k.target):>9}{k.success_rate:>11.2f}{_num(k.mean):>10}"
-                     f"{_num(k.std):>9}{_num(k.cp, 2):>8}{_num(k.cpk, 2):>8}")
-    notes = [k for k in rep.kpis if not k.binary and k.cpk is None and k.n >= 2]
+                     f"{_num(k.std):>9}{_num(k.cp, 2):>8}{_num(k.cpk, 2):>8}  {verdict}")
+    notes = [k for k in rep.kpis if k.capability_na and not k.binary]
     if notes:
         lines.append("")
-        lines.append("n/a: Cp and Cpk need both limits and sigma > 0 (" +
-                     ", ".join(f"{k.name}: sigma = {_num(k.std, 4)}" for k in notes) + ")")
+        lines += [f"n/a {k.name}: {k.capability_na}" for k in notes]
+    reasons = [(k.name, r) for k in rep.kpis for r in k.nok_reasons]
+    if reasons:
+        lines.append("")
+        lines += [f"NOK {name}: {r}" for name, r in reasons[:10]]
+        if len(reasons) > 10:
+            lines.append(f"NOK ... and {len(reasons) - 10} more reasons (--json lists them)")
     capable = [k for k in rep.kpis if k.capable is not None]
     if capable:
         lines.append(f"process confirmed (Cpk >= {CPK_REQUIRED}): " + ", ".join(

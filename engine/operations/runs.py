@@ -370,7 +370,7 @@ def run_here(request: RunRequest, *, store: SkillStore, behaviours: Path, cells:
         with aborting_on_signals():
             for i in range(request.repeat):
                 if request.repeat > 1 and note is not None:
-                    note(f"-- run {i + 1}/{request.repeat} (seed {seeds[i]})")
+                    note(f"-- run {i + 1}/{request.repeat}")
                 if isinstance(cell, Reseedable):
                     cell.reseed(seeds[i])
                 results.append(_run_once(tree, cell, store, replace(options, seed=seeds[i]),

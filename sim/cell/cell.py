@@ -44,7 +44,13 @@ from .poses import transform_from_euler, translation
 from .recording import Telemetry, motion_telemetry
 from .snapshot import Camera, write_png
 from .stepper import Stepper
-from .variation import RunVariation, ToolKind, draw_run_variation, seated_reading
+from .variation import (
+    RunVariation,
+    ToolKind,
+    VariationConfig,
+    draw_run_variation,
+    seated_reading,
+)
 
 #: Peak joint speed of :meth:`SimCell.go_ready` [rad/s].
 READY_SPEED = 0.8
@@ -108,6 +114,11 @@ class SimCell:
         self._core.housings.set_variation(v)
         self.gripper.variation = v
         self.screwdriver.variation = v
+
+    def use_variation(self, config: VariationConfig) -> None:
+        """Draw the next runs' deviations with ``config`` instead of cell.yaml's
+        ``variation:`` (from the next :meth:`reseed`; e.g. a benchmark with every source off)."""
+        self._variation_cfg = config
 
     def reseed(self, seed: int) -> None:
         """Draw this run's tolerances and noise from ``seed`` (:mod:`sim.cell.variation`,

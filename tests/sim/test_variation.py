@@ -1,0 +1,249 @@
+"""The simulated cell's variation model (issue 15, thesis 4.1.3): tolerances that act on the
+assembly, one seed per run, every source switchable, NOK with a reason on a failed insertion."""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from engine.behaviours.examples import install_examples
+from engine.behaviours.executor import Executor, RunOptions
+from engine.behaviours.format import load_tree
+from engine.behaviours.journal import read_journal
+from engine.errors import BadInput
+from engine.kpi import run_samples
+from engine.store import SkillStore
+from sim.cell import SimCell, make_sim_cell
+from sim.cell.config import parse_config
+from sim.cell.poses import transform_from_euler, translation
+from sim.cell.variation import (
+    DEFAULT_VARIATION,
+    SOURCES,
+    draw_run_variation,
+    parse_variation,
+    seated_reading,
+)
+
+LIMITS = parse_variation(copy.deepcopy(DEFAULT_VARIATION)).insertion
+#: A tool frame pointing down (z into the housing) 11 mm above a datum at z = 0.9 m.
+TOOL = transform_from_euler([0.5, 0.2, 0.911, math.pi, 0.0, 0.0])
+DATUM = transform_from_euler([0.5, 0.25, 0.9, math.pi, 0.0, 0.0])
+
+
+def _variation(on: set[str] | frozenset[str]) -> dict[str, Any]:
+    doc = copy.deepcopy(DEFAULT_VARIATION)
+    for s in SOURCES:
+        doc[s]["enabled"] = s in on
+    return doc
+
+
+def _reading(delta: np.ndarray, kind: str = "gripper", part2tool: np.ndarray | None = None,
+             **kw: float) -> Any:
+    args = {"slip": 0.0, "dimension": 0.0, "screw_depth": 0.0, "noise": 0.0, **kw}
+    return seated_reading("heat_shield", kind, TOOL, DATUM, delta,  # type: ignore[arg-type]
+                          np.eye(4) if part2tool is None else part2tool, limits=LIMITS,
+                          **args)
+
+
+# ------------------------------------------------------------------ the insertion model
+def test_the_nominal_assembly_reads_the_flange_geometry() -> None:
+    r = _reading(np.eye(4))
+    assert r.seated and r.reason == ""
+    assert r.height == pytest.approx(0.011, abs=1e-12)
+
+
+def test_a_housing_displaced_across_beyond_the_capture_is_nok_with_a_reason() -> None:
+    r = _reading(translation([0.0012, 0.0, 0.0]))
+    assert not r.seated
+    assert "missed the seat by 1.20 mm across (capture 1.00 mm)" in r.reason
+    assert r.height == pytest.approx(0.011 + LIMITS.jam_height, abs=1e-9)   # on the chamfer
+    inside = _reading(translation([0.0008, 0.0, 0.0]))
+    assert inside.seated and inside.height == pytest.approx(0.011, abs=1e-9)
+
+
+def test_a_lower_housing_leaves_the_part_proud_and_beyond_the_clip_nok() -> None:
+    low = _reading(translation([0.0, 0.0, -0.0002]))           # 0.2 mm lower: clip engages
+    assert low.seated and low.height == pytest.approx(0.0112, abs=1e-9)
+    lower = _reading(translation([0.0, 0.0, -0.0004]))
+    assert not lower.seated and "0.40 mm short of its seat" in lower.reason
+    assert lower.height == pytest.approx(0.0114, abs=1e-9)
+
+
+def test_a_higher_housing_is_taken_up_by_the_compliance_then_damages_the_part() -> None:
+    high = _reading(translation([0.0, 0.0, 0.0003]))
+    assert high.seated and high.height == pytest.approx(0.011, abs=1e-9)   # seated on the stop
+    higher = _reading(translation([0.0, 0.0, 0.0006]))
+    assert not higher.seated and "pressed 0.60 mm beyond its seat" in higher.reason
+
+
+def test_grasp_offset_slip_dimension_and_noise_add_up_physically() -> None:
+    part = translation([0.0, 0.0, -0.0001])                     # held 0.1 mm short
+    r = _reading(np.eye(4), part2tool=part, dimension=2e-5, noise=-1e-5)
+    assert r.height == pytest.approx(0.011 + 0.0001 + 2e-5 - 1e-5, abs=1e-12)
+    slipped = _reading(np.eye(4), slip=5e-5)
+    assert slipped.height == pytest.approx(0.01105, abs=1e-12)
+
+
+def test_a_screw_pulls_itself_in_and_misses_a_hole_beyond_its_own_capture() -> None:
+    r = _reading(translation([0.0, 0.0, -0.0004]), kind="screwdriver", screw_depth=1e-5)
+    assert r.seated and r.height == pytest.approx(0.011 - 1e-5, abs=1e-12)
+    miss = _reading(translation([0.0006, 0.0, 0.0]), kind="screwdriver")
+    assert not miss.seated and "capture 0.50 mm" in miss.reason
+
+
+# ------------------------------------------------------------------ the configuration
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d.update(wobble={}), "variation: unknown key(s) ['wobble']; expected some of"),
+    (lambda d: d["placement"].update(position=[1e-5, -1.0, 0.0]),
+     "variation.placement.position[1]: expected a number >= 0, got -1.0"),
+    (lambda d: d["grasp"].update(enabled="yes"), "variation.grasp.enabled: expected true or "
+                                                 "false, got 'yes'"),
+    (lambda d: d["station"].update(sigma=0.1), "variation.station: unknown key(s) ['sigma']"),
+])
+def test_bad_variation_sections_fail_at_load_time_naming_the_key(edit: Any, message: str
+                                                                 ) -> None:
+    doc: dict[str, Any] = {"variation": {}}
+    full = copy.deepcopy(DEFAULT_VARIATION)
+    edit(full)
+    doc["variation"] = full
+    with pytest.raises(BadInput, match=re.escape(message)):
+        parse_config(doc)
+
+
+def test_a_partial_section_keeps_the_other_defaults() -> None:
+    cfg = parse_config({"variation": {"station": {"enabled": False}}})
+    assert cfg.section("variation")["station"] == {"enabled": False, "noise": 1.5e-5}
+    assert cfg.section("variation")["placement"]["enabled"] is True
+
+
+def test_the_housing_spread_matches_the_sum_of_its_sources() -> None:
+    """Independent reference: the z offset of the housing's origin is the sum of three normal
+    terms (placement, hexapod, calibration), so its variance is the sum of theirs."""
+    cfg = parse_variation(_variation(set(SOURCES)))
+    z = np.array([draw_run_variation(cfg, s).housing_delta[2, 3] for s in range(3000)])
+    expected = math.sqrt(2e-5 ** 2 + 2e-5 ** 2 + 3e-5 ** 2)
+    assert np.std(z) == pytest.approx(expected, rel=0.08)
+    assert abs(np.mean(z)) < 4 * expected / math.sqrt(z.size)
+    same = draw_run_variation(cfg, 11)
+    assert np.array_equal(same.housing_delta, draw_run_variation(cfg, 11).housing_delta)
+    off = parse_variation(_variation(set()))
+    assert off.off and np.array_equal(draw_run_variation(off, 11).housing_delta, np.eye(4))
+
+
+# ------------------------------------------------------------------ X07 in the simulation
+@pytest.fixture(scope="module")
+def ws(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    root = tmp_path_factory.mktemp("rate")
+    cell = make_sim_cell(None, 0)
+    store = SkillStore(root / "store")
+    install_examples(root, store, cell)
+    tree = load_tree(root / "behaviours" / "headlight_x07.yaml", root / "behaviours")
+    yield root, store, cell, tree
+    cell.close()
+
+
+def _run_x07(ws: Any, seed: int, on: set[str] | frozenset[str] = frozenset(SOURCES)
+             ) -> tuple[str, dict[str, dict[str, Any]], str]:
+    _, store, cell, tree = ws
+    assert isinstance(cell, SimCell)
+    cell.use_variation(parse_variation(_variation(on)))
+    cell.reseed(seed)
+    res = Executor(tree, cell=cell, store=store,
+                   options=RunOptions(autonomy="full", tick=0.05, seed=seed)).run()
+    sample = run_samples(store.db)[-1]
+    return res.outcome, {k["name"]: k for k in sample.kpis}, sample.run_id
+
+
+def test_same_seed_same_assembly_bit_for_bit_other_seeds_spread(ws: Any) -> None:
+    outcome, a, run_a = _run_x07(ws, 7)
+    assert outcome == "finished"
+    _, b, run_b = _run_x07(ws, 8)
+    _, again, run_again = _run_x07(ws, 7)
+    for name in ("heat_shield_height", "screw_height"):
+        assert again[name]["value"] == a[name]["value"]            # bit-identical
+        assert b[name]["value"] != a[name]["value"]
+        assert 10.0 < a[name]["value"] < 23.0
+    store = ws[1]
+    for run, seed in ((run_a, 7), (run_b, 8)):
+        entries = read_journal(store.db, run)
+        assert [e["seed"] for e in entries if e["kind"] == "run_started"] == [seed]
+    drawn = [[e["data"]["housing_offset_mm"] for e in read_journal(store.db, r)
+              if e.get("event") == "variation"] for r in (run_a, run_again)]
+    assert drawn[0] and drawn[0] == drawn[1]
+
+
+def test_with_every_source_off_the_kpis_are_the_nominal_geometry(ws: Any) -> None:
+    _, kpis, _ = _run_x07(ws, 3, set())
+    assert kpis["heat_shield_height"]["value"] == pytest.approx(11.0, abs=1e-3)
+    assert kpis["screw_height"]["value"] == pytest.approx(22.3, abs=1e-3)
+    _, again, _ = _run_x07(ws, 4, set())          # another seed: nothing to draw, same values
+    assert again["heat_shield_height"]["value"] == kpis["heat_shield_height"]["value"]
+
+
+@pytest.fixture(scope="module")
+def nominal(ws: Any) -> dict[str, dict[str, Any]]:
+    """The KPIs of seed 5 with every source off."""
+    return _run_x07(ws, 5, set())[1]
+
+
+#: Which KPI each source surely reaches through the assembly. The housing's displacement
+#: (placement, hexapod repeatability, calibration) moves a seat and its datum alike; it shows
+#: in a height only when it leaves a pressed part proud or tilts the housing between a seat
+#: and a datum apart from it, which a given seed need not do: checked on the housing itself.
+REACHES: dict[str, set[str]] = {
+    "placement": set(), "hexapod_repeatability": set(), "calibration": set(),
+    "dimensions": {"heat_shield_height", "screw_height"}, "grasp": {"heat_shield_height"},
+    "screw": {"screw_height"}, "station": {"heat_shield_height", "screw_height"}}
+
+
+@pytest.mark.parametrize("source", SOURCES)
+def test_each_source_alone_moves_what_it_reaches_and_off_nothing(
+        ws: Any, nominal: dict[str, dict[str, Any]], source: str) -> None:
+    """Seed 5 with only ``source`` on against seed 5 with every source off (the nominal
+    geometry): the source's contribution is there when on and vanishes when off."""
+    _, alone, _ = _run_x07(ws, 5, {source})
+    moved = {n for n in ("heat_shield_height", "screw_height")
+             if abs(alone[n]["value"] - nominal[n]["value"]) > 1e-6}
+    assert REACHES[source] <= moved
+    if source in ("calibration", "grasp"):
+        assert "screw_height" not in moved      # a screw pulls itself in: no grasp, no shift
+    cell = ws[2]
+    housing_moved = not np.allclose(cell.variation.housing_delta, np.eye(4), atol=1e-12)
+    assert housing_moved == (source in ("placement", "calibration", "hexapod_repeatability"))
+    assert nominal["heat_shield_height"]["value"] == pytest.approx(11.0, abs=1e-3)
+
+
+def test_a_large_placement_error_makes_the_insertion_nok_and_the_run_fail(tmp_path: Path
+                                                                          ) -> None:
+    doc = _variation({"placement"})
+    doc["placement"]["position"] = [5e-3, 5e-3, 0.0]     # 5 mm: far beyond the 1 mm chamfer
+    with make_sim_cell({"variation": doc}, 0) as cell:    # its own cell: this run ends failed
+        store = SkillStore(tmp_path / "store")
+        install_examples(tmp_path, store, cell)
+        tree = load_tree(tmp_path / "behaviours" / "headlight_x07.yaml",
+                         tmp_path / "behaviours")
+        cell.reseed(1)
+        res = Executor(tree, cell=cell, store=store,
+                       options=RunOptions(autonomy="full", tick=0.05, seed=1)).run()
+    assert (res.status, res.outcome) == ("finished", "failed")    # the failure outcome
+    kpi = [e for e in read_journal(store.db, res.run) if e["kind"] == "kpi"]
+    assert kpi[0]["name"] == "lwr_drive_ok" and kpi[0]["ok"] is False
+    assert "lwr_drive: missed the seat by" in kpi[0]["reason"]
+    states = [e["state"] for e in read_journal(store.db, res.run)
+              if e["kind"] == "transition"]
+    assert "lwr_drive_nok" in states and "heat_shield_above" not in states
+
+
+def test_the_default_cell_yaml_lists_every_source(tmp_path: Path) -> None:
+    from sim.cell.config import config_yaml
+
+    text = config_yaml()
+    assert "variation:" in text
+    for s in SOURCES:
+        assert f"{s}:" in text

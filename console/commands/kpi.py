@@ -73,7 +73,8 @@ def report_lines(rep: RunAtRate) -> list[str]:
 
 
 def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
-    """Histograms of the measured KPIs with the fitted Gaussian and LSL/USL (Fig. 4.3).
+    """Histograms of the measured KPIs with the fitted Gaussian, LSL/USL/target lines and
+    mu, sigma, Cp, Cpk in the legend (Fig. 4.3).
 
     Returns the number of panels drawn (binary KPIs are not plotted).
     """
@@ -91,23 +92,28 @@ def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
     for ax, k in zip(axes[0], measured, strict=True):
         values = np.asarray(k.values)
         ax.hist(values, bins=max(5, min(20, k.n // 2)), density=True, color="tab:blue",
-                alpha=0.75, label="measurements")
+                alpha=0.75, label=f"measurements (n = {k.n})")
         lo = min([values.min()] + [v for v in (k.lsl,) if v is not None])
         hi = max([values.max()] + [v for v in (k.usl,) if v is not None])
         pad = 0.1 * (hi - lo) if hi > lo else 1.0
         if k.std:
             x = np.linspace(lo - pad, hi + pad, 400)
             ax.plot(x, gaussian_density(x, float(k.mean or 0.0), k.std), color="tab:red",
-                    label=f"N({_num(k.mean)}, {_num(k.std)}^2)")
-        for v, name in ((k.lsl, "LSL"), (k.usl, "USL")):
+                    label="fitted Gaussian")
+        for v, name, style in ((k.lsl, "LSL", "--"), (k.usl, "USL", "--"),
+                               (k.target, "target", ":")):
             if v is not None:
-                ax.axvline(v, color="black", linestyle="--", linewidth=1.0)
-                ax.annotate(name, (v, 1.0), xycoords=("data", "axes fraction"),
-                            ha="center", va="bottom")
+                ax.axvline(v, color="black", linestyle=style, linewidth=1.0,
+                           label=f"{name} {v:g}")
+        unit = f" {k.unit}" if k.unit else ""
+        stats = (f"\u03bc = {_num(k.mean)}{unit}\n\u03c3 = {_num(k.std)}{unit}\n"
+                 f"Cp = {_num(k.cp, 2)}\nCpk = {_num(k.cpk, 2)} ({k.verdict})")
+        ax.plot([], [], " ", label=stats)            # the figures in the legend (Fig. 4.3)
         ax.set_xlim(lo - pad, hi + pad)
-        ax.set_title(f"{k.name}: Cp {_num(k.cp, 2)}, Cpk {_num(k.cpk, 2)}", fontsize=10)
-        ax.set_xlabel(k.unit or "value")
-        ax.legend(fontsize=8, loc="upper right")
+        ax.set_title(k.name, fontsize=10)
+        ax.set_xlabel(f"{k.name} [{k.unit}]" if k.unit else k.name)
+        ax.set_ylabel("probability density")
+        ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

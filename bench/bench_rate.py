@@ -1,0 +1,177 @@
+"""Run@Rate benchmark (issue 15, thesis 4.1.3): what the variation model costs, and whether a
+short Run@Rate of X07 in the simulated cell spreads like Table 4.4.
+
+    .venv/bin/python bench/bench_rate.py                  # 10 runs on + 10 off, interleaved
+    .venv/bin/python bench/bench_rate.py --runs 40 --plot rate.png --sensitivity 10
+
+One simulated cell without a server, the example workspace installed on it (``cell init``), X07
+run again and again through the executor (as ``cell run headlight_x07 --autonomy full``):
+runs with every variation source on and with every source off alternate in the same process,
+each with its own seed (:func:`engine.operations.runs.run_seeds` of ``--seed``), so the cost is
+measured on the same cell under the same load. Reported: wall time per run on and off and the
+relative cost (goal <= 10 %); per measured KPI of the "on" runs: mu, sigma, Cp, Cpk next to
+Table 4.4 (goal: sigma within a factor 2 of 0.11 / 0.10 mm and Cpk on the same side of 1.33);
+with ``--sensitivity N``: sigma of each KPI from N runs with one source on at a time.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import copy  # noqa: E402
+import json  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from engine.behaviours.examples import install_examples  # noqa: E402
+from engine.behaviours.executor import Executor, RunOptions  # noqa: E402
+from engine.behaviours.format import load_tree  # noqa: E402
+from engine.kpi import CPK_REQUIRED, KpiStats, kpi_statistics, run_samples  # noqa: E402
+from engine.operations.runs import run_seeds  # noqa: E402
+from engine.store import SkillStore  # noqa: E402
+from sim.cell import make_sim_cell  # noqa: E402
+from sim.cell.variation import DEFAULT_VARIATION, SOURCES, parse_variation  # noqa: E402
+
+#: Table 4.4 (thesis): heat shield and screw height.
+TABLE_4_4 = {"heat_shield_height": {"mean": 10.97, "std": 0.11, "cp": 1.49, "cpk": 1.40},
+             "screw_height": {"mean": 22.36, "std": 0.10, "cp": 1.63, "cpk": 1.40}}
+COST_GOAL = 0.10
+
+
+def _variation(on: set[str]) -> Any:
+    doc = copy.deepcopy(DEFAULT_VARIATION)
+    for s in SOURCES:
+        doc[s]["enabled"] = s in on
+    return parse_variation(doc)
+
+
+class Bench:
+    """One cell and workspace; :meth:`run` makes one X07 run with a variation config."""
+
+    def __init__(self, folder: Path) -> None:
+        self.cell = make_sim_cell(None, 0)
+        self.store = SkillStore(folder / "store")
+        install_examples(folder, self.store, self.cell)
+        self.tree = load_tree(folder / "behaviours" / "headlight_x07.yaml",
+                              folder / "behaviours")
+
+    def run(self, on: set[str], seed: int) -> tuple[float, str, list[dict[str, Any]]]:
+        """Wall time [s] of one run (the reseed included), its outcome and KPI records."""
+        t0 = time.perf_counter()
+        self.cell.use_variation(_variation(on))
+        self.cell.reseed(seed)
+        res = Executor(self.tree, cell=self.cell, store=self.store,
+                       options=RunOptions(autonomy="full", tick=0.05, seed=seed)).run()
+        wall = time.perf_counter() - t0
+        return wall, res.outcome, run_samples(self.store.db, last=1)[0].kpis
+
+
+def _fmt(v: float | None, digits: int = 3) -> str:
+    return "n/a" if v is None else f"{v:.{digits}f}"
+
+
+def _kpi_rows(stats: list[KpiStats]) -> list[str]:
+    rows = [f"{'KPI':<22}{'n':>4}{'ok %':>8}{'mean':>9}{'sigma':>8}{'Cp':>7}{'Cpk':>7}"
+            f"   thesis mean/sigma/Cp/Cpk"]
+    for k in stats:
+        ref = TABLE_4_4.get(k.name)
+        thesis = "" if ref is None else \
+            f"   {ref['mean']:.2f} / {ref['std']:.2f} / {ref['cp']:.2f} / {ref['cpk']:.2f}"
+        rows.append(f"{k.name:<22}{k.n:>4}{k.success_rate:>8.1f}{_fmt(k.mean):>9}"
+                    f"{_fmt(k.std):>8}{_fmt(k.cp, 2):>7}{_fmt(k.cpk, 2):>7}{thesis}")
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=10, help="runs with the variation on "
+                        "(and as many off)")
+    parser.add_argument("--seed", type=int, default=2026, help="base seed")
+    parser.add_argument("--sensitivity", type=int, default=0, metavar="N",
+                        help="also N runs per source with one source on at a time")
+    parser.add_argument("--plot", type=Path, default=None, help="Fig. 4.3-style PNG")
+    parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    parser.add_argument("--no-fail", action="store_true", help="always exit 0")
+    args = parser.parse_args(argv)
+
+    with tempfile.TemporaryDirectory(prefix="bench_rate_") as tmp:
+        bench = Bench(Path(tmp))
+        seeds = run_seeds(args.seed, 2 * args.runs)
+        walls: dict[str, list[float]] = {"on": [], "off": []}
+        records: list[dict[str, Any]] = []
+        outcomes: list[str] = []
+        for i in range(args.runs):
+            for mode in ("on", "off"):
+                seed = seeds[2 * i + (mode == "off")]
+                wall, outcome, kpis = bench.run(set(SOURCES) if mode == "on" else set(), seed)
+                walls[mode].append(wall)
+                if mode == "on":
+                    records += kpis
+                    outcomes.append(outcome)
+                print(f"run {i + 1}/{args.runs} variation {mode:<3} seed {seed}: {outcome}, "
+                      f"{wall:.2f} s", flush=True)
+        sensitivity: dict[str, dict[str, float | None]] = {}
+        for source in SOURCES if args.sensitivity else ():
+            recs: list[dict[str, Any]] = []
+            for seed in run_seeds(args.seed + 1, args.sensitivity):
+                recs += bench.run({source}, seed)[2]
+            sensitivity[source] = {k.name: k.std for k in kpi_statistics(recs)
+                                   if not k.binary}
+            print(f"sensitivity {source}: " + ", ".join(
+                f"{n} sigma {_fmt(s, 4)}" for n, s in sensitivity[source].items()), flush=True)
+        bench.cell.close()
+
+    on, off = statistics.mean(walls["on"]), statistics.mean(walls["off"])
+    cost = (on - off) / off
+    stats = [k for k in kpi_statistics(records)]
+    print()
+    print(f"wall time per X07 run: variation on {on:.3f} s, off {off:.3f} s, cost "
+          f"{100 * cost:+.1f} % (goal <= {100 * COST_GOAL:.0f} %)")
+    print(f"runs finished: {outcomes.count('finished')}/{len(outcomes)}")
+    print()
+    for row in _kpi_rows(stats):
+        print(row)
+    goals: list[tuple[str, bool]] = [("variation cost <= 10 %", cost <= COST_GOAL)]
+    for k in stats:
+        ref = TABLE_4_4.get(k.name)
+        if ref is None or k.std is None:
+            continue
+        goals.append((f"{k.name}: sigma within x2 of {ref['std']}",
+                      ref["std"] / 2 <= k.std <= 2 * ref["std"]))
+        goals.append((f"{k.name}: Cpk on the thesis's side of {CPK_REQUIRED}",
+                      k.cpk is not None and k.cpk >= CPK_REQUIRED))
+    if sensitivity:
+        print()
+        names = sorted({n for d in sensitivity.values() for n in d})
+        print(f"{'source alone':<24}" + "".join(f"{n:>22}" for n in names))
+        for source, d in sensitivity.items():
+            print(f"{source:<24}" + "".join(f"{_fmt(d.get(n), 4):>22}" for n in names))
+    print()
+    for name, ok in goals:
+        print(f"{'PASS' if ok else 'FAIL'}  {name}")
+    if args.plot is not None:
+        from console.commands.kpi import plot_kpis
+
+        print(f"plot: {args.plot} ({plot_kpis(stats, args.plot)} panels)")
+    if args.json is not None:
+        args.json.write_text(json.dumps({
+            "runs": args.runs, "seed": args.seed, "wall_on": walls["on"],
+            "wall_off": walls["off"], "cost": cost, "kpis": [k.to_dict() for k in stats],
+            "sensitivity": sensitivity, "goals": [{"name": n, "ok": ok} for n, ok in goals]},
+            indent=2))
+    return 0 if args.no_fail or all(ok for _, ok in goals) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,66 @@
+"""``cell run --seed`` reproduces a run in the workspace's simulated cell; without it each run
+draws a fresh seed that the journal records; ``--repeat`` derives one seed per run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from console.cli import cell
+from engine.operations.runs import run_seeds
+
+pytest.importorskip("sim.cell")
+
+
+def _heights(runner: CliRunner, home: str, last: int) -> list[float]:
+    rep = json.loads(runner.invoke(cell, ["kpi", "report", "--home", home, "--json",
+                                          "--last", str(last)]).stdout)
+    return [v for k in rep["kpis"] if k["name"] == "heat_shield_height" for v in k["values"]]
+
+
+def _seeds(runner: CliRunner, home: str, doc: dict) -> list[int]:
+    out = []
+    for r in doc.get("runs", [doc]):
+        shown = json.loads(runner.invoke(cell, ["runs", "show", r["run"], "--home", home,
+                                                "--json"]).stdout)
+        entries = shown.get("entries") or shown.get("journal") or []
+        out += [e["seed"] for e in entries if e.get("kind") == "run_started"]
+    return out
+
+
+@pytest.mark.slow
+def test_seed_reproduces_a_run_and_repeat_journals_each_seed(tmp_path: Path) -> None:
+    runner = CliRunner()
+    home = str(tmp_path / "ws")
+    assert runner.invoke(cell, ["init", "--home", home, "--json"]).exit_code == 0
+    values = []
+    for _ in range(2):
+        res = runner.invoke(cell, ["run", "headlight_x07", "--autonomy", "full", "--seed", "42",
+                                   "--home", home, "--json"])
+        assert res.exit_code == 0, res.output
+        assert _seeds(runner, home, json.loads(res.stdout)) == [42]
+        values += _heights(runner, home, 1)
+    assert len(values) == 2 and values[0] == values[1]            # bit for bit
+
+    res = runner.invoke(cell, ["run", "headlight_x07", "--autonomy", "full", "--repeat", "2",
+                               "--seed", "42", "--home", home, "--json"])
+    assert res.exit_code == 0, res.output
+    assert _seeds(runner, home, json.loads(res.stdout)) == run_seeds(42, 2)
+    repeated = _heights(runner, home, 2)
+    assert len(set(repeated)) == 2 and values[0] not in repeated
+
+    fresh = runner.invoke(cell, ["run", "headlight_x07", "--autonomy", "full",
+                                 "--home", home, "--json"])
+    assert fresh.exit_code == 0, fresh.output
+    (seed,) = _seeds(runner, home, json.loads(fresh.stdout))
+    assert isinstance(seed, int) and seed not in (42, *run_seeds(42, 2))
+
+
+def test_run_seeds_are_reproducible_distinct_and_in_range() -> None:
+    assert run_seeds(7, 1) == [7]
+    seeds = run_seeds(7, 40)
+    assert seeds == run_seeds(7, 40) and len(set(seeds)) == 40
+    assert all(0 <= s < 2 ** 63 for s in seeds) and seeds != run_seeds(8, 40)

@@ -3,7 +3,7 @@
 Reads the run journals of the workspace (``cell run NAME --repeat N`` makes them) and prints,
 per KPI, the success rate, mean, sigma, Cp (4.1) and Cpk (4.2) against its LSL/USL, plus the run
 success rate and cycle times. ``--plot FILE.png`` draws one histogram per measured KPI with the
-fitted Gaussian and the limits, like Fig. 4.3.
+fitted Gaussian and the limits, like Fig. 4.3; ``--hist`` prints them as text.
 """
 
 from __future__ import annotations
@@ -72,6 +72,43 @@ def report_lines(rep: RunAtRate) -> list[str]:
     return lines
 
 
+def text_histogram(k: KpiStats, *, bins: int = 12, width: int = 40) -> list[str]:
+    """Fig. 4.3 for the terminal: one row per bin from LSL to USL (widened to the data), ``#``
+    for the measurements, ``*`` where the fitted Gaussian's expected count ends, and the rows
+    holding LSL, USL and the target marked. Empty for binary or unmeasured KPIs."""
+    import numpy as np
+
+    if k.binary or not k.values:
+        return []
+    values = np.asarray(k.values, dtype=np.float64)
+    lo = min([float(values.min())] + [v for v in (k.lsl,) if v is not None])
+    hi = max([float(values.max())] + [v for v in (k.usl,) if v is not None])
+    if hi <= lo:
+        lo, hi = lo - 0.5, hi + 0.5
+    edges = np.linspace(lo, hi, bins + 1)
+    counts, _ = np.histogram(values, edges)
+    expected = np.zeros(bins)
+    if k.std and k.mean is not None:
+        centres = 0.5 * (edges[:-1] + edges[1:])
+        expected = gaussian_density(centres, k.mean, k.std) * (edges[1] - edges[0]) * k.n
+    top = max(float(counts.max()), float(expected.max()), 1.0)
+    unit = f" [{k.unit}]" if k.unit else ""
+    out = [f"{k.name}{unit}: mu {_num(k.mean)}, sigma {_num(k.std)}, Cp {_num(k.cp, 2)}, "
+           f"Cpk {_num(k.cpk, 2)} ({k.verdict}); # measured, * fitted Gaussian"]
+    for i in range(bins):
+        a, b = float(edges[i]), float(edges[i + 1])
+        bar = list("#" * int(round(width * counts[i] / top)))
+        g = int(round(width * expected[i] / top))
+        bar += [" "] * (width + 1 - len(bar))
+        if g > 0:
+            bar[g - 1] = "*"
+        marks = [name for v, name in ((k.lsl, "LSL"), (k.target, "target"), (k.usl, "USL"))
+                 if v is not None and (a <= v < b or (i == bins - 1 and v == b))]
+        out.append(f"  {a:>9.3f} .. {b:<9.3f}|{''.join(bar).rstrip():<{width + 1}}"
+                   f"{counts[i]:>4}  {' '.join(marks)}".rstrip())
+    return out
+
+
 def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
     """Histograms of the measured KPIs with the fitted Gaussian, LSL/USL/target lines and
     mu, sigma, Cp, Cpk in the legend (Fig. 4.3).
@@ -131,9 +168,10 @@ def kpi() -> None:
               help="Only the most recent N runs.")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
               help="Write histograms like Fig. 4.3 to this PNG file.")
+@click.option("--hist", is_flag=True, help="Also print Fig. 4.3 as text histograms.")
 @data_command
-def kpi_report(behaviour: str | None, last: int | None, plot: str | None, home: str | None,
-               as_json: bool) -> None:
+def kpi_report(behaviour: str | None, last: int | None, plot: str | None, hist: bool,
+               home: str | None, as_json: bool) -> None:
     """Success rate, mean, sigma, Cp and Cpk (4.1, 4.2) per KPI over the recorded runs.
 
     \b
@@ -150,6 +188,11 @@ def kpi_report(behaviour: str | None, last: int | None, plot: str | None, home: 
     def human() -> None:
         for line in report_lines(rep):
             click.echo(line)
+        for k in rep.kpis if hist else ():
+            rows = text_histogram(k)
+            if rows:
+                click.echo("")
+                click.echo("\n".join(rows))
         if plot:
             click.echo(f"plot: {plot} ({panels} panel{'s' if panels != 1 else ''})")
 

@@ -99,3 +99,18 @@ def test_kpi_report_json_carries_the_verdict(tmp_path: Path) -> None:
                                     "--json"])
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["kpis"] == []
+
+
+def test_the_text_histogram_counts_every_value_and_marks_the_limits() -> None:
+    from console.commands.kpi import text_histogram
+
+    values = [10.9, 10.95, 11.0, 11.0, 11.02, 11.05, 11.1, 11.2]
+    (k,) = kpi_statistics([_rec("h", v) for v in values])
+    rows = text_histogram(k, bins=10, width=30)
+    assert rows[0].startswith("h [mm]: mu 11.027, sigma 0.092") and "(confirmed)" in rows[0]
+    counts = [int(r.split("|")[1][31:35]) for r in rows[1:]]
+    assert sum(counts) == len(values) and len(counts) == 10
+    assert rows[1].endswith("LSL") and rows[-1].endswith("USL")
+    assert sum("target" in r for r in rows) == 1 and any("*" in r for r in rows[1:])
+    binary = kpi_statistics([{**_rec("b", 1.0), "binary": True, "ok": True}])[0]
+    assert text_histogram(binary) == []

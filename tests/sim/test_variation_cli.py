@@ -58,6 +58,11 @@ def test_seed_reproduces_a_run_and_repeat_journals_each_seed(tmp_path: Path) -> 
     (seed,) = _seeds(runner, home, json.loads(fresh.stdout))
     assert isinstance(seed, int) and seed not in (42, *run_seeds(42, 2))
 
+    text = runner.invoke(cell, ["kpi", "report", "--home", home, "--hist"])
+    assert text.exit_code == 0, text.output
+    assert "heat_shield_height [mm]: mu" in text.output and "# measured" in text.output
+    assert "n/a lwr_drive_ok" not in text.output       # binary KPIs: no capability to explain
+
 
 def test_run_seeds_are_reproducible_distinct_and_in_range() -> None:
     assert run_seeds(7, 1) == [7]

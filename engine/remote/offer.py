@@ -55,6 +55,10 @@ NOT_CARRIED: Mapping[str, str] = {
     "FreeRunningClock": "a clock's capability, not a cell's: the client's clock has its own "
                         "`realtime`",
     "LinkedCell": "the client's own: how long its requests wait for the server",
+    "Reseedable": "not yet (issue 15): a served cell draws its tolerances once, when the server "
+                  "starts; a run's --seed is journalled but not applied",
+    "MeasuringStation": "not yet (issue 15): on a served cell the measure state's station is "
+                        "the ideal one (the flange height above the datum)",
 }
 
 @dataclass(frozen=True)

@@ -6,7 +6,9 @@ solution, tools, trolleys and the headlight housings. :mod:`sim.cell.core` holds
 the arm, time, events and faults; :mod:`sim.cell.parts` has one model per part (rail, table,
 hexapods, the tool changer's latch, the tool rack, trolleys) in a registry by name;
 :mod:`sim.cell.stepper` advances time (kinematic fast path / full dynamics while a passive
-part is free); :mod:`sim.cell.devices` are the ports, thin views over those models.
+part is free); :mod:`sim.cell.devices` are the ports, thin views over those models;
+:mod:`sim.cell.variation` the run's tolerances and noise (``SimCell.reseed(seed)``) and the
+measuring station (``SimCell.measure_seated``) that reads the assembly they produce.
 """
 
 from __future__ import annotations

@@ -19,8 +19,8 @@ placement              housing on the fixture, per run: position 0.03 mm (x, y),
                        orientation 0.3 mrad (about x, y, z). Assumed: locating pins with a
                        clearance fit (H7/g6 on 8 mm: 5-29 um) and a clamp that seats the part.
 dimensions             height of each inserted part and of the screw boss, per part and run:
-                       0.08 mm. Assumed: injection-moulded parts, DIN 16742 tolerance group
-                       TG5 for 6-10 mm (+-0.23 mm) taken as +-3 sigma.
+                       0.08 mm. Assumed: injection-moulded parts held to about +-0.25 mm on
+                       a 10-20 mm height, taken as +-3 sigma.
 calibration            error of the housing's frame as the robot knows it (the calibration of
                        thesis 3.2 by latching onto couplings), per run: 0.03 mm per axis.
                        Assumed: a third of the arm's stated repeatability (+-0.1 mm, Panda).

@@ -3,7 +3,7 @@
 Reads the run journals of the workspace (``cell run NAME --repeat N`` makes them) and prints,
 per KPI, the success rate, mean, sigma, Cp (4.1) and Cpk (4.2) against its LSL/USL, plus the run
 success rate and cycle times. ``--plot FILE.png`` draws one histogram per measured KPI with the
-fitted Gaussian and the limits, like Fig. 4.3.
+fitted Gaussian and the limits, like Fig. 4.3; ``--hist`` prints them as text.
 """
 
 from __future__ import annotations
@@ -47,18 +47,24 @@ def report_lines(rep: RunAtRate) -> list[str]:
                      "`cell run NAME --repeat N`)")
         return lines
     header = f"{'KPI':<28}{'n':>5}{'LSL':>9}{'USL':>9}{'target':>9}{'success %':>11}" \
-             f"{'mean':>10}{'sigma':>9}{'Cp':>8}{'Cpk':>8}"
+             f"{'mean':>10}{'sigma':>9}{'Cp':>8}{'Cpk':>8}  {'Cpk >= ' + str(CPK_REQUIRED)}"
     lines += ["", header, "-" * len(header)]
     for k in rep.kpis:
         unit = f" [{k.unit}]" if k.unit else (" [OK/NOK]" if k.binary else "")
+        verdict = {"confirmed": "yes", "not confirmed": "NO"}.get(k.verdict, "n/a")
         lines.append(f"{(k.name + unit)[:27]:<28}{k.n:>5}{_limit(k.lsl):>9}{_limit(k.usl):>9}"
                      f"{_limit(k.target):>9}{k.success_rate:>11.2f}{_num(k.mean):>10}"
-                     f"{_num(k.std):>9}{_num(k.cp, 2):>8}{_num(k.cpk, 2):>8}")
-    notes = [k for k in rep.kpis if not k.binary and k.cpk is None and k.n >= 2]
+                     f"{_num(k.std):>9}{_num(k.cp, 2):>8}{_num(k.cpk, 2):>8}  {verdict}")
+    notes = [k for k in rep.kpis if k.capability_na and not k.binary]
     if notes:
         lines.append("")
-        lines.append("n/a: Cp and Cpk need both limits and sigma > 0 (" +
-                     ", ".join(f"{k.name}: sigma = {_num(k.std, 4)}" for k in notes) + ")")
+        lines += [f"n/a {k.name}: {k.capability_na}" for k in notes]
+    reasons = [(k.name, r) for k in rep.kpis for r in k.nok_reasons]
+    if reasons:
+        lines.append("")
+        lines += [f"NOK {name}: {r}" for name, r in reasons[:10]]
+        if len(reasons) > 10:
+            lines.append(f"NOK ... and {len(reasons) - 10} more reasons (--json lists them)")
     capable = [k for k in rep.kpis if k.capable is not None]
     if capable:
         lines.append(f"process confirmed (Cpk >= {CPK_REQUIRED}): " + ", ".join(
@@ -66,8 +72,46 @@ def report_lines(rep: RunAtRate) -> list[str]:
     return lines
 
 
+def text_histogram(k: KpiStats, *, bins: int = 12, width: int = 40) -> list[str]:
+    """Fig. 4.3 for the terminal: one row per bin from LSL to USL (widened to the data), ``#``
+    for the measurements, ``*`` where the fitted Gaussian's expected count ends, and the rows
+    holding LSL, USL and the target marked. Empty for binary or unmeasured KPIs."""
+    import numpy as np
+
+    if k.binary or not k.values:
+        return []
+    values = np.asarray(k.values, dtype=np.float64)
+    lo = min([float(values.min())] + [v for v in (k.lsl,) if v is not None])
+    hi = max([float(values.max())] + [v for v in (k.usl,) if v is not None])
+    if hi <= lo:
+        lo, hi = lo - 0.5, hi + 0.5
+    edges = np.linspace(lo, hi, bins + 1)
+    counts, _ = np.histogram(values, edges)
+    expected = np.zeros(bins)
+    if k.std and k.mean is not None:
+        centres = 0.5 * (edges[:-1] + edges[1:])
+        expected = gaussian_density(centres, k.mean, k.std) * (edges[1] - edges[0]) * k.n
+    top = max(float(counts.max()), float(expected.max()), 1.0)
+    unit = f" [{k.unit}]" if k.unit else ""
+    out = [f"{k.name}{unit}: mu {_num(k.mean)}, sigma {_num(k.std)}, Cp {_num(k.cp, 2)}, "
+           f"Cpk {_num(k.cpk, 2)} ({k.verdict}); # measured, * fitted Gaussian"]
+    for i in range(bins):
+        a, b = float(edges[i]), float(edges[i + 1])
+        bar = list("#" * int(round(width * counts[i] / top)))
+        g = int(round(width * expected[i] / top))
+        bar += [" "] * (width + 1 - len(bar))
+        if g > 0:
+            bar[g - 1] = "*"
+        marks = [name for v, name in ((k.lsl, "LSL"), (k.target, "target"), (k.usl, "USL"))
+                 if v is not None and (a <= v < b or (i == bins - 1 and v == b))]
+        out.append(f"  {a:>9.3f} .. {b:<9.3f}|{''.join(bar).rstrip():<{width + 1}}"
+                   f"{counts[i]:>4}  {' '.join(marks)}".rstrip())
+    return out
+
+
 def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
-    """Histograms of the measured KPIs with the fitted Gaussian and LSL/USL (Fig. 4.3).
+    """Histograms of the measured KPIs with the fitted Gaussian, LSL/USL/target lines and
+    mu, sigma, Cp, Cpk in the legend (Fig. 4.3).
 
     Returns the number of panels drawn (binary KPIs are not plotted).
     """
@@ -85,23 +129,28 @@ def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
     for ax, k in zip(axes[0], measured, strict=True):
         values = np.asarray(k.values)
         ax.hist(values, bins=max(5, min(20, k.n // 2)), density=True, color="tab:blue",
-                alpha=0.75, label="measurements")
+                alpha=0.75, label=f"measurements (n = {k.n})")
         lo = min([values.min()] + [v for v in (k.lsl,) if v is not None])
         hi = max([values.max()] + [v for v in (k.usl,) if v is not None])
         pad = 0.1 * (hi - lo) if hi > lo else 1.0
         if k.std:
             x = np.linspace(lo - pad, hi + pad, 400)
             ax.plot(x, gaussian_density(x, float(k.mean or 0.0), k.std), color="tab:red",
-                    label=f"N({_num(k.mean)}, {_num(k.std)}^2)")
-        for v, name in ((k.lsl, "LSL"), (k.usl, "USL")):
+                    label="fitted Gaussian")
+        for v, name, style in ((k.lsl, "LSL", "--"), (k.usl, "USL", "--"),
+                               (k.target, "target", ":")):
             if v is not None:
-                ax.axvline(v, color="black", linestyle="--", linewidth=1.0)
-                ax.annotate(name, (v, 1.0), xycoords=("data", "axes fraction"),
-                            ha="center", va="bottom")
+                ax.axvline(v, color="black", linestyle=style, linewidth=1.0,
+                           label=f"{name} {v:g}")
+        unit = f" {k.unit}" if k.unit else ""
+        stats = (f"\u03bc = {_num(k.mean)}{unit}\n\u03c3 = {_num(k.std)}{unit}\n"
+                 f"Cp = {_num(k.cp, 2)}\nCpk = {_num(k.cpk, 2)} ({k.verdict})")
+        ax.plot([], [], " ", label=stats)            # the figures in the legend (Fig. 4.3)
         ax.set_xlim(lo - pad, hi + pad)
-        ax.set_title(f"{k.name}: Cp {_num(k.cp, 2)}, Cpk {_num(k.cpk, 2)}", fontsize=10)
-        ax.set_xlabel(k.unit or "value")
-        ax.legend(fontsize=8, loc="upper right")
+        ax.set_title(k.name, fontsize=10)
+        ax.set_xlabel(f"{k.name} [{k.unit}]" if k.unit else k.name)
+        ax.set_ylabel("probability density")
+        ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -119,9 +168,10 @@ def kpi() -> None:
               help="Only the most recent N runs.")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
               help="Write histograms like Fig. 4.3 to this PNG file.")
+@click.option("--hist", is_flag=True, help="Also print Fig. 4.3 as text histograms.")
 @data_command
-def kpi_report(behaviour: str | None, last: int | None, plot: str | None, home: str | None,
-               as_json: bool) -> None:
+def kpi_report(behaviour: str | None, last: int | None, plot: str | None, hist: bool,
+               home: str | None, as_json: bool) -> None:
     """Success rate, mean, sigma, Cp and Cpk (4.1, 4.2) per KPI over the recorded runs.
 
     \b
@@ -138,6 +188,11 @@ def kpi_report(behaviour: str | None, last: int | None, plot: str | None, home: 
     def human() -> None:
         for line in report_lines(rep):
             click.echo(line)
+        for k in rep.kpis if hist else ():
+            rows = text_histogram(k)
+            if rows:
+                click.echo("")
+                click.echo("\n".join(rows))
         if plot:
             click.echo(f"plot: {plot} ({panels} panel{'s' if panels != 1 else ''})")
 

@@ -134,3 +134,29 @@ def environment() -> dict[str, Any]:
 def missing_piece(exc: BaseException) -> str:
     """A one-line description of a skills module that could not be imported."""
     return f"{type(exc).__name__}: {exc}"
+
+
+def print_section(console: Any, sec: Section) -> None:
+    """One benchmark section as rich tables: its rows, its goals with PASS/FAIL, its notes
+    (``console`` is a :class:`rich.console.Console`)."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=sec.title, title_justify="left", show_lines=False)
+    for col in sec.columns:
+        table.add_column(escape(col), justify="left" if col == sec.columns[0] else "right")
+    for row in sec.rows:
+        table.add_row(*[escape(fmt(row.get(col))) for col in sec.columns])
+    console.print(table)
+    if sec.goals:
+        goals = Table(show_header=True, header_style="bold", box=None, padding=(0, 2))
+        for col in ("goal", "measured", "target", "status"):
+            goals.add_column(col, justify="left" if col == "goal" else "right")
+        for g in sec.goals:
+            style = "green" if g.status == "PASS" else "bold red"
+            goals.add_row(escape(g.name), fmt(g.measured), escape(g.target),
+                          f"[{style}]{g.status}[/]")
+        console.print(goals)
+    for note in sec.notes:
+        console.print(f"  [dim]{escape(note)}[/]")
+    console.print()

@@ -39,12 +39,17 @@ import numpy as np
 from numpy.typing import NDArray
 from rich.console import Console
 from rich.markup import escape
-from rich.table import Table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import skills_data as sd  # noqa: E402
-from _skills_common import Goal, Section, fmt, interleaved_medians, json_default  # noqa: E402
+from _skills_common import (  # noqa: E402
+    Goal,
+    Section,
+    interleaved_medians,
+    json_default,
+    print_section,
+)
 from _skills_learning import bspline_features  # noqa: E402
 
 from skills.aldmp import ALDMP  # noqa: E402
@@ -223,26 +228,6 @@ def bench_recognition(rng: np.random.Generator, quick: bool) -> Section:
     return sec
 
 
-def _print(console: Console, sec: Section) -> None:
-    table = Table(title=sec.title, title_justify="left")
-    for col in sec.columns:
-        table.add_column(escape(col), justify="left" if col == sec.columns[0] else "right")
-    for row in sec.rows:
-        table.add_row(*[escape(fmt(row.get(col))) for col in sec.columns])
-    console.print(table)
-    goals = Table(box=None, padding=(0, 2))
-    for col in ("goal", "measured", "target", "status"):
-        goals.add_column(col, justify="left" if col == "goal" else "right")
-    for g in sec.goals:
-        style = "green" if g.status == "PASS" else "bold red"
-        goals.add_row(escape(g.name), fmt(g.measured), escape(g.target),
-                      f"[{style}]{g.status}[/]")
-    console.print(goals)
-    for note in sec.notes:
-        console.print(f"  [dim]{escape(note)}[/]")
-    console.print()
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes, for smoke tests")
@@ -263,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
         rng = np.random.default_rng([args.seed, SECTIONS.index(name)])
         sec = bench_noise(rng, args.quick, seeds) if name == "noise" else \
             bench_recognition(rng, args.quick)
-        _print(console, sec)
+        print_section(console, sec)
         sections.append(sec)
     load_after = os.getloadavg()
     console.print(f"load average after: {' '.join(f'{v:.2f}' for v in load_after)}")

@@ -42,27 +42,6 @@ SECTIONS = ("generalisation", "recognition", "speed", "accuracy")
 DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "skills.json"
 
 
-def _print_section(console: Console, sec: core.Section) -> None:
-    table = Table(title=sec.title, title_justify="left", show_lines=False)
-    for col in sec.columns:
-        table.add_column(escape(col), justify="left" if col == sec.columns[0] else "right")
-    for row in sec.rows:
-        table.add_row(*[escape(core.fmt(row.get(col))) for col in sec.columns])
-    console.print(table)
-    if sec.goals:
-        goals = Table(show_header=True, header_style="bold", box=None, padding=(0, 2))
-        for col in ("goal", "measured", "target", "status"):
-            goals.add_column(col, justify="left" if col == "goal" else "right")
-        for g in sec.goals:
-            style = "green" if g.status == "PASS" else "bold red"
-            goals.add_row(escape(g.name), core.fmt(g.measured), escape(g.target),
-                          f"[{style}]{g.status}[/]")
-        console.print(goals)
-    for note in sec.notes:
-        console.print(f"  [dim]{escape(note)}[/]")
-    console.print()
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes, for smoke tests")
@@ -85,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.only:
         rng = np.random.default_rng([args.seed, SECTIONS.index(name)])
         sec = runners[name](rng, args.quick)
-        _print_section(console, sec)
+        core.print_section(console, sec)
         sections.append(sec)
 
     all_goals = [(s.name, g) for s in sections for g in s.goals]

@@ -355,8 +355,11 @@ class CellDriver:
             rec, self._recording = self._recording, None
             if rec is not None:
                 arm = cell.arm.state()
-                rec.add(cell.clock.now() + 1e-9, np.asarray(arm.q, float),
-                        np.asarray(arm.tool_pose, float))
+                now = cell.clock.now()
+                if not rec.t or now - rec.t[-1] >= 1e-3:
+                    # the state at the stop, unless the last sample already is (a sample a
+                    # nanosecond after the last one gives the fit a step of infinite speed)
+                    rec.add(now, np.asarray(arm.q, float), np.asarray(arm.tool_pose, float))
             return rec
 
         return self.submit(stop)

@@ -149,11 +149,13 @@ def coupling_targets(cell: Cell, plan: programs.HexapodPlan) -> FloatArray:
 def go_ready(cell: Cell) -> float:
     """Move the arm to its ready configuration before a program, unless it is latched or
     stopped (the program then refuses with its own message) or the cell has none."""
-    if not isinstance(cell, ReadyPose):
-        return 0.0
     if cell.arm.state().protective_stop or cell.tool_changer.state().attached:
         return 0.0
-    return cell.go_ready()
+    if isinstance(cell, ReadyPose):
+        return cell.go_ready()
+    t0 = cell.clock.now()
+    programs.moves.go_ready(cell)          # a served cell: its ready_q, by a joint move
+    return cell.clock.now() - t0
 
 
 class _Recording:

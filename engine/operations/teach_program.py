@@ -256,9 +256,8 @@ class ProgramTeaching:
         operator only locks the tool changer. For the simulated cell, where nobody guides by
         hand, and for a quick start on a real one. Refused with BadInput when already latched,
         in hand guiding (the arm moves by itself: switch 1 off first) or holding something."""
-        from ..capabilities import ReadyPose
         from ..programs.moves import approach as approach_coupling
-        from ..programs.moves import free_tool_changer
+        from ..programs.moves import free_tool_changer, go_ready
         from ..programs.passive import APPROACH
 
         c = self.cell
@@ -271,8 +270,7 @@ class ProgramTeaching:
         if held:
             raise BadInput(f"the tool changer holds {held}: put it back first")
         free_tool_changer(c, "approach")
-        if isinstance(c, ReadyPose):
-            c.go_ready()
+        go_ready(c)
         comp = next(x for x in c.components() if x.name == self.coupling)
         approach_coupling(c, comp.coupling, APPROACH, f"approach {self.coupling}")
         return f"the flange is on {self.coupling}'s coupling: lock the tool changer (switch 2)"

@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from skills.ptp import minimum_jerk_pose
+from skills.ptp import minimum_jerk, minimum_jerk_pose
 from skills.rotations import (
     matrix_from_quaternion,
     quaternion_conjugate,
@@ -175,3 +175,40 @@ def latch(cell: Cell, name: str) -> None:
         raise DeviceFault(f"The latch closed but coupled {attached or 'nothing'} instead of "
                           f"{name}: the flange is not aligned with {name}'s coupling; "
                           f"recalibrate {name}'s frame", device="tool_changer")
+
+
+#: Peak joint speed [rad/s] of a move to the ready (or a rest) configuration.
+READY_SPEED = 0.6
+
+
+def joint_move(cell: Cell, q1: ArrayLike) -> None:
+    """Minimum-jerk joint motion to ``q1`` (peak speed :data:`READY_SPEED`), blocking through
+    the cell's clock; DeviceError when it does not succeed."""
+    goal = np.asarray(q1, dtype=np.float64)
+    q0 = cell.arm.state().q
+    span = float(np.max(np.abs(goal - q0)))
+    if span < 1e-3:
+        return
+    duration = max(1.0, 1.875 * span / READY_SPEED)
+    t = np.linspace(0.0, duration, int(duration / 0.02) + 1)
+    s = minimum_jerk([0.0], [1.0], duration, t).y[:, 0]
+    motion = cell.arm.follow_joint_trajectory(t, q0 + s[:, None] * (goal - q0))
+    status = wait(motion, cell.clock, 2.0 * duration + 2.0)
+    if status is not MotionStatus.SUCCEEDED:
+        raise motion.error or DeviceError(f"arm: the joint move to "
+                                          f"{np.round(goal, 3).tolist()} ended {status.value}",
+                                          device="arm")
+
+
+def go_ready(cell: Cell) -> None:
+    """The ready configuration, where the straight Cartesian programs start: the cell's own
+    move (:class:`~engine.capabilities.ReadyPose`), else a joint move to
+    ``status()["arm"]["ready_q"]`` (what a served cell reports); nothing when it has neither."""
+    from ..capabilities import ReadyPose
+
+    if isinstance(cell, ReadyPose):
+        cell.go_ready()
+        return
+    q = cell.status().get("arm", {}).get("ready_q")
+    if q is not None:
+        joint_move(cell, q)

@@ -33,20 +33,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from skills.ptp import minimum_jerk
-
 from ..capabilities import HexapodPlanner
 from ..errors import DeviceError, InterlockError
 from ..ports import Cell, MotionStatus, wait
-from .moves import pose_distance, withdraw
+from .moves import joint_move, pose_distance, withdraw
 from .passive import APPROACH, carry_handle, move_rail, reconfigure_hexapods, turn_table
 from .report import ProgramReport, ProgramRun
 from .tools import place_tool
 
 FloatArray = NDArray[np.float64]
 
-#: Peak joint speed [rad/s] of the move to the ready configuration.
-READY_SPEED = 0.6
 #: Position [m] and angle [rad] within which a top plate is at a layout pose (the
 #: reconfiguration's own final-error check).
 AT_LAYOUT = (2e-3, 0.01)
@@ -344,29 +340,13 @@ def _plates(cell: Cell, planner: HexapodPlanner | None = None) -> None:
 def _park(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     rests = _rest_qs(cell)
     if rests:
-        _joint_move(cell, rests[0])
+        joint_move(cell, rests[0])
 
 
 def _ready(cell: Cell, planner: HexapodPlanner | None = None) -> None:
     q1 = _ready_q(cell)
     if q1 is not None:
-        _joint_move(cell, q1)
-
-
-def _joint_move(cell: Cell, q1: FloatArray) -> None:
-    """Minimum-jerk joint motion to ``q1`` (peak speed :data:`READY_SPEED`)."""
-    q0 = cell.arm.state().q
-    span = float(np.max(np.abs(q1 - q0)))
-    if span < 1e-3:
-        return
-    duration = max(1.0, 1.875 * span / READY_SPEED)
-    t = np.linspace(0.0, duration, int(duration / 0.02) + 1)
-    s = minimum_jerk([0.0], [1.0], duration, t).y[:, 0]
-    motion = cell.arm.follow_joint_trajectory(t, q0 + s[:, None] * (q1 - q0))
-    status = wait(motion, cell.clock, 2.0 * duration + 2.0)
-    if status is not MotionStatus.SUCCEEDED:
-        raise motion.error or DeviceError(f"arm: the joint move to {np.round(q1, 3).tolist()} "
-                                          f"ended {status.value}", device="arm")
+        joint_move(cell, q1)
 
 
 #: Step name -> what it does (with the planner), in the order recovery takes them.

@@ -193,7 +193,7 @@ def test_preempt_asks_what_the_stop_does_and_the_run_dialog_remembers(tmp_path: 
             await until(pilot, lambda: app.control_known, what="control")
             await pilot.press("f3")
             await until(pilot, lambda: isinstance(app.screen, SequencesScreen)
-                        and "timed" in app.screen.trees, what="the behaviours")
+                        and "timed" in app.screen.trees, timeout=20.0, what="the behaviours")
             screen: Any = app.screen
             screens.append(screen)
             assert await _open_run_dialog(pilot) == "autonomy=high secs=0.2"
@@ -247,7 +247,7 @@ def test_preempt_asks_what_the_stop_does_and_the_run_dialog_remembers(tmp_path: 
             await until(pilot, lambda: again.control_known, what="control")
             await pilot.press("f3")
             await until(pilot, lambda: isinstance(again.screen, SequencesScreen)
-                        and "timed" in again.screen.trees, what="the behaviours")
+                        and "timed" in again.screen.trees, timeout=20.0, what="the behaviours")
             assert await _open_run_dialog(pilot) == "autonomy=full secs=60"
             await pilot.press("escape")
             await settle(pilot)

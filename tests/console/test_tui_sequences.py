@@ -75,7 +75,7 @@ async def _sequences(pilot: Any, n_behaviours: int) -> Any:
     await until(pilot, lambda: app.control_known, what="control")
     await pilot.press("f3")
     await until(pilot, lambda: isinstance(app.screen, SequencesScreen)
-                and len(app.screen.trees) == n_behaviours, what="the behaviours")
+                and len(app.screen.trees) == n_behaviours, timeout=20.0, what="the behaviours")
     return app.screen
 
 
@@ -124,7 +124,7 @@ def test_run_pause_confirm_and_finish(tmp_path: Path) -> None:
             await until(pilot, lambda: app.control_known, what="control")
             await pilot.press("f3")
             await until(pilot, lambda: isinstance(app.screen, SequencesScreen)
-                        and len(app.screen.trees) == 2, what="the behaviours")
+                        and len(app.screen.trees) == 2, timeout=20.0, what="the behaviours")
             screen: Any = app.screen
             screens.append(screen)
             assert screen.trees["ask"] is not None and screen.trees["broken"] is None

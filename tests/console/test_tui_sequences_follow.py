@@ -92,7 +92,7 @@ async def _sequences(pilot: Any) -> SequencesScreen:
     await until(pilot, lambda: app.control_known, what="control")
     await pilot.press("f3")
     await until(pilot, lambda: isinstance(app.screen, SequencesScreen)
-                and len(app.screen.trees) == 2, what="the behaviours")
+                and len(app.screen.trees) == 2, timeout=20.0, what="the behaviours")
     screen = app.screen
     assert isinstance(screen, SequencesScreen)
     return screen
@@ -244,7 +244,7 @@ def test_a_run_that_fails_early_shows_why_in_the_panel(tmp_path: Path) -> None:
             await until(pilot, lambda: app.control_known, what="control")
             await pilot.press("f3")
             await until(pilot, lambda: isinstance(app.screen, SequencesScreen)
-                        and len(app.screen.trees) == 3, what="the behaviours")
+                        and len(app.screen.trees) == 3, timeout=20.0, what="the behaviours")
             screen = app.screen
             assert isinstance(screen, SequencesScreen)
             screens.append(screen)

@@ -70,12 +70,17 @@ def make_cell(implementation: str) -> Any:
     return factory(config=None, seed=0)
 
 
-@pytest.fixture(params=IMPLEMENTATIONS)
-def cell(request: pytest.FixtureRequest) -> Iterator[Any]:
-    c = make_cell(request.param)
-    yield c
+def close_cell(c: Any) -> None:
+    """Close a cell made by :func:`make_cell` (a served one: its server too)."""
     served = _SERVED.pop(id(c), None)
     if served is not None:
         served.close()
     elif isinstance(c, Closeable):
         c.close()
+
+
+@pytest.fixture(params=IMPLEMENTATIONS)
+def cell(request: pytest.FixtureRequest) -> Iterator[Any]:
+    c = make_cell(request.param)
+    yield c
+    close_cell(c)

@@ -17,13 +17,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from engine.capabilities import Closeable
 from engine.errors import DeviceError, InterlockError
 from engine.ports import Cell, wait
 from engine.programs.moves import pose_distance
 from skills.rotations import matrix_from_quaternion
 
-from .conftest import _SERVED, IMPLEMENTATIONS, make_cell
+from .conftest import IMPLEMENTATIONS, close_cell, make_cell
 from .helpers import component, first_hexapod, latch_onto, unlatch_and_withdraw
 
 #: Largest nudge the tests send [m]: the console sends ~1 mm at 20-100 Hz; the fake accepts
@@ -35,11 +34,7 @@ STEP = 0.01
 def cell(request: pytest.FixtureRequest) -> Iterator[Any]:
     c = make_cell(request.param)
     yield c
-    served = _SERVED.pop(id(c), None)
-    if served is not None:
-        served.close()
-    elif isinstance(c, Closeable):
-        c.close()
+    close_cell(c)
 
 
 @pytest.fixture(scope="module")

@@ -36,8 +36,8 @@ from numpy.typing import NDArray
 
 from ..errors import BadInput, NotFound
 from ..ports import Cell
-from ..programs.moves import find_component, pose_distance
-from ..programs.taught import TaughtPose, TaughtProgram
+from ..programs.moves import pose_distance
+from ..programs.taught import TaughtPose, TaughtProgram, coupling_component
 from ..provenance import Provenance
 from ..store import Skill, SkillStore
 from ..store.files import atomic_write
@@ -121,10 +121,7 @@ class ProgramTeaching:
         self.cell = cell
         self.part = part
         self.part_kind = _kind_of(cell, part)
-        kind = {"rail": "rail_anchor", "table": "table_handle", "hexapod": "hexapod"}[
-            self.part_kind]
-        self.coupling = find_component(cell, kind=kind,  # type: ignore[arg-type]
-                                       name=part if self.part_kind == "hexapod" else "").name
+        self.coupling = coupling_component(cell, self.part_kind, part).name
         self.initial: TaughtPose | None = None
         self.final: TaughtPose | None = None
         self.final_index: int | None = None
@@ -271,7 +268,7 @@ class ProgramTeaching:
             raise BadInput(f"the tool changer holds {held}: put it back first")
         free_tool_changer(c, "approach")
         go_ready(c)
-        comp = next(x for x in c.components() if x.name == self.coupling)
+        comp = coupling_component(c, self.part_kind, self.part)
         approach_coupling(c, comp.coupling, APPROACH, f"approach {self.coupling}")
         return f"the flange is on {self.coupling}'s coupling: lock the tool changer (switch 2)"
 

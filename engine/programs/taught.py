@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from ..capabilities import HexapodPlanner
 from ..errors import BadInput, NotFound
-from ..ports import Cell
+from ..ports import Cell, Component, ComponentKind
 from .moves import compose_poses, find_component, invert_pose, pose_distance
 from .passive import APPROACH, move_rail, reconfigure_hexapods, rotated_about, turn_table
 from .report import ProgramReport, ProgramRun
@@ -233,13 +233,22 @@ class TaughtProgram:
         return cell.hexapods[self.part]
 
 
+#: The component kind the tool changer latches onto, per part kind.
+COUPLING_KINDS: dict[str, ComponentKind] = {"rail": "rail_anchor", "table": "table_handle",
+                                            "hexapod": "hexapod"}
+
+
+def coupling_component(cell: Cell, part_kind: str, part: str) -> Component:
+    """The component whose coupling a program for ``part`` (of ``part_kind``) latches onto,
+    as the cell knows it now (NotFound when it has none)."""
+    return find_component(cell, kind=COUPLING_KINDS[part_kind],
+                          name=part if part_kind == "hexapod" else "")
+
+
 def check_calibration(cell: Cell, program: TaughtProgram, name: str) -> FloatArray:
     """The holding location to latch at now (:meth:`TaughtProgram.holding_now`), refused with
     BadInput when it is farther than :data:`CALIBRATION_TOLERANCE` from the component frame."""
-    kind = {"rail": "rail_anchor", "table": "table_handle", "hexapod": "hexapod"}[
-        program.part_kind]
-    comp = find_component(cell, kind=kind,  # type: ignore[arg-type]
-                          name=program.part if program.part_kind == "hexapod" else "")
+    comp = coupling_component(cell, program.part_kind, program.part)
     holding = program.holding_now(cell)
     d, a = pose_distance(holding, comp.coupling)
     if d > CALIBRATION_TOLERANCE[0] or a > CALIBRATION_TOLERANCE[1]:

@@ -24,8 +24,9 @@ Order of steps and what an error does
 1   find and parse the behaviour               refused (reported to the launch), raised
 2   type ``params`` / ``userdata``, options     refused (reported to the launch), raised
 3   ``cells.open()``                           refused (reported to the launch), raised
-4   ``cell.reseed(seed_i)`` when the cell      -
-    draws tolerances per run; then
+4   ``cell.reseed(seed_i)`` when the cell      ``cell busy`` (another run holds the run lock,
+    draws tolerances per run (not while        a served cell's other client moves it), then
+    another run holds the run lock); then      as the executor's refusals below
     ``Executor.run()`` per repetition; its     the first run refused (``cell busy``, validation):
     first journal entry reports the run id     reported to the launch, raised; later: raised
 5   ``cells.keep(cell)`` after at least one    raised (the cell is still closed)
@@ -47,13 +48,14 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..behaviours import control
 from ..behaviours.builtin import FOLDER as BUILTIN
 from ..behaviours.executor import Executor, RunOptions, RunResult
 from ..behaviours.format import coerce_param, find_behaviour, load_tree
 from ..behaviours.operator import OPERATOR_MODES, OperatorMode
 from ..behaviours.schema import Behaviour, BehaviourError, check_autonomy
 from ..capabilities import Reseedable
-from ..errors import BadInput, EngineError, excerpt
+from ..errors import BadInput, CellBusy, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
 from . import runs_launch
@@ -364,15 +366,15 @@ def run_here(request: RunRequest, *, store: SkillStore, behaviours: Path, cells:
     results: list[RunResult] = []
     seeds = run_seeds(fresh_seed() if request.seed is None else request.seed, request.repeat)
     if request.seed is not None and not isinstance(cell, Reseedable) and note is not None:
-        note("note: this cell draws no tolerances per run (the fake cell, or a cell server's "
-             "cell); --seed is journalled but changes nothing")
+        note("note: this cell draws no tolerances per run (the fake cell, served or not); "
+             "--seed is journalled but changes nothing")
     try:
         with aborting_on_signals():
             for i in range(request.repeat):
                 if request.repeat > 1 and note is not None:
                     note(f"-- run {i + 1}/{request.repeat}")
                 if isinstance(cell, Reseedable):
-                    cell.reseed(seeds[i])
+                    _reseed(cell, seeds[i], store, reporter)
                 results.append(_run_once(tree, cell, store, replace(options, seed=seeds[i]),
                                          listener, reporter))
                 if note is not None:
@@ -386,6 +388,20 @@ def run_here(request: RunRequest, *, store: SkillStore, behaviours: Path, cells:
         finally:
             cells.close(cell)
     return RunReport(tuple(results), request.repeat)
+
+
+def _reseed(cell: Reseedable, seed: int, store: SkillStore, reporter: _LaunchReport) -> None:
+    """Draw the run's tolerances from ``seed``, unless another run holds the run lock (the
+    refusal the executor's :func:`~engine.behaviours.control.acquire` would give, taken before
+    the housing is placed anew under that run: a cell server's other client)."""
+    try:
+        for live in control.live_status(store.db):
+            if live.get("status") == "running" and not live["stale"]:
+                raise CellBusy(control.busy_message(live))
+        cell.reseed(seed)
+    except EngineError as exc:
+        reporter.refused(exc)
+        raise
 
 
 def _run_once(tree: Behaviour, cell: Cell, store: SkillStore, options: RunOptions,

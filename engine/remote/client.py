@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..capabilities import FloatArray, HexapodRoutes
+from ..capabilities import FloatArray, HexapodRoutes, SeatReading
 from ..errors import DeviceError
 from ..events import DeviceEvent
 from ..ports import Component, FaultKind
@@ -52,13 +52,16 @@ if TYPE_CHECKING:
         FaultInjector,
         HexapodPlanner,
         LinkedCell,
+        MeasuringStation,
         Persistable,
         Renderer,
+        Reseedable,
     )
     from ..ports import Cell
 
 __all__ = ["MIXINS", "RemoteCell", "RemoteFaultInjector", "RemoteHexapodPlanner",
-           "RemotePersistable", "RemoteRenderer", "ServerGone"]
+           "RemoteMeasuringStation", "RemotePersistable", "RemoteRenderer", "RemoteReseedable",
+           "ServerGone"]
 
 
 class _OnTheCell:
@@ -120,11 +123,36 @@ class RemoteHexapodPlanner(_OnTheCell):
         return routes
 
 
+class RemoteReseedable(_OnTheCell):
+    """:class:`~engine.capabilities.Reseedable` of a served cell that draws its tolerances per
+    run: the server draws them from ``seed`` (the same draw as the cell in its own process).
+
+    Refused with :class:`~engine.errors.CellBusy` while a motion another client started is
+    running (the housing is placed anew: :mod:`engine.remote.server`).
+    """
+
+    def reseed(self, seed: int) -> None:
+        self._root("reseed", int(seed))
+
+
+class RemoteMeasuringStation(_OnTheCell):
+    """:class:`~engine.capabilities.MeasuringStation` of a served cell that measures its
+    assembly (the server's station reads it; ``datum`` travels as a list of floats)."""
+
+    def measure_seated(self, feature: str, datum: ArrayLike | None) -> SeatReading:
+        pose = None if datum is None else np.asarray(datum, dtype=np.float64).tolist()
+        reading = self._root("measure_seated", feature, pose)
+        assert isinstance(reading, SeatReading)
+        return reading
+
+
 #: The client's mixin of each capability the wire carries (by the Protocol's name).
 MIXINS: dict[str, type[_OnTheCell]] = {"FaultInjector": RemoteFaultInjector,
                                        "Renderer": RemoteRenderer,
                                        "Persistable": RemotePersistable,
-                                       "HexapodPlanner": RemoteHexapodPlanner}
+                                       "HexapodPlanner": RemoteHexapodPlanner,
+                                       "Reseedable": RemoteReseedable,
+                                       "MeasuringStation": RemoteMeasuringStation}
 
 
 class RemoteCell(_OnTheCell):
@@ -322,7 +350,9 @@ def _with_capabilities(base: type[RemoteCell], capabilities: tuple[str, ...]
 
 if TYPE_CHECKING:   # mypy proves the client implements the ports and the capabilities
     def _conforms(remote: RemoteCell, faults: RemoteFaultInjector, renderer: RemoteRenderer,
-                  persistable: RemotePersistable, planner: RemoteHexapodPlanner
+                  persistable: RemotePersistable, planner: RemoteHexapodPlanner,
+                  reseedable: RemoteReseedable, station: RemoteMeasuringStation
                   ) -> tuple[Cell, CellReader, Closeable, LinkedCell, FaultInjector, Renderer,
-                             Persistable, HexapodPlanner]:
-        return remote, remote, remote, remote, faults, renderer, persistable, planner
+                             Persistable, HexapodPlanner, Reseedable, MeasuringStation]:
+        return (remote, remote, remote, remote, faults, renderer, persistable, planner,
+                reseedable, station)

@@ -31,7 +31,15 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, get_args, get_origin, get_type_hints
 
-from ..capabilities import CellReader, FaultInjector, HexapodPlanner, Persistable, Renderer
+from ..capabilities import (
+    CellReader,
+    FaultInjector,
+    HexapodPlanner,
+    MeasuringStation,
+    Persistable,
+    Renderer,
+    Reseedable,
+)
 from ..ports import Cell, Clock, Motion
 from ..reading import CellReading, read_devices
 from .errors import NotOffered
@@ -41,8 +49,10 @@ ROOT = ""
 #: Optional capabilities the wire carries, offered when the served cell implements them (by
 #: their Protocol's name; the client has one typed mixin for each). ``Closeable`` is not
 #: carried — closing the served cell is the server's business — and ``CellReader`` is offered
-#: by every server.
-CARRIED: tuple[type, ...] = (FaultInjector, Renderer, Persistable, HexapodPlanner)
+#: by every server. ``Reseedable.reseed`` goes through the server's own method (refused while
+#: another client's motion runs: :mod:`engine.remote.server`).
+CARRIED: tuple[type, ...] = (FaultInjector, Renderer, Persistable, HexapodPlanner, Reseedable,
+                             MeasuringStation)
 #: Capabilities the wire does not carry, by name, with the reason.
 NOT_CARRIED: Mapping[str, str] = {
     "Closeable": "closing the served cell is the server's business; a client closes its own "
@@ -55,10 +65,6 @@ NOT_CARRIED: Mapping[str, str] = {
     "FreeRunningClock": "a clock's capability, not a cell's: the client's clock has its own "
                         "`realtime`",
     "LinkedCell": "the client's own: how long its requests wait for the server",
-    "Reseedable": "not yet (issue 15): a served cell draws its tolerances once, when the server "
-                  "starts; a run's --seed is journalled but not applied",
-    "MeasuringStation": "not yet (issue 15): on a served cell the measure state's station is "
-                        "the ideal one (the flange height above the datum)",
 }
 
 @dataclass(frozen=True)

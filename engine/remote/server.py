@@ -24,6 +24,14 @@ In mode ``"lockstep"`` time passes only when a client sleeps on the clock (exact
 semantics of a local simulated cell: as fast as the computer allows; for headless runs and
 tests).
 
+Run variation (:class:`~engine.capabilities.Reseedable`): ``reseed`` draws a run's tolerances
+and places the housing anew, so the server refuses it (:class:`~engine.errors.CellBusy`, one
+line) while a motion another client started is running — the rule :meth:`CellServer.
+replace_cell` applies before it re-places the cell, narrowed to the other clients: a single
+client reseeds exactly as it would the cell in its own process, which refuses nothing. (Two
+runs never overlap: a run's seed is applied after the workspace's run lock was checked,
+:func:`engine.operations.runs.run_here`.)
+
 Safety: when the last connection of a client session closes (the client process ended or was
 killed, or it gave up on a stalled server), the motions that session started are cancelled, so
 the arm holds still instead of finishing a motion nobody supervises. A server that was itself
@@ -48,8 +56,9 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ..capabilities import Reseedable
 from ..clock import WallClock, check_seconds
-from ..errors import BadInput, DeviceFault
+from ..errors import BadInput, CellBusy, DeviceFault
 from ..events import DeviceEvent, WristEvent
 from ..ports import Cell
 from .errors import NotOffered, ServerGone
@@ -361,8 +370,11 @@ class CellServer:
     def _serve_cell(self, cell: Cell) -> None:
         """Make ``cell`` the served one: its method table, reader and clock handling."""
         self.cell = cell
-        self.table = MethodTable(cell, {(ROOT, "drain_events"): self._drain_events,
-                                        ("wrist", "poll"): self._poll_wrist})
+        own: dict[tuple[str, str], Callable[..., Any]] = {
+            (ROOT, "drain_events"): self._drain_events, ("wrist", "poll"): self._poll_wrist}
+        if isinstance(cell, Reseedable):
+            own[(ROOT, "reseed")] = self._reseed
+        self.table = MethodTable(cell, own)
         self._read_cell = self.table.lookup(ROOT, "read").fn
         self._advances_clock = self.mode == "realtime" and not isinstance(cell.clock, WallClock)
 
@@ -588,7 +600,8 @@ class CellServer:
     def _session(self, sid: int | None) -> Session:
         s = self._sessions.get(sid)
         if s is None:
-            raise NotOffered("open a session (request 'open') before reading events")
+            raise NotOffered("open a session (request 'open') before reading events or "
+                             "reseeding: they are per client")
         return s
 
     def _drain_events(self, session: Session) -> list[DeviceEvent]:
@@ -604,6 +617,19 @@ class CellServer:
         out = self._wrist.since(session.wrist_seq)
         session.wrist_seq = self._wrist.seq
         return out
+
+    def _reseed(self, session: Session, seed: int) -> None:
+        """``Reseedable.reseed`` for one client session: refused while a motion another client
+        started is running (see the module docstring)."""
+        others = self._sessions.running_of_others(session)
+        if others:
+            raise CellBusy(f"cell busy: another client of the cell server is moving the cell "
+                           f"({others} motion(s) running); a run's tolerances are drawn, and "
+                           "the housing placed anew, only while no other client moves it: wait "
+                           "for that run to finish (`cell runs ls` shows it)")
+        cell = self.cell
+        assert isinstance(cell, Reseedable)     # offered only then (_serve_cell)
+        cell.reseed(seed)
 
     def _sleep(self, seconds: float) -> None:
         """Let ``seconds`` of cell time pass for the asking client."""

@@ -117,6 +117,11 @@ class Sessions:
         """Whether a motion some client started is still running."""
         return any(m.status is MotionStatus.RUNNING for m in self._motions.values())
 
+    def running_of_others(self, session: Session) -> int:
+        """How many motions started by clients other than ``session`` are still running."""
+        return sum(m.status is MotionStatus.RUNNING for mid, m in self._motions.items()
+                   if mid not in session.motions)
+
     def motion(self, mid: int) -> Motion:
         """The motion of reference number ``mid`` (:class:`~engine.errors.BadInput` when it was
         forgotten or never existed)."""

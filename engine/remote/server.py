@@ -58,7 +58,7 @@ import numpy as np
 
 from ..capabilities import Reseedable
 from ..clock import WallClock, check_seconds
-from ..errors import BadInput, CellBusy, DeviceFault
+from ..errors import BadInput, CellBusy, DeviceFault, excerpt
 from ..events import DeviceEvent, WristEvent
 from ..ports import Cell
 from .errors import NotOffered, ServerGone
@@ -621,6 +621,9 @@ class CellServer:
     def _reseed(self, session: Session, seed: int) -> None:
         """``Reseedable.reseed`` for one client session: refused while a motion another client
         started is running (see the module docstring)."""
+        if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
+            raise BadInput("Expected a seed: an integer >= 0 (as `cell run NAME --seed N` "
+                           f"takes), got {excerpt(seed)}")
         others = self._sessions.running_of_others(session)
         if others:
             raise CellBusy(f"cell busy: another client of the cell server is moving the cell "
@@ -629,7 +632,7 @@ class CellServer:
                            "for that run to finish (`cell runs ls` shows it)")
         cell = self.cell
         assert isinstance(cell, Reseedable)     # offered only then (_serve_cell)
-        cell.reseed(seed)
+        cell.reseed(int(seed))
 
     def _sleep(self, seconds: float) -> None:
         """Let ``seconds`` of cell time pass for the asking client."""

@@ -14,7 +14,7 @@ from _remote_harness import Served, serve
 from engine.behaviours import control
 from engine.behaviours.examples import install_examples
 from engine.capabilities import MeasuringStation, Reseedable, SeatReading
-from engine.errors import CellBusy
+from engine.errors import BadInput, CellBusy
 from engine.operations.runs import CellSource, RunRequest, run_here
 from engine.ports import MotionStatus
 from engine.remote import RemoteCell
@@ -112,3 +112,20 @@ def test_a_run_with_a_seed_is_refused_before_the_draw_while_another_run_holds_th
         assert _sim(served).variation is drawn       # the other run's housing stayed put
     finally:
         control.release(store.db, client.name, "R-other", {"status": "finished"})
+
+
+@pytest.mark.parametrize("seed", ["7", -1, 2.5, True, None])
+def test_a_seed_that_is_not_a_natural_number_is_refused_at_the_server(served: Served,
+                                                                      seed: object) -> None:
+    raw = served.raw()
+    try:
+        _, status, session = raw.ask("open", 0)
+        assert status == "ok"
+        before = _sim(served).variation
+        status, error = raw.call("", "reseed", seed)
+        assert status == "err" and isinstance(error, BadInput), error
+        assert str(error) == ("Expected a seed: an integer >= 0 (as `cell run NAME --seed N` "
+                              f"takes), got {seed!r}")
+        assert _sim(served).variation is before
+    finally:
+        raw.close()

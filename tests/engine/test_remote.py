@@ -302,7 +302,7 @@ def test_a_served_simulation_renders_and_saves_its_state_through_the_wire(tmp_pa
     remote = s.client()
     try:
         assert set(remote.capabilities) == {"FaultInjector", "Renderer", "Persistable",
-                                            "HexapodPlanner"}
+                                            "HexapodPlanner", "Reseedable", "MeasuringStation"}
         assert isinstance(remote, Renderer) and isinstance(remote, Persistable)
         timing = remote.snapshot(tmp_path / "cell.png", 64, 48)
         assert (tmp_path / "cell.png").stat().st_size == timing["bytes"] > 100

@@ -629,7 +629,7 @@ class CellServer:
             raise CellBusy(f"cell busy: another client of the cell server is moving the cell "
                            f"({others} motion(s) running); a run's tolerances are drawn, and "
                            "the housing placed anew, only while no other client moves it: wait "
-                           "for that run to finish (`cell runs ls` shows it)")
+                           "until it stands still (a run: `cell runs ls` shows it)")
         cell = self.cell
         assert isinstance(cell, Reseedable)     # offered only then (_serve_cell)
         cell.reseed(int(seed))

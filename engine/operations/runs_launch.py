@@ -220,22 +220,41 @@ def launch(store: SkillStore, workspace: Workspace, request: LaunchRequest, *,
         _update(store.db, launch_id, {"spawn_error": f"could not start the run process "
                                                      f"{argv[0]!r}: {exc.strerror or exc}"})
         return launch_status(store, launch_id)
-    threading.Thread(target=_reap, args=(store.db, launch_id, proc), daemon=True,
-                     name=f"reap-{launch_id}").start()
+    reaper = threading.Thread(target=_reap, args=(store.db, launch_id, proc), daemon=True,
+                              name=f"reap-{launch_id}")
+    _REAPERS[launch_id] = reaper
+    reaper.start()
     _update(store.db, launch_id, {"pid": proc.pid})
     return launch_status(store, launch_id)
+
+
+#: The threads reaping the processes this process launched, by launch id, while they run.
+_REAPERS: dict[str, threading.Thread] = {}
+#: How long a status read waits for this process's own reaper to record an exit code [s].
+REAP_WAIT = 2.0
 
 
 def _reap(db: Database, launch_id: str, proc: subprocess.Popen[bytes]) -> None:
     """Wait for the launched process to end, record its exit code, then reap it (until then
     its pid stays taken, so nobody sees it gone without its exit code)."""
-    code = _exit_code(proc.pid)
-    if code is not None:
-        # informative only: without it launch_status still sees that the pid is gone
-        with contextlib.suppress(EngineError, OSError):
-            _update(Database(db.root, lock_timeout=db.lock_timeout), launch_id,
-                    {"exit_code": code})
-    proc.wait()
+    try:
+        code = _exit_code(proc.pid)
+        if code is not None:
+            # informative only: without it launch_status still sees that the pid is gone
+            with contextlib.suppress(EngineError, OSError):
+                _update(Database(db.root, lock_timeout=db.lock_timeout), launch_id,
+                        {"exit_code": code})
+        proc.wait()
+    finally:
+        _REAPERS.pop(launch_id, None)
+
+
+def _await_own_reaper(launch_id: str) -> None:
+    """A process this process launched has ended (it is a zombie until reaped): wait until the
+    reaper has recorded its exit code, so the status says how it ended, not only "ended"."""
+    reaper = _REAPERS.get(launch_id)
+    if reaper is not None and reaper is not threading.current_thread():
+        reaper.join(REAP_WAIT)
 
 
 def _exit_code(pid: int) -> int | None:
@@ -337,6 +356,8 @@ def _status(db: Database, doc: dict[str, Any]) -> LaunchStatus:
     index entry and, for a process that died, its log's last line."""
     alive = process_alive(doc)
     if alive is False and not _reported(doc):
+        if doc.get("exit_code") is None:
+            _await_own_reaper(str(doc["launch"]))
         doc = _read(db, str(doc["launch"])) or doc
     runs = doc.get("runs") or []
     run = find_run(db, str(runs[-1])) if runs else None

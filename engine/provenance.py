@@ -131,6 +131,9 @@ class Provenance:
         for k in ("author", "host", "time", "robot"):
             if k in d and not isinstance(d[k], str):
                 raise SchemaError(f"provenance {k} must be text, got {excerpt(d[k])}")
+        if not is_iso_time(d["time"]):
+            raise SchemaError(f"provenance time must be a UTC ISO 8601 time such as "
+                              f"2026-01-31T12:00:00Z, got {excerpt(d['time'])}")
         check_source(d["source"])
         cell_state = d.get("cell_state", {})
         if not isinstance(cell_state, dict):
@@ -141,6 +144,18 @@ class Provenance:
         return cls(author=d["author"], host=d["host"], time=d["time"],
                    source=cast(Source, d["source"]), robot=d.get("robot", ""),
                    cell_state=dict(cell_state), origin=None if origin is None else dict(origin))
+
+
+def is_iso_time(value: object) -> bool:
+    """``value`` is an ISO 8601 date and time, as :func:`utc_now` writes (a ``Z`` suffix or an
+    offset)."""
+    if not isinstance(value, str) or len(value) > 40:
+        return False
+    try:
+        dt.datetime.fromisoformat(value.replace("Z", "+00:00"))
+    except ValueError:
+        return False
+    return True
 
 
 def check_source(source: object) -> None:

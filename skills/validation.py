@@ -25,6 +25,10 @@ FloatArray = NDArray[np.float64]
 #: Largest position a trajectory may hold [m or rad]: far beyond any robot, small enough that
 #: squares and sums of positions stay finite in double precision (1e6).
 MAX_COORDINATE = 1e6
+#: Shortest time a trajectory may span [s] (1 ms, one sample period of a 1 kHz controller):
+#: no taught motion is shorter; a shorter span is a wrong time unit (ns read as s) or a broken
+#: recorder, and gives speeds of 1e9 and more.
+MIN_SPAN = 1e-3
 
 
 def _describe(a: Any) -> str:
@@ -123,9 +127,10 @@ def check_trajectory(t: ArrayLike, y: ArrayLike, min_samples: int = 2,
     Parameters
     ----------
     t : array-like, shape (K,)
-        Strictly increasing time stamps [s].
+        Strictly increasing time stamps [s], spanning at least :data:`MIN_SPAN`.
     y : array-like, shape (K, d) or (K,)
-        Samples; a 1-D ``y`` is read as one degree of freedom.
+        Samples, at most :data:`MAX_COORDINATE` in magnitude; a 1-D ``y`` is read as one
+        degree of freedom.
     min_samples : int
         Smallest accepted K.
     n_dims : int or None
@@ -145,6 +150,10 @@ def check_trajectory(t: ArrayLike, y: ArrayLike, min_samples: int = 2,
     if big > MAX_COORDINATE:
         raise LimitError(f"Expected positions of at most {MAX_COORDINATE:g} (m or rad), got "
                          f"{big:.3g}; a demonstration holds joint or Cartesian positions")
+    span = float(t_arr[-1] - t_arr[0]) if t_arr.size >= 2 else 0.0
+    if t_arr.size >= 2 and span < MIN_SPAN:
+        raise TimeError(f"Expected a trajectory lasting at least {MIN_SPAN:g} s, got {span:.3g} s "
+                        f"over {t_arr.size} samples; the time column must be in seconds")
     if t_arr.size < min_samples:
         raise TooFewSamplesError(
             f"Expected at least {min_samples} samples, got {t_arr.size}; record a longer "

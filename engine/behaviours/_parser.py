@@ -7,6 +7,7 @@ instead of stopping at the first.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,8 @@ MAX_NODES = 200_000
 #: libyaml's parser when PyYAML was built with it (5-10x faster; same nodes and marks).
 _LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _NAME_TAGS = frozenset({"tag:yaml.org,2002:str", "tag:yaml.org,2002:bool"})
+#: A number in exponent form without a dot (``1e12``, ``-2E-3``), which YAML 1.1 reads as text.
+_EXPONENT_FLOAT = re.compile(r"[-+]?[0-9]+[eE][-+]?[0-9]+")
 _PLAIN_TAGS = {"tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
                "tag:yaml.org,2002:bool", "tag:yaml.org,2002:null"}
 
@@ -78,12 +81,20 @@ class Parser:
             self.problem(node, f"{what} has YAML tag {node.tag!r}, which is not a plain value",
                          "write text, a number, true/false or null (quote dates and times)")
             return None
+        if node.tag == "tag:yaml.org,2002:str" and node.style is None and \
+                _EXPONENT_FLOAT.fullmatch(node.value):
+            # YAML 1.1 reads 1e12 (no dot) as text; YAML 1.2, JSON and every operator read a
+            # number
+            return self.finite(node, what, float(node.value))
         try:
             value = SafeConstructor().construct_object(node, deep=True)
         except (ConstructorError, ValueError, TypeError, OverflowError) as exc:
             self.problem(node, f"{what} {excerpt(node.value)} cannot be read ({exc})",
                          "write a plain number or quote the text")
             return None
+        return self.finite(node, what, value)
+
+    def finite(self, node: yaml.ScalarNode, what: str, value: Any) -> Any:
         if isinstance(value, float) and not math.isfinite(value):
             self.problem(node, f"{what} is {excerpt(node.value)}, which is not a finite number",
                          "write a finite number")

@@ -53,6 +53,7 @@ from .entries import (
     MAX_NAME_LENGTH,
     Skill,
     SkillInfo,
+    canonical_name,
     check_name,
     export_document,
     skills_from_export,
@@ -64,6 +65,6 @@ from .versioned import Record, VersionedTable
 
 __all__ = ["AtomicJSONStorage", "Database", "KINDS", "Kind", "KeyedTable", "MAX_NAME_LENGTH",
            "MAX_PAYLOAD_BYTES", "Problem", "Record", "Recovery", "Skill", "SkillInfo",
-           "SkillStore", "Transaction", "VersionedTable", "check_name", "check_payload",
-           "check_store", "export_document", "get_doc", "new_doc", "object_from_payload",
-           "recover_store", "remove_doc", "skills_from_export"]
+           "SkillStore", "Transaction", "VersionedTable", "canonical_name", "check_name",
+           "check_payload", "check_store", "export_document", "get_doc", "new_doc",
+           "object_from_payload", "recover_store", "remove_doc", "skills_from_export"]

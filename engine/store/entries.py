@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from engine.errors import InvalidSkill, SchemaError, excerpt
-from engine.provenance import Provenance
+from engine.provenance import Provenance, is_iso_time
 
 from .kinds import object_from_payload, payload_from_object
 
@@ -20,32 +20,57 @@ MAX_DESCRIPTION_LENGTH = 2000
 EXPORT_FORMAT = 1
 
 
-def check_name(name: object) -> str:
-    """Raise :class:`InvalidSkill` unless ``name`` is a valid skill name.
+#: Punctuation a skill name may hold besides letters, digits and spaces.
+NAME_PUNCTUATION = "_-."
 
-    A name is 1 to :data:`MAX_NAME_LENGTH` characters of printable text without ``/`` or
-    ``\\``, without leading or trailing spaces, and not ``.`` or ``..`` (names appear in file
-    names of exports and in behaviour files).
+
+def canonical_name(name: str) -> str:
+    """The one form of a name the store keys by: Unicode NFC.
+
+    ``"café"`` typed on one keyboard (U+00E9) and pasted from another source (``e`` + U+0301,
+    NFD) are the same name to an operator, so they must be one skill (issue 16, section 6).
+    Reads normalise too, so either form finds the skill.
+    """
+    return unicodedata.normalize("NFC", name) if isinstance(name, str) else name
+
+
+def check_name(name: object) -> str:
+    """Raise :class:`InvalidSkill` unless ``name`` is a valid skill name; return its
+    :func:`canonical_name`.
+
+    A name is 1 to :data:`MAX_NAME_LENGTH` characters: letters and digits of any script,
+    spaces and the punctuation in :data:`NAME_PUNCTUATION` (``_``, ``-``, ``.``), starting with
+    a letter, a digit or ``_`` (a leading ``-`` reads as an option on the command line, a
+    leading ``.`` as a hidden file), without trailing spaces. Names appear in file names of
+    exports, in behaviour files and on command lines, so shell wildcards (``*``, ``?``), path
+    separators, quotes and control characters are refused.
     """
     if not isinstance(name, str):
         raise InvalidSkill(f"a skill name must be text, got {type(name).__name__}")
+    name = canonical_name(name)
     if not name:
         raise InvalidSkill("a skill name must not be empty")
     if len(name) > MAX_NAME_LENGTH:
         raise InvalidSkill(f"skill name is {len(name)} characters long; the limit is "
                            f"{MAX_NAME_LENGTH}")
+    rule = "use letters, digits, spaces, '_', '-' and '.'"
     for i, ch in enumerate(name):
-        if ch in "/\\":
-            raise InvalidSkill(f"skill name {excerpt(name)} contains a path separator "
-                               f"{excerpt(ch)} at position {i}; use letters, digits, '_', '-', "
-                               "'.' or spaces")
-        if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"):
+        category = unicodedata.category(ch)
+        if category in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"):
             raise InvalidSkill(f"skill name {excerpt(name)} contains a control character "
                                f"U+{ord(ch):04X} at position {i}")
-    if name != name.strip():
-        raise InvalidSkill(f"skill name {excerpt(name)} starts or ends with a space")
-    if name in (".", ".."):
-        raise InvalidSkill(f"{excerpt(name)} is not a valid skill name")
+        if ch in "/\\":
+            raise InvalidSkill(f"skill name {excerpt(name)} contains a path separator "
+                               f"{excerpt(ch)} at position {i}; {rule}")
+        if not (category[0] in "LMN" or ch == " " or ch in NAME_PUNCTUATION):
+            raise InvalidSkill(f"skill name {excerpt(name)} contains {excerpt(ch)} at position "
+                               f"{i}; {rule}")
+    first = unicodedata.category(name[0])[0]
+    if not (first in "LN" or name[0] == "_"):
+        raise InvalidSkill(f"skill name {excerpt(name)} must start with a letter, a digit or "
+                           f"'_'; {rule}")
+    if name != name.rstrip():
+        raise InvalidSkill(f"skill name {excerpt(name)} ends with a space")
     return name
 
 
@@ -162,11 +187,15 @@ class Skill:
         version = d.get("version", 0)
         if not isinstance(version, int) or isinstance(version, bool) or version < 0:
             raise SchemaError(f"skill version must be a whole number >= 0, got {excerpt(version)}")
+        written_at = d.get("written_at", "")
+        if written_at not in ("", None) and not is_iso_time(written_at):
+            raise SchemaError(f"skill written_at must be a UTC ISO 8601 time such as "
+                              f"2026-01-31T12:00:00Z, got {excerpt(written_at)}")
         return cls(name=d["name"], kind=d["kind"], payload=d["payload"],
                    provenance=None if prov is None else Provenance.from_dict(prov),
                    description=str(d.get("description", "")), version=version,
                    written_by=str(d.get("written_by", "")),
-                   written_at=str(d.get("written_at", "")),
+                   written_at=str(written_at or ""),
                    restored_from=d.get("restored_from"))
 
 

@@ -42,7 +42,10 @@ Payloads by kind (arrays are nested lists of numbers; ``d`` = degrees of freedom
     ``final`` ``{"flange": [7] world pose, "value": [1] rail position or table angle, or [7]
     top-plate pose, "time"}``, ``final_index`` (table), ``approach_distance`` [m], ``speed``.
 
-Payloads may carry ``"kind"``; when they do it must equal the entry's kind.
+Payloads may carry ``"kind"``; when they do it must equal the entry's kind. A key a kind does
+not know is refused (:data:`PAYLOAD_KEYS`), and numbers must be physical: positions at most
+:data:`MAX_COORDINATE` (m or rad), weights at most :data:`MAX_WEIGHT`, durations at most
+:data:`MAX_DURATION` (issue 16, section 6).
 """
 
 from __future__ import annotations
@@ -71,6 +74,30 @@ MAX_PAYLOAD_BYTES = 32 * 1024 * 1024
 PRIMITIVE_KINDS: tuple[str, ...] = ("dmp", "cartesian_dmp", "aldmp", "family")
 _SCALINGS = ("none", "amplitude")
 _QUAT_TOL = 1e-6
+#: Largest position a payload may hold [m or rad] (the same bound as
+#: ``skills.validation.MAX_COORDINATE``, not imported: listing the store loads no numpy).
+MAX_COORDINATE = 1e6
+#: Largest weight of a primitive's forcing term: far beyond any fitted motion (fits give at
+#: most ~1e5 for the fastest taught reaches), small enough that roll-outs stay finite.
+MAX_WEIGHT = 1e12
+#: Longest motion a skill may describe [s] (one hour): a roll-out of a longer one is not a
+#: motion an operator taught, and its sample count would not fit in memory.
+MAX_DURATION = 3600.0
+#: The keys a payload of each kind may hold (``kind`` is allowed in every one); a key outside
+#: them is refused, so a misspelt option never passes silently as an ignored one.
+PAYLOAD_KEYS: dict[str, frozenset[str]] = {
+    "joint_pose": frozenset({"q"}),
+    "cartesian_pose": frozenset({"pose"}),
+    "ptp": frozenset({"space", "goal", "start", "profile", "v_max", "a_max", "duration"}),
+    "dmp": frozenset({"weights", "start", "goal", "start_velocity", "duration", "alpha_z",
+                      "beta_z", "alpha_x", "scaling"}),
+    "cartesian_dmp": frozenset({"weights", "start", "goal", "duration", "alpha_z", "beta_z",
+                                "alpha_x", "scaling"}),
+    "aldmp": frozenset({"weights", "speed_weights", "length", "start", "goal", "start_tangent",
+                        "duration", "alpha_z", "beta_z", "alpha_x", "scaling"}),
+    "family": frozenset({"primitive_kind", "queries", "method", "n_neighbors", "bandwidth",
+                         "query_scale", "fit_options", "demos", "primitives"}),
+}
 
 
 @functools.cache
@@ -161,18 +188,46 @@ def _number(p: Mapping[str, Any], key: str, where: str, *, positive: bool = Fals
         raise SchemaError(f"{where}.{key} must be > 0, got {excerpt(v)}")
 
 
-def _vector(p: Mapping[str, Any], key: str, where: str, size: int | None = None) -> int:
+def _vector(p: Mapping[str, Any], key: str, where: str, size: int | None = None, *,
+            bound: float = MAX_COORDINATE) -> int:
     v = _need(p, key, where)
     if not isinstance(v, list) or not v or not all(_is_number(x) for x in v):
         raise SchemaError(f"{where}.{key} must be a non-empty list of numbers, got "
                           f"{_short(v)}")
     if size is not None and len(v) != size:
         raise SchemaError(f"{where}.{key} must have {size} numbers, got {len(v)}")
+    _bounded(v, f"{where}.{key}", bound)
     return len(v)
 
 
-def _matrix(p: Mapping[str, Any], key: str, where: str, cols: int | None = None
-            ) -> tuple[int, int]:
+def _bounded(values: list[Any], where: str, bound: float) -> None:
+    big = max(abs(float(x)) for x in values)
+    if big > bound:
+        unit = " (positions in m or rad)" if bound == MAX_COORDINATE else ""
+        raise SchemaError(f"{where} holds {big:.7g}; at most {bound:g} is accepted{unit}")
+
+
+def _duration(p: Mapping[str, Any], where: str, *, optional: bool = False) -> None:
+    _number(p, "duration", where, positive=True, optional=optional)
+    v = p.get("duration")
+    if v is not None and v > MAX_DURATION:
+        raise SchemaError(f"{where}.duration is {v:.3g} s; a skill lasts at most "
+                          f"{MAX_DURATION:g} s (one hour)")
+
+
+def _only(p: Mapping[str, Any], kind: str, where: str) -> None:
+    allowed = PAYLOAD_KEYS.get(kind)
+    if allowed is None:
+        return
+    extra = sorted(set(p) - allowed - {"kind"})
+    if extra:
+        raise SchemaError(f"{where} has the unknown key {excerpt(extra[0])}"
+                          + (f" (and {len(extra) - 1} more)" if len(extra) > 1 else "")
+                          + f"; a {kind} payload holds {', '.join(sorted(allowed))}")
+
+
+def _matrix(p: Mapping[str, Any], key: str, where: str, cols: int | None = None, *,
+            bound: float = MAX_COORDINATE) -> tuple[int, int]:
     v = _need(p, key, where)
     if not isinstance(v, list) or not v or not all(isinstance(r, list) for r in v):
         raise SchemaError(f"{where}.{key} must be a non-empty list of rows, got {_short(v)}")
@@ -182,6 +237,7 @@ def _matrix(p: Mapping[str, Any], key: str, where: str, cols: int | None = None
         raise SchemaError(f"{where}.{key} must be a rectangular array of numbers")
     if cols is not None and width != cols:
         raise SchemaError(f"{where}.{key} must have {cols} columns, got {width}")
+    _bounded([x for r in v for x in r], f"{where}.{key}", bound)
     return len(v), width
 
 
@@ -234,7 +290,7 @@ def _check_ptp(p: Mapping[str, Any], where: str) -> None:
         raise SchemaError(f"{where}.profile must be 'trapezoidal' or 'minimum_jerk', got "
                           f"{profile!r}")
     if profile == "minimum_jerk":
-        _number(p, "duration", where, positive=True)
+        _duration(p, where)
         return
     if space == "cartesian":
         raise SchemaError(f"{where}: a Cartesian move needs profile 'minimum_jerk' with a "
@@ -250,30 +306,31 @@ def _check_ptp(p: Mapping[str, Any], where: str) -> None:
 
 
 def _check_dmp(p: Mapping[str, Any], where: str) -> None:
-    _, d = _matrix(p, "weights", where)
+    _, d = _matrix(p, "weights", where, bound=MAX_WEIGHT)
     _vector(p, "start", where, d)
     _vector(p, "goal", where, d)
     if "start_velocity" in p:
         _vector(p, "start_velocity", where, d)
-    _number(p, "duration", where, positive=True)
+    _duration(p, where)
     _gains(p, where)
 
 
 def _check_cartesian_dmp(p: Mapping[str, Any], where: str) -> None:
-    _matrix(p, "weights", where, 6)
+    _matrix(p, "weights", where, 6, bound=MAX_WEIGHT)
     _pose(p, "start", where)
     _pose(p, "goal", where)
-    _number(p, "duration", where, positive=True)
+    _duration(p, where)
     _gains(p, where)
 
 
 def _check_aldmp(p: Mapping[str, Any], where: str) -> None:
-    _, d = _matrix(p, "weights", where)
-    _vector(p, "speed_weights", where)
+    _, d = _matrix(p, "weights", where, bound=MAX_WEIGHT)
+    _vector(p, "speed_weights", where, bound=MAX_WEIGHT)
     _number(p, "length", where, positive=True)
+    _bounded([p["length"]], f"{where}.length", MAX_COORDINATE)
     for key in ("start", "goal", "start_tangent"):
         _vector(p, key, where, d)
-    _number(p, "duration", where, positive=True, optional=True)
+    _duration(p, where, optional=True)
     _gains(p, where)
 
 
@@ -351,6 +408,7 @@ def check_payload(kind: str, payload: Any, where: str = "payload", *, build: boo
                           f"{type(payload).__name__}")
     if "kind" in payload and payload["kind"] != kind:
         raise SchemaError(f"{where}.kind is {payload['kind']!r} but the skill is a {kind}")
+    _only(payload, kind, where)
     _CHECKS[kind](payload, where)
     if build:
         object_from_payload(kind, payload)

@@ -15,6 +15,7 @@ trash. Payloads round-trip the ``skills`` objects exactly (:mod:`engine.store.ki
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -24,7 +25,7 @@ from engine.errors import InvalidSkill, NotFound, SchemaError, StoreCorrupt, exc
 from engine.provenance import Provenance, utc_now, write_stamp
 
 from .database import Database
-from .entries import MAX_DESCRIPTION_LENGTH, Skill, SkillInfo, check_name
+from .entries import MAX_DESCRIPTION_LENGTH, Skill, SkillInfo, canonical_name, check_name
 from .kinds import (
     KINDS,
     MAX_PAYLOAD_BYTES,
@@ -75,7 +76,7 @@ class SkillStore:
         return self.table.keys()
 
     def __contains__(self, name: object) -> bool:
-        return isinstance(name, str) and name in set(self.names())
+        return isinstance(name, str) and canonical_name(name) in set(self.names())
 
     def entries(self) -> list[SkillInfo]:
         """Metadata of every current skill, sorted by name."""
@@ -83,7 +84,7 @@ class SkillStore:
 
     def info(self, name: str) -> SkillInfo:
         """Metadata of the current version of ``name`` (:class:`NotFound` if none)."""
-        return self._info(self.table.get(name))
+        return self._info(self.table.get(canonical_name(name)))
 
     def get(self, name: str, version: int | None = None) -> Skill:
         """The current skill ``name``, or an older ``version`` of it from its history.
@@ -95,6 +96,7 @@ class SkillStore:
         StoreCorrupt
             The store file or the payload does not parse.
         """
+        name = canonical_name(name)
         if version is None:
             with self.db.snapshot() as tx:
                 rec = self.table.get(name, tx)
@@ -115,7 +117,7 @@ class SkillStore:
 
     def demonstration(self, name: str) -> dict[str, Any] | None:
         """The demonstration stored with the current version (``{"columns", "t", "y"}``)."""
-        rec = self.table.get(name)
+        rec = self.table.get(canonical_name(name))
         if "demonstration" not in rec.blobs:
             return None
         demo = self.table.read_blob(rec, "demonstration")
@@ -123,7 +125,7 @@ class SkillStore:
 
     def history(self, name: str) -> list[SkillInfo]:
         """Replaced versions of ``name``, oldest first."""
-        return [self._info(r) for r in self.table.history(name)]
+        return [self._info(r) for r in self.table.history(canonical_name(name))]
 
     def trash(self) -> list[SkillInfo]:
         """Deleted skills, most recently deleted last."""
@@ -160,6 +162,8 @@ class SkillStore:
         StoreBusy
             Another process held the lock for longer than ``lock_timeout``.
         """
+        skill = dataclasses.replace(skill, name=check_name(skill.name)) \
+            if isinstance(skill, Skill) else skill
         body = self._validated_body(skill)
         blobs: dict[str, Any] = {"payload": skill.payload}
         if demonstration is not None:
@@ -173,7 +177,9 @@ class SkillStore:
                  demonstrations: dict[str, dict[str, Any]] | None = None) -> list[Skill]:
         """Store several skills in one transaction (all or none); every name must be new
         unless ``overwrite``. Used by ``import`` and for bulk loading."""
-        demos = demonstrations or {}
+        demos = {canonical_name(k): v for k, v in (demonstrations or {}).items()}
+        skills = [dataclasses.replace(s, name=check_name(s.name)) if isinstance(s, Skill) else s
+                  for s in skills]
         names = [s.name for s in skills]
         if len(set(names)) != len(names):
             dup = sorted({n for n in names if names.count(n) > 1})
@@ -190,23 +196,24 @@ class SkillStore:
 
     def restore(self, name: str, version: int) -> Skill:
         """Make old ``version`` of ``name`` current again, as a new version."""
-        rec = self.table.restore(name, version)
+        rec = self.table.restore(canonical_name(name), version)
         return self._skill(rec, self.table.read_blob(rec, "payload"))
 
     def delete(self, name: str, expected_version: int | None = None) -> SkillInfo:
         """Move ``name`` to the trash (its history is kept)."""
-        return self._info(self.table.delete(name, expected_version=expected_version))
+        return self._info(self.table.delete(canonical_name(name),
+                                            expected_version=expected_version))
 
     def rename(self, old: str, new: str, expected_version: int | None = None) -> Skill:
         """Rename ``old`` to ``new`` (a new name; the old entry goes to the trash). Check
         :func:`engine.where_used.find_references` first: behaviours refer to skills by name."""
-        check_name(new)
-        rec = self.table.rename(old, new, expected_version=expected_version)
+        new = check_name(new)
+        rec = self.table.rename(canonical_name(old), new, expected_version=expected_version)
         return self._skill(rec, self.table.read_blob(rec, "payload"))
 
     def undelete(self, name: str) -> Skill:
         """Bring the most recently deleted ``name`` back from the trash."""
-        rec = self.table.undelete(name)
+        rec = self.table.undelete(canonical_name(name))
         return self._skill(rec, self.table.read_blob(rec, "payload"))
 
     def empty_trash(self) -> int:

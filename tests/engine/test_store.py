@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import unicodedata
 import subprocess
 import sys
 import tempfile
@@ -99,11 +100,17 @@ def test_pose_and_ptp_kinds(store: SkillStore) -> None:
 
 def test_floats_survive_bit_for_bit(store: SkillStore) -> None:
     rng = np.random.default_rng(7)
-    q = (rng.standard_normal(50) * 10.0 ** rng.integers(-300, 300, 50)).tolist()
-    q += [5e-324, 1.7976931348623157e308, -0.0, 0.1 + 0.2]
+    q = (rng.standard_normal(50) * 10.0 ** rng.integers(-300, 5, 50)).tolist()
+    q += [5e-324, 999_999.999_999_999_9, -0.0, 0.1 + 0.2]
     store.put(_jp("odd", q))
     back = store.get("odd").payload["q"]
     assert [x.hex() for x in back] == [x.hex() for x in q]
+
+
+def test_positions_beyond_physical_range_are_refused(store: SkillStore) -> None:
+    with pytest.raises(SchemaError, match=r"payload.q holds 1.797693e\+308; at most 1e\+06"):
+        store.put(_jp("far", [0.0, 1.7976931348623157e308]))
+    assert "far" not in store
 
 
 def test_versions_and_conflict_message_names_writer(tmp_path: Path) -> None:
@@ -200,12 +207,22 @@ def test_good_names_accepted() -> None:
         assert check_name(name) == name
 
 
+#: A valid two-joint DMP payload (what DMP.to_dict() gives), for the rows that spoil one key.
+_DMP_PAYLOAD = {"weights": [[0.0, 0.0]], "start": [0.0, 0.0], "goal": [1.0, 0.5],
+                "duration": 1.0, "alpha_z": 25.0, "beta_z": 6.25, "alpha_x": 4.0,
+                "scaling": "amplitude"}
+
+
 @pytest.mark.parametrize(("kind", "payload", "match"), [
     ("teleport", {"q": [0.0]}, "unknown skill kind"),
     ("joint_pose", {"q": [math.nan]}, "nan"),
     ("joint_pose", {"q": [0.0, math.inf]}, "inf"),
     ("joint_pose", {"q": []}, "non-empty"),
-    ("joint_pose", {"pose": [0.0]}, "lacks 'q'"),
+    ("joint_pose", {"pose": [0.0]}, "unknown key 'pose'"),
+    ("joint_pose", {}, "lacks 'q'"),
+    ("dmp", {**_DMP_PAYLOAD, "surprise": 1}, "unknown key 'surprise'"),
+    ("dmp", {**_DMP_PAYLOAD, "duration": 1e308}, "at most 3600 s"),
+    ("dmp", {**_DMP_PAYLOAD, "goal": [1e300, 0.0]}, r"at most 1e\+06"),
     ("joint_pose", {"q": np.zeros(3)}, "numpy"),
     ("joint_pose", {"q": [True]}, "numbers"),
     ("joint_pose", [0.0], "object"),
@@ -364,7 +381,7 @@ def test_rename_moves_old_name_to_trash(store: SkillStore) -> None:
 
 @settings(max_examples=50, deadline=None)
 @given(name=st.text(min_size=0, max_size=140),
-       q=st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=1, max_size=20))
+       q=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=20))
 def test_any_name_is_either_rejected_or_round_trips(name: str, q: list[float]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         store = SkillStore(Path(tmp) / "s")
@@ -376,7 +393,7 @@ def test_any_name_is_either_rejected_or_round_trips(name: str, q: list[float]) -
             assert store.names() == []
             return
         store.put(_jp(name, q))
-        assert store.names() == [name]
+        assert store.names() == [unicodedata.normalize("NFC", name)]
         got = store.get(name).payload["q"]
         assert [x.hex() for x in got] == [float(x).hex() for x in q]
 

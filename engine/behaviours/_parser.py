@@ -37,8 +37,9 @@ MAX_NODES = 200_000
 #: libyaml's parser when PyYAML was built with it (5-10x faster; same nodes and marks).
 _LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _NAME_TAGS = frozenset({"tag:yaml.org,2002:str", "tag:yaml.org,2002:bool"})
-#: A number in exponent form without a dot (``1e12``, ``-2E-3``), which YAML 1.1 reads as text.
-_EXPONENT_FLOAT = re.compile(r"[-+]?[0-9]+[eE][-+]?[0-9]+")
+#: A number in exponent form that YAML 1.1 reads as text (``1e12``, ``-2E-3``, ``1.5e3``: it
+#: wants a dot and a signed exponent); YAML 1.2 and JSON read a number.
+_EXPONENT_FLOAT = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+")
 _PLAIN_TAGS = {"tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
                "tag:yaml.org,2002:bool", "tag:yaml.org,2002:null"}
 
@@ -81,7 +82,7 @@ class Parser:
             self.problem(node, f"{what} has YAML tag {node.tag!r}, which is not a plain value",
                          "write text, a number, true/false or null (quote dates and times)")
             return None
-        if node.tag == "tag:yaml.org,2002:str" and node.style is None and \
+        if node.tag == "tag:yaml.org,2002:str" and not node.style and \
                 _EXPONENT_FLOAT.fullmatch(node.value):
             # YAML 1.1 reads 1e12 (no dot) as text; YAML 1.2, JSON and every operator read a
             # number

@@ -198,3 +198,14 @@ def test_alias_bomb_is_refused(tmp_path: Path) -> None:
         "\noutcomes: [ok]\nstates:\n  a: {type: s, transitions: {done: ok}}\n"
     with pytest.raises(BehaviourError, match="too deeply or too large"):
         parse_behaviour(text, "bomb.yaml")
+
+
+@pytest.mark.parametrize(("written", "value"), [
+    ("1e12", 1e12), ("-2E-3", -2e-3), ("+5e0", 5.0), ("1.5e3", 1500.0), ("'1e12'", "1e12"),
+    ('"3e2"', "3e2"), ("1e", "1e"),
+])
+def test_exponent_numbers_without_a_dot_are_numbers_unless_quoted(written: str,
+                                                                 value: object) -> None:
+    b = parse_behaviour(GOOD.replace("who: $userdata.tries", f"who: {written}"), "demo.yaml")
+    got = b.states["first"].args["who"]
+    assert got == value and type(got) is type(value)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import math
-import unicodedata
 import subprocess
 import sys
 import tempfile
+import unicodedata
 from pathlib import Path
 
 import numpy as np
@@ -195,7 +195,8 @@ def test_provenance_recorded_and_kept(store: SkillStore) -> None:
 
 
 @pytest.mark.parametrize("name", ["", "a/b", "a\\b", "tab\there", "nl\n", "nul\x00", "..",
-                                  " lead", "trail ", "x" * 129, "bidi\u202e", 5])
+                                  " lead", "trail ", "x" * 129, "bidi\u202e", 5, "*", "-dash",
+                                  ".hidden", "a*b", "what?", "pick:1", "q'uote"])
 def test_bad_names_rejected_and_nothing_written(store: SkillStore, name: object) -> None:
     with pytest.raises(InvalidSkill):
         store.put(Skill(name, "joint_pose", {"q": [0.0]}))  # type: ignore[arg-type]
@@ -203,8 +204,21 @@ def test_bad_names_rejected_and_nothing_written(store: SkillStore, name: object)
 
 
 def test_good_names_accepted() -> None:
-    for name in ["pick_peg", "Pick peg 2", "approach.v2", "déplacer", "x" * 128, "a-b_c"]:
+    for name in ["pick_peg", "Pick peg 2", "approach.v2", "déplacer", "x" * 128, "a-b_c",
+                 "_draft", "2nd_pick", "抓取", "v1.2-rc"]:
         assert check_name(name) == name
+
+
+def test_nfc_and_nfd_forms_of_a_name_are_one_skill(store: SkillStore) -> None:
+    nfc, nfd = (unicodedata.normalize(form, "café") for form in ("NFC", "NFD"))
+    assert nfc != nfd
+    store.put(_jp(nfd))
+    assert store.names() == [nfc] and nfd in store
+    assert store.get(nfd).name == store.get(nfc).name == nfc
+    with pytest.raises(Conflict, match="already exists"):
+        store.put(_jp(nfc))
+    store.rename(nfd, "plain")
+    assert store.names() == ["plain"]
 
 
 #: A valid two-joint DMP payload (what DMP.to_dict() gives), for the rows that spoil one key.

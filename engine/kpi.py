@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .behaviours.journal import list_runs, read_journal
+from .behaviours.journal import RunSummary, list_runs, read_journal
 from .errors import BadInput
 from .store import Database
 
@@ -279,30 +279,112 @@ def _cycle_time(entries: list[dict[str, Any]]) -> float | None:
     return end[-1] - (start[0] if start else min(ts))
 
 
-def run_samples(db: Database, *, behaviour: str | None = None, last: int | None = None
-                ) -> list[RunSample]:
-    """Runs from the store's journals (:mod:`engine.behaviours.journal`), oldest first.
+def run_sample(db: Database, summary: RunSummary) -> RunSample:
+    """What the report needs of one listed run (:func:`engine.behaviours.journal.list_runs`).
 
     A run counts as ``finished`` when its status is ``finished`` and its outcome is not one of
     :data:`FAILURE_OUTCOMES` (a behaviour that ends in its ``failed`` outcome finished, but
     did not assemble). Its cycle time is the cell-clock time from ``run_started`` (or its
-    first journal entry) to ``run_ended``; None for a run that did not end. ``last`` keeps
-    only the most recent runs.
+    first journal entry) to ``run_ended``; None for a run that did not end.
     """
-    out: list[RunSample] = []
-    for summary in list_runs(db, behaviour=behaviour, limit=last):
-        entries = read_journal(db, summary.run)
-        duration = _cycle_time(entries)
-        ok = summary.status == "finished" and summary.outcome not in FAILURE_OUTCOMES
-        status = "finished" if ok else (summary.status if summary.status != "finished"
-                                        else summary.outcome)
-        kpis = [{k: v for k, v in e.items() if k not in ("seq", "kind", "wall")}
-                for e in entries if e.get("kind") == "kpi"]
-        out.append(RunSample(summary.run, summary.behaviour, status, duration, kpis))
-    return out
+    entries = read_journal(db, summary.run)
+    ok = summary.status == "finished" and summary.outcome not in FAILURE_OUTCOMES
+    status = "finished" if ok else (summary.status if summary.status != "finished"
+                                    else summary.outcome)
+    kpis = [{k: v for k, v in e.items() if k not in ("seq", "kind", "wall")}
+            for e in entries if e.get("kind") == "kpi"]
+    return RunSample(summary.run, summary.behaviour, status, _cycle_time(entries), kpis)
+
+
+def run_samples(db: Database, *, behaviour: str | None = None, last: int | None = None
+                ) -> list[RunSample]:
+    """Runs from the store's journals (:mod:`engine.behaviours.journal`), oldest first, each as
+    :func:`run_sample` reads it; ``last`` keeps only the most recent runs (running ones
+    included: :func:`engine.operations.kpi.select_runs` is the operator's selection)."""
+    return [run_sample(db, s) for s in list_runs(db, behaviour=behaviour, limit=last)]
 
 
 def gaussian_density(x: Sequence[float] | np.ndarray, mu: float, sigma: float) -> np.ndarray:
     """Normal density N(mu, sigma^2) at ``x`` (the red curve of Fig. 4.3)."""
     xs = np.asarray(x, dtype=np.float64)
     return np.exp(-0.5 * ((xs - mu) / sigma) ** 2) / (sigma * math.sqrt(2.0 * math.pi))
+
+
+def expected_counts(edges: Sequence[float] | np.ndarray, n: int, mu: float, sigma: float
+                    ) -> np.ndarray:
+    """Counts the fitted Gaussian N(mu, sigma^2) expects in each bin of ``n`` measurements.
+
+    Parameters
+    ----------
+    edges : array-like, shape (n_bins + 1,)
+        Increasing bin edges.
+    n : int
+        Number of measurements.
+    mu, sigma : float
+        Mean and standard deviation (sigma > 0).
+
+    Returns
+    -------
+    counts : array, shape (n_bins,)
+        ``n * (Phi((b - mu) / sigma) - Phi((a - mu) / sigma))`` for each bin ``[a, b)``.
+    """
+    z = (np.asarray(edges, dtype=np.float64) - mu) / (sigma * math.sqrt(2.0))
+    cdf = 0.5 * (1.0 + np.array([math.erf(v) for v in z]))
+    return n * np.diff(cdf)
+
+
+#: Bins over the measured range, whatever numpy's rule says (Fig. 4.3 with n = 40 gets 7).
+MIN_DATA_BINS, MAX_DATA_BINS = 3, 15
+#: Bins in all, the ones added to reach LSL and USL included.
+MAX_BINS = 30
+
+
+def histogram_edges(values: Sequence[float] | np.ndarray, lsl: float | None = None,
+                    usl: float | None = None) -> np.ndarray:
+    """Bin edges of a KPI's histogram (Fig. 4.3), the same for the plot and the terminal.
+
+    The measured range is cut into the number of bins numpy's ``"auto"`` rule gives (the
+    larger of the Sturges and Freedman-Diaconis counts: 7 for 40 normal values), bounded to
+    [:data:`MIN_DATA_BINS`, :data:`MAX_DATA_BINS`]; bins of the same width are then added
+    below and above until LSL and USL lie inside (at most :data:`MAX_BINS` in all: limits
+    further out than that stay outside). Identical values get one bin a tenth of the
+    tolerance wide (1 unit without both limits) around them.
+
+    Parameters
+    ----------
+    values : array-like, shape (n,), n >= 1
+        Finite measurements.
+    lsl, usl : float or None
+        Specification limits.
+
+    Returns
+    -------
+    edges : array, shape (n_bins + 1,)
+        Increasing, equally spaced.
+    """
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    if x.size == 0 or not np.all(np.isfinite(x)):
+        raise BadInput(f"Expected at least one finite measurement to bin, got {x.size} values"
+                       + (" with NaN or infinity" if x.size else ""))
+    lo, hi = float(x.min()), float(x.max())
+    limits = [float(v) for v in (lsl, usl) if v is not None]
+    if hi - lo <= SIGMA_ZERO * max(abs(lo), 1.0):
+        span = max(limits) - min(limits) if len(limits) == 2 else 0.0
+        width = span / 10.0 if span > 0.0 else 1.0
+        lo, hi, n_data = lo - 0.5 * width, lo + 0.5 * width, 1
+    else:
+        n_data = len(np.histogram_bin_edges(x, bins="auto")) - 1
+        n_data = min(max(n_data, MIN_DATA_BINS), MAX_DATA_BINS)
+        width = (hi - lo) / n_data
+    need_below = math.ceil((lo - min(limits + [lo])) / width - 1e-9)
+    need_above = math.ceil((max(limits + [hi]) - hi) / width - 1e-9)
+    spare = MAX_BINS - n_data
+    below = min(need_below, spare - min(need_above, spare // 2))
+    above = min(need_above, spare - below)
+    edges = lo + width * np.arange(-below, n_data + above + 1, dtype=np.float64)
+    edges[below], edges[below + n_data] = lo, hi      # no value lost to round-off
+    if limits and below == need_below:
+        edges[0] = min(edges[0], min(limits))         # nor a limit a hair outside
+    if limits and above == need_above:
+        edges[-1] = max(edges[-1], max(limits))
+    return edges

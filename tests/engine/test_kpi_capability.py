@@ -9,15 +9,22 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from console.commands.kpi import report_lines
 from engine.kpi import (
     CPK_REQUIRED,
+    RunAtRate,
     RunSample,
     capability_na,
     kpi_statistics,
     process_capability,
     run_at_rate,
 )
+from engine.operations.kpi import KpiReport, RunSelection, histogram_lines, kpi_histogram
+from engine.operations.kpi import report_lines as _report_lines
+
+
+def report_lines(rep: RunAtRate) -> list[str]:
+    """The report's lines of statistics made without a store."""
+    return _report_lines(KpiReport(RunSelection(None, None, (), ()), rep))
 
 
 def _rec(name: str, value: float, lsl: float | None = 10.5, usl: float | None = 11.5,
@@ -102,15 +109,21 @@ def test_kpi_report_json_carries_the_verdict(tmp_path: Path) -> None:
 
 
 def test_the_text_histogram_counts_every_value_and_marks_the_limits() -> None:
-    from console.commands.kpi import text_histogram
-
     values = [10.9, 10.95, 11.0, 11.0, 11.02, 11.05, 11.1, 11.2]
     (k,) = kpi_statistics([_rec("h", v) for v in values])
-    rows = text_histogram(k, bins=10, width=30)
-    assert rows[0].startswith("h [mm]: mu 11.027, sigma 0.092") and "(confirmed)" in rows[0]
-    counts = [int(r.split("|")[1][31:35]) for r in rows[1:]]
-    assert sum(counts) == len(values) and len(counts) == 10
-    assert rows[1].endswith("LSL") and rows[-1].endswith("USL")
-    assert sum("target" in r for r in rows) == 1 and any("*" in r for r in rows[1:])
+    hist = kpi_histogram(k)
+    assert hist is not None and int(hist.counts.sum()) == len(values)
+    assert hist.edges[0] <= 10.5 and hist.edges[-1] >= 11.5        # LSL and USL inside
+    assert hist.expected.sum() == pytest.approx(len(values), rel=0.05)
+    rows = histogram_lines(k, width=40, height=6)
+    assert rows[0] == "h [mm]: # measured (n 8), * fitted Gaussian"
+    assert len(rows) == 6 + 3 and all(len(r) <= 40 for r in rows)
+    axis = rows[-2]
+    assert axis.startswith(" 0└") or axis.startswith("0└")
+    assert axis.index("L") < axis.index("T") < axis.index("U")
+    assert any("*" in r for r in rows[1:-2]) and any("#" in r for r in rows[1:-2])
+    ends = rows[-1].split()
+    assert float(ends[0]) == pytest.approx(hist.edges[0], abs=1e-3)  # the range's ends
+    assert float(ends[-1]) == pytest.approx(hist.edges[-1], abs=1e-3)
     binary = kpi_statistics([{**_rec("b", 1.0), "binary": True, "ok": True}])[0]
-    assert text_histogram(binary) == []
+    assert histogram_lines(binary) == [] and kpi_histogram(binary) is None

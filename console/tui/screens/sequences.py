@@ -14,6 +14,13 @@ The screen follows the store (:class:`console.tui.app.StoreView`): every change 
 journal and state, a launch's report, a skill a behaviour needs) is re-read at once, at most
 one re-read at a time; a slow look every :data:`LIVENESS_PERIOD` s notices what no write tells
 (a run's process gone without a word).
+
+The KPI view (``v``) shows, in place of the state machine and the journal, the Run@Rate report
+of the selected behaviour's last N ended runs (``+``/``-`` change N, ``n`` the KPI whose
+histogram is drawn): the report of ``cell kpi report --behaviour B --last N``, made by
+:mod:`engine.operations.kpi`. It follows the store the same way: a run that ends anywhere
+(this console, another one, ``cell run``) shows in it without a key press; the journals are
+read again only when the selection of ended runs changed.
 """
 
 from __future__ import annotations
@@ -36,12 +43,14 @@ from engine.behaviours.journal import StoreSkills
 from engine.behaviours.schema import AUTONOMY_LEVELS, BehaviourError
 from engine.behaviours.validate import check as check_tree
 from engine.errors import BadInput, EngineError
+from engine.operations.kpi import DEFAULT_LAST
 from engine.operations.runs import pairs_from_items
 from engine.operations.runs_launch import LaunchRequest, LaunchStatus, launch, recent_launches
 from engine.operations.runs_supervise import is_active, live_runs, run_journal, supervise
 
 from ..store_watch import Coalesce
 from ..widgets.journal_log import JournalLog, device_text
+from ..widgets.kpi_view import KpiView
 from ..widgets.launch_list import LaunchList, launch_outcome
 from ..widgets.screen_tabs import ScreenTabs
 from ..widgets.state_graph import StateGraph
@@ -95,6 +104,12 @@ SHOWN_LAUNCHES = 4
 #: Seconds between two looks at the runs when the store did not change (heartbeats lapse,
 #: processes die without writing).
 LIVENESS_PERIOD = 2.0
+#: How much ``+`` and ``-`` change the number of runs of the KPI view, and its bounds.
+KPI_STEP, KPI_MAX = 10, 1000
+#: Keys shown in the KPI view only, and keys of the run view only (they act on the live run,
+#: which the KPI view does not show; preempt and abort stay in both).
+KPI_ACTIONS = frozenset({"run_view", "kpi_last", "kpi_next"})
+RUN_VIEW_ACTIONS = frozenset({"kpi_view", "command", "force"})
 #: Seconds between two re-checks of the behaviours when the store changes (a run in progress
 #: writes its journal many times a second; checking every behaviour each time is wasted work).
 CHECK_PERIOD = 1.0
@@ -147,6 +162,14 @@ class SequencesScreen(Screen[None]):
         Binding("ctrl+k", "stop('abort')", "Abort", tooltip="Stop the run with a safe stop "
                 "of the cell (asks first)"),
         Binding("f", "force", "Force"),
+        Binding("v", "kpi_view", "KPIs", tooltip="Run@Rate of the selected behaviour's last N "
+                "runs (Table 4.4, Fig. 4.3)"),
+        Binding("v", "run_view", "Runs", tooltip="Back to the state machine and journal"),
+        Binding("plus,equals_sign", "kpi_last(1)", f"N+{KPI_STEP}", key_display="+",
+                tooltip=f"Report on {KPI_STEP} more runs"),
+        Binding("minus", "kpi_last(-1)", f"N-{KPI_STEP}", key_display="-",
+                tooltip=f"Report on {KPI_STEP} fewer runs"),
+        Binding("n", "kpi_next", "KPI", tooltip="Histogram of the next measured KPI"),
         Binding("ctrl+r", "refresh", "Refresh", show=False),
     ]
 
@@ -172,6 +195,9 @@ class SequencesScreen(Screen[None]):
         self._polls = Coalesce(self.poll)
         self._loads = Coalesce(self.load)
         self._checked_at = 0.0
+        #: The KPI view: shown or not, the runs it reports on, what the next read is for.
+        self.kpi_shown = False
+        self.kpi_last = DEFAULT_LAST
 
     @property
     def console(self) -> CellConsole:
@@ -187,6 +213,7 @@ class SequencesScreen(Screen[None]):
             with Vertical(id="seq-right"):
                 yield StateGraph()
                 yield JournalLog("Journal", id="journal")
+                yield KpiView(self.console.ctx.store, id="kpi-view")
         yield Footer()
 
     def on_mount(self) -> None:
@@ -194,6 +221,7 @@ class SequencesScreen(Screen[None]):
         table.border_title = "Behaviours"
         table.add_columns("name", "check")
         table.focus()
+        self.query_one(KpiView).display = False
         self.action_refresh()
         self.set_interval(LIVENESS_PERIOD, self.follow)
 
@@ -201,9 +229,11 @@ class SequencesScreen(Screen[None]):
         self.action_refresh()
 
     def on_store_change(self, stamp: object) -> None:
-        """The store changed somewhere: the runs and launches at once, the behaviours' check
-        at most once a :data:`CHECK_PERIOD`."""
+        """The store changed somewhere: the runs and launches at once (and the KPI view's
+        selection of runs), the behaviours' check at most once a :data:`CHECK_PERIOD`."""
         self.follow()
+        if self.kpi_shown:
+            self.query_one(KpiView).follow()
         now = time.monotonic()
         if now - self._checked_at >= CHECK_PERIOD:
             self._checked_at = now
@@ -282,6 +312,8 @@ class SequencesScreen(Screen[None]):
 
     def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
         self._show_tree()
+        if self.kpi_shown:
+            self.read_kpis()
 
     def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
         self.action_start()
@@ -466,7 +498,10 @@ class SequencesScreen(Screen[None]):
             self.run_id = run
             self._seen_seq = -1
             self.query_one("#journal", JournalLog).add(f"[b]attached to run {run}[/b]")
+        paused = bool((self.live or {}).get("paused"))
         self.live = live
+        if bool(live.get("paused")) != paused:
+            self.refresh_bindings()             # Pause or Resume
         log = self.query_one("#journal", JournalLog)
         for e in entries:
             if int(e.get("seq", -1)) > self._seen_seq:
@@ -501,6 +536,53 @@ class SequencesScreen(Screen[None]):
             self._send("confirm" if yes else "decline", rid)
 
         self.app.push_screen(ConfirmDialog("The run asks", message), answered)
+
+    # -- the KPI view -------------------------------------------------------------------------
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """Show and accept the keys of the view shown (the run view or the KPI view)."""
+        if action in KPI_ACTIONS:
+            return self.kpi_shown
+        if action in RUN_VIEW_ACTIONS and self.kpi_shown:
+            return False
+        if action == "command" and parameters in (("pause",), ("resume",)):
+            # the one that applies: resume a paused run, else pause
+            return (parameters == ("resume",)) == bool((self.live or {}).get("paused"))
+        return True
+
+    def action_kpi_view(self) -> None:
+        """Show the KPI report of the selected behaviour in place of the state machine."""
+        self._show_kpis(True)
+
+    def action_run_view(self) -> None:
+        """Back to the state machine and the journal."""
+        self._show_kpis(False)
+
+    def _show_kpis(self, shown: bool) -> None:
+        self.kpi_shown = shown
+        self.query_one(StateGraph).display = not shown
+        self.query_one("#journal", JournalLog).display = not shown
+        self.query_one(KpiView).display = shown
+        self.refresh_bindings()
+        if shown:
+            self.read_kpis()
+
+    def action_kpi_last(self, direction: int) -> None:
+        """Report on :data:`KPI_STEP` more (``direction`` 1) or fewer (-1) runs."""
+        last = self.kpi_last + KPI_STEP * direction
+        if direction < 0 and self.kpi_last <= KPI_STEP:
+            last = max(1, self.kpi_last // 2)
+        elif direction > 0 and self.kpi_last < KPI_STEP:
+            last = KPI_STEP
+        self.kpi_last = min(KPI_MAX, max(1, last))
+        self.read_kpis()
+
+    def action_kpi_next(self) -> None:
+        """The histogram of the next measured KPI."""
+        self.query_one(KpiView).select_next()
+
+    def read_kpis(self) -> None:
+        """Show the report of the selected behaviour's last N runs (read on a worker)."""
+        self.query_one(KpiView).ask(self._selected(), self.kpi_last)
 
     # -- supervision ------------------------------------------------------------------------
     def action_command(self, command: str) -> None:

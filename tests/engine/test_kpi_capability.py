@@ -115,9 +115,10 @@ def test_the_text_histogram_counts_every_value_and_marks_the_limits() -> None:
     assert hist is not None and int(hist.counts.sum()) == len(values)
     assert hist.edges[0] <= 10.5 and hist.edges[-1] >= 11.5        # LSL and USL inside
     assert hist.expected.sum() == pytest.approx(len(values), rel=0.05)
-    rows = histogram_lines(k, width=40, height=6)
+    rows = histogram_lines(k, width=44, height=6)
     assert rows[0] == "h [mm]: # measured (n 8), * fitted Gaussian"
-    assert len(rows) == 6 + 3 and all(len(r) <= 40 for r in rows)
+    assert histogram_lines(k, width=30)[0] == "h [mm]: # n 8, * Gaussian"
+    assert len(rows) == 6 + 3 and all(len(r) <= 44 for r in rows)
     axis = rows[-2]
     assert axis.startswith(" 0└") or axis.startswith("0└")
     assert axis.index("L") < axis.index("T") < axis.index("U")

@@ -10,6 +10,7 @@ fitted Gaussian and the limits, like Fig. 4.3; ``--hist`` prints them as text.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
@@ -25,15 +26,24 @@ from engine.operations.kpi import (
 
 from ._common import data_command, emit, open_store
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 #: Size of the ``--hist`` text histograms: characters per line, rows of bars.
 HIST_WIDTH, HIST_HEIGHT = 72, 10
 
 
-def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
-    """Histograms of the measured KPIs with the fitted Gaussian, LSL/USL/target lines and
-    mu, sigma, Cp, Cpk in the legend (Fig. 4.3).
+def kpi_figure(kpis: list[KpiStats]) -> Figure:
+    """Fig. 4.3 per measured KPI, one panel each: the histogram (on the bins of
+    :func:`engine.kpi.histogram_edges`, as the terminal one), the fitted Gaussian (its
+    density, 4.3's red curve), LSL/USL (dashed) and target (dotted) lines, and mu, sigma, Cp
+    and Cpk (with the verdict, or why they are n/a) in the legend; the x axis in the KPI's
+    unit, the y axis in probability density per unit.
 
-    Returns the number of panels drawn (binary KPIs are not plotted).
+    Raises
+    ------
+    BadInput
+        No KPI has measured (non-binary) values.
     """
     import matplotlib
 
@@ -45,11 +55,10 @@ def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
     if not hists:
         raise BadInput("nothing to plot: no measured (non-binary) KPI has values; run a "
                        "behaviour with a measure state first (`cell run NAME --repeat N`)")
-    fig, axes = plt.subplots(1, len(hists), figsize=(5.0 * len(hists), 3.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(hists), figsize=(7.0 * len(hists), 3.6), squeeze=False)
     for ax, hist in zip(axes[0], hists, strict=True):
         k = hist.kpi
         values = np.asarray(k.values)
-        # the bins of the terminal histogram too (engine.kpi.histogram_edges)
         ax.hist(values, bins=hist.edges, density=True, color="tab:blue", alpha=0.75,
                 label=f"measurements (n = {k.n}, {len(hist.counts)} bins)")
         lo, hi = float(hist.edges[0]), float(hist.edges[-1])
@@ -63,20 +72,36 @@ def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
             if v is not None:
                 ax.axvline(v, color="black", linestyle=style, linewidth=1.0,
                            label=f"{name} {v:g}")
-        unit = f" {k.unit}" if k.unit else ""
-        stats = (f"\u03bc = {number_text(k.mean)}{unit}\n\u03c3 = {number_text(k.std)}{unit}\n"
-                 f"Cp = {number_text(k.cp, 2)}\nCpk = {number_text(k.cpk, 2)} ({k.verdict})"
-                 + (f"\n(n/a: {k.capability_na})" if k.capability_na else ""))
-        ax.plot([], [], " ", label=stats)            # the figures in the legend (Fig. 4.3)
+        ax.plot([], [], " ", label=legend_figures(k))   # the figures in the legend
         ax.set_xlim(lo - pad, hi + pad)
         ax.set_title(k.name, fontsize=10)
         ax.set_xlabel(f"{k.name} [{k.unit}]" if k.unit else k.name)
         ax.set_ylabel(f"probability density [1/{k.unit}]" if k.unit else "probability density")
-        ax.legend(fontsize=7, loc="upper right")
+        # beside the axes, not over the bars
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return len(hists)
+    return fig
+
+
+def legend_figures(k: KpiStats) -> str:
+    """mu, sigma, Cp, Cpk and the verdict of ``k`` as the legend of Fig. 4.3 gives them."""
+    unit = f" {k.unit}" if k.unit else ""
+    return (f"\u03bc = {number_text(k.mean)}{unit}\n\u03c3 = {number_text(k.std)}{unit}\n"
+            f"Cp = {number_text(k.cp, 2)}\nCpk = {number_text(k.cpk, 2)} ({k.verdict})"
+            + (f"\n(n/a: {k.capability_na})" if k.capability_na else ""))
+
+
+def plot_kpis(kpis: list[KpiStats], path: Path) -> int:
+    """Write :func:`kpi_figure` to ``path`` (PNG); returns the number of panels drawn (binary
+    KPIs are not plotted)."""
+    fig = kpi_figure(kpis)                  # selects the Agg backend
+    import matplotlib.pyplot as plt
+
+    try:
+        fig.savefig(path, dpi=120)
+        return len(fig.axes)
+    finally:
+        plt.close(fig)
 
 
 @click.group()

@@ -139,10 +139,14 @@ def unit_text(k: KpiStats) -> str:
 
 
 def na_notes(kpis: Sequence[KpiStats], width: int | None = None) -> list[str]:
-    """Why Cp and Cpk are ``n/a``: one line per measured KPI, one for the binary ones (without
-    their names when that line would be longer than ``width``)."""
-    notes = [f"n/a {k.name}: {k.capability_na}" for k in kpis
-             if k.capability_na and not k.binary]
+    """Why Cp and Cpk are ``n/a``: one line per reason of the measured KPIs (naming the KPIs
+    it holds for), one for the binary ones (without their names when that line would be
+    longer than ``width``)."""
+    reasons: dict[str, list[str]] = {}
+    for k in kpis:
+        if k.capability_na and not k.binary:
+            reasons.setdefault(k.capability_na, []).append(k.name)
+    notes = [f"n/a {', '.join(names)}: {reason}" for reason, names in reasons.items()]
     binary = [k.name for k in kpis if k.binary]
     if binary:
         line = f"n/a {', '.join(binary)}: binary OK/NOK, success rate only"

@@ -127,3 +127,101 @@ def test_kpi_report_command_without_runs(tmp_path: Path) -> None:
     bad = CliRunner().invoke(cell_cli, ["kpi", "report", "--home", str(tmp_path), "--plot",
                                         str(tmp_path / "k.png")])
     assert bad.exit_code == 2 and "nothing to plot" in bad.output
+
+
+GAUGE = """\
+parameters:
+  h: {type: number, default: 11.0}
+outcomes: [finished, failed]
+states:
+  heat_shield:
+    type: measure
+    args: {kpi: heat_shield_height, value: $param.h, lsl: 10.5, usl: 11.5, target: 11.0,
+           unit: mm}
+    transitions: {ok: finished, nok: failed, failed: failed}
+"""
+
+
+def _table_4_4_heat_shield(n: int = 40) -> list[float]:
+    """n values with Table 4.4's heat-shield mean 10.97 mm and sigma 0.1118 mm exactly."""
+    z = np.random.default_rng(7).normal(size=n)
+    return list(10.97 + 0.1118 * (z - z.mean()) / z.std(ddof=1))
+
+
+def test_fig_4_3_has_the_histogram_gaussian_limits_and_figures_in_the_legend() -> None:
+    from console.commands.kpi import kpi_figure
+    from engine.kpi import histogram_edges
+
+    values = _table_4_4_heat_shield()
+    (k,) = kpi_statistics([{**_rec("heat_shield_height", v), "target": 11.0}
+                           for v in values])
+    fig = kpi_figure([k])
+    (ax,) = fig.axes
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    figures = legend[-1]
+    assert "\u03bc = 10.970 mm" in figures and "\u03c3 = 0.112 mm" in figures
+    assert "Cp = 1.49" in figures and "Cpk = 1.40 (confirmed)" in figures
+    assert {"fitted Gaussian", "LSL 10.5", "USL 11.5", "target 11"} <= set(legend)
+    edges = histogram_edges(values, 10.5, 11.5)
+    assert len(ax.patches) == len(edges) - 1                      # the shared bin rule
+    assert 7 <= len(edges) - 1 <= 20                              # not n / 2 = 20 thin bars
+    assert ax.get_xlabel() == "heat_shield_height [mm]"
+    assert ax.get_ylabel() == "probability density [1/mm]"
+    (curve,) = [line for line in ax.get_lines() if line.get_label() == "fitted Gaussian"]
+    assert max(curve.get_ydata()) == pytest.approx(1 / (0.1118 * math.sqrt(2 * math.pi)),
+                                                   rel=1e-3)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def test_histogram_edges_follow_numpys_auto_rule_and_reach_the_limits() -> None:
+    from engine.kpi import MAX_BINS, histogram_edges
+
+    values = _table_4_4_heat_shield()
+    auto = len(np.histogram_bin_edges(values, bins="auto")) - 1
+    edges = histogram_edges(values, 10.5, 11.5)
+    width = np.diff(edges)
+    assert width == pytest.approx(np.full(len(width), (max(values) - min(values)) / auto))
+    assert edges[0] <= 10.5 and edges[-1] >= 11.5
+    assert np.histogram(values, edges)[0].sum() == 40
+    far = histogram_edges(values, 0.0, 100.0)                    # limits far out: bounded
+    assert len(far) - 1 == MAX_BINS
+    one = histogram_edges([11.0, 11.0], 10.5, 11.5)              # sigma = 0: one bin
+    assert one[0] <= 10.5 and one[-1] >= 11.5 and np.histogram([11.0, 11.0], one)[0].sum() == 2
+    with pytest.raises(BadInput, match="at least one finite"):
+        histogram_edges([], 0.0, 1.0)
+
+
+def test_kpi_report_plot_writes_fig_4_3_from_real_runs(tmp_path: Path) -> None:
+    """Runs of a measuring behaviour through the executor on the fake cell, then
+    ``cell kpi report --behaviour gauge --last 5 --plot``: the PNG is written from the
+    last 5 runs and the JSON says so."""
+    from console.cli import cell as cell_cli
+    from engine.behaviours.executor import Executor, RunOptions
+    from engine.behaviours.format import load_tree
+    from engine.fake import default_fake_cell
+    from engine.store import SkillStore
+    from engine.workspace import open_workspace
+
+    ws = open_workspace(tmp_path / "ws")
+    ws.behaviours_dir.mkdir(parents=True, exist_ok=True)
+    (ws.behaviours_dir / "gauge.yaml").write_text(GAUGE)
+    tree = load_tree(ws.behaviours_dir / "gauge.yaml", ws.behaviours_dir)
+    store = SkillStore(ws.store_dir)
+    values = _table_4_4_heat_shield(7)
+    for h in values:
+        res = Executor(tree, cell=default_fake_cell(), store=store,
+                       options=RunOptions(autonomy="full", params={"h": h}, tick=0.05)).run()
+        assert res.status == "finished"
+    png = tmp_path / "fig_4_3.png"
+    out = CliRunner().invoke(cell_cli, ["kpi", "report", "--home", str(ws.root), "--behaviour",
+                                        "gauge", "--last", "5", "--plot", str(png), "--json"])
+    assert out.exit_code == 0, out.output
+    doc = json.loads(out.stdout)
+    assert doc["plot"] == {"file": str(png), "panels": 1}
+    assert doc["runs"] == 5 and doc["kpis"][0]["values"] == pytest.approx(values[-5:])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    text = CliRunner().invoke(cell_cli, ["kpi", "report", "--home", str(ws.root), "--hist"])
+    assert text.exit_code == 0, text.output
+    assert "heat_shield_height [mm]: # measured (n 7), * fitted Gaussian" in text.output

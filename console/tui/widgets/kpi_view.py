@@ -172,6 +172,9 @@ class KpiView(Vertical):
     def ask(self, behaviour: str | None, last: int) -> None:
         """Report on the ``last`` ended runs of ``behaviour`` (read now, on a worker; a report
         of another behaviour is never shown under this one's name meanwhile)."""
+        if (behaviour, last) == self._asked and self.report is not None:
+            self._reads.request()        # the same again (the behaviours were re-listed)
+            return
         if behaviour != self.behaviour:
             self.report = None
         self.behaviour, self.last = behaviour, last

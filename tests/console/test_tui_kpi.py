@@ -265,7 +265,7 @@ def test_the_view_reads_the_journals_again_only_when_its_selection_changed(
             await app.workers.wait_for_complete()
             assert view.report is first
             await asyncio.to_thread(_run_gauge, app, 11.2, 22.5)
-            await until(pilot, lambda: view.report is not first
+            await until(pilot, lambda: view.report is not None and view.report is not first
                         and view.report.rate.runs == 3, what="the new report")
 
     run(go())

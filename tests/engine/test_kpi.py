@@ -157,7 +157,9 @@ def test_fig_4_3_has_the_histogram_gaussian_limits_and_figures_in_the_legend() -
                            for v in values])
     fig = kpi_figure([k])
     (ax,) = fig.axes
-    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    box = ax.get_legend()
+    assert box is not None
+    legend = [t.get_text() for t in box.get_texts()]
     figures = legend[-1]
     assert "\u03bc = 10.970 mm" in figures and "\u03c3 = 0.112 mm" in figures
     assert "Cp = 1.49" in figures and "Cpk = 1.40 (confirmed)" in figures
@@ -168,8 +170,8 @@ def test_fig_4_3_has_the_histogram_gaussian_limits_and_figures_in_the_legend() -
     assert ax.get_xlabel() == "heat_shield_height [mm]"
     assert ax.get_ylabel() == "probability density [1/mm]"
     (curve,) = [line for line in ax.get_lines() if line.get_label() == "fitted Gaussian"]
-    assert max(curve.get_ydata()) == pytest.approx(1 / (0.1118 * math.sqrt(2 * math.pi)),
-                                                   rel=1e-3)
+    peak = np.asarray(curve.get_ydata(), dtype=float).max()
+    assert peak == pytest.approx(1 / (0.1118 * math.sqrt(2 * math.pi)), rel=1e-3)
     import matplotlib.pyplot as plt
 
     plt.close(fig)

@@ -25,6 +25,7 @@ from engine.operations.kpi import (
 )
 
 from ._common import data_command, emit, open_store
+from ._table import table_lines, terminal_width
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -137,7 +138,8 @@ def report_command(behaviour: str | None, last: int | None, plot: str | None, hi
         data["plot"] = {"file": plot, "panels": panels}
 
     def human() -> None:
-        for line in report_lines(report):
+        for line in report_lines(report, table=lambda columns, rows: table_lines(
+                columns, rows, keys=1, width=terminal_width())):
             click.echo(line)
         for k in rep.kpis if hist else ():
             rows = histogram_lines(k, width=HIST_WIDTH, height=HIST_HEIGHT)

@@ -12,7 +12,7 @@ terminal, on the bins of :func:`engine.kpi.histogram_edges`, the same as the ``-
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -164,9 +164,43 @@ def summary_line(report: KpiReport) -> str:
             + (f", {going} in progress (not counted)" if going else ""))
 
 
-def report_lines(report: KpiReport) -> list[str]:
-    """The text report: one row per KPI with the columns of Table 4.4, the reasons of every
-    ``n/a``, the NOK reasons and the acceptance verdicts."""
+#: Columns of the report's table: one row per KPI (:func:`table_rows`), Table 4.4's figures.
+TABLE_COLUMNS = ("KPI", "n", "LSL", "USL", "target", "success %", "mean", "sigma", "Cp", "Cpk",
+                 f"Cpk >= {CPK_REQUIRED}")
+#: Lays out a table: ``(columns, rows) -> lines``.
+TableFormat = Callable[[Sequence[str], Sequence[Sequence[str]]], list[str]]
+
+
+def table_rows(kpis: Sequence[KpiStats]) -> list[list[str]]:
+    """One row of :data:`TABLE_COLUMNS` per KPI: its name with the unit, then
+    :func:`kpi_cells` (n first)."""
+    rows = []
+    for k in kpis:
+        lsl, usl, target, success, n, mean, std, cp, cpk, verdict = kpi_cells(k)
+        unit = unit_text(k)
+        rows.append([k.name + (f" [{unit}]" if unit else ""), n, lsl, usl, target, success,
+                     mean, std, cp, cpk, verdict])
+    return rows
+
+
+def fixed_table(columns: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    """Header, rule and rows: the first column left-aligned, the last after two spaces, the
+    others right-aligned, each as wide as its longest text plus two."""
+    widths = [max([len(c), *(len(r[j]) for r in rows)]) for j, c in enumerate(columns)]
+
+    def line(texts: Sequence[str]) -> str:
+        middle = "".join(f"{t:>{w + 2}}" for t, w in zip(texts[1:-1], widths[1:-1],
+                                                         strict=True))
+        return f"{texts[0]:<{widths[0]}}{middle}  {texts[-1]}".rstrip()
+
+    header = line(columns)
+    return [header, "-" * len(header), *(line(r) for r in rows)]
+
+
+def report_lines(report: KpiReport, table: TableFormat = fixed_table) -> list[str]:
+    """The text report: the runs, one row per KPI with the columns of Table 4.4 (laid out by
+    ``table``: a terminal's front end passes one sized to it), the reasons of every ``n/a``,
+    the NOK reasons and the acceptance verdicts."""
     rep = report.rate
     lines = [summary_line(report)]
     if rep.cycle_mean is not None:
@@ -177,15 +211,7 @@ def report_lines(report: KpiReport) -> list[str]:
         lines.append("no KPIs recorded (measure states write them; run a behaviour with "
                      "`cell run NAME --repeat N`)")
         return lines
-    header = f"{'KPI':<28}{'n':>5}{'LSL':>9}{'USL':>9}{'target':>9}{'success %':>11}" \
-             f"{'mean':>10}{'sigma':>9}{'Cp':>8}{'Cpk':>8}  {'Cpk >= ' + str(CPK_REQUIRED)}"
-    lines += ["", header, "-" * len(header)]
-    for k in rep.kpis:
-        lsl, usl, target, success, n, mean, std, cp, cpk, verdict = kpi_cells(k)
-        unit = unit_text(k)
-        name = k.name + (f" [{unit}]" if unit else "")
-        lines.append(f"{name[:27]:<28}{n:>5}{lsl:>9}{usl:>9}{target:>9}{success:>11}"
-                     f"{mean:>10}{std:>9}{cp:>8}{cpk:>8}  {verdict}")
+    lines += ["", *table(TABLE_COLUMNS, table_rows(rep.kpis))]
     notes = na_notes(rep.kpis)
     if notes:
         lines += ["", *notes]

@@ -111,3 +111,47 @@ def test_table_lines_keep_keys_whole_and_fit_the_width() -> None:
             assert sum(line.split()[:1] == [name] for line in lines) == 1, lines
         assert "n" * 70 in lines                        # whole, on a line of its own
         assert "cartesian_pose" in "\n".join(lines)
+
+
+GAUGE = """\
+parameters:
+  h: {type: number, default: 11.0}
+outcomes: [finished, failed]
+states:
+  heat_shield:
+    type: measure
+    args: {kpi: heat_shield_height_above_the_housing_datum, value: $param.h, lsl: 10.5,
+           usl: 11.5, target: 11.0, unit: mm}
+    transitions: {ok: bulb_holder, nok: failed, failed: failed}
+  bulb_holder:
+    type: measure
+    args: {kpi: bulb_holder_ok, value: true}
+    transitions: {ok: finished, nok: failed, failed: failed}
+"""
+
+
+def test_kpi_report_fits_80_columns_with_every_kpi_name_whole(home: Path) -> None:
+    from engine.behaviours.executor import Executor, RunOptions
+    from engine.behaviours.format import load_tree
+    from engine.fake import default_fake_cell
+
+    ws = open_workspace(home)
+    (ws.behaviours_dir / "gauge.yaml").write_text(GAUGE)
+    tree = load_tree(ws.behaviours_dir / "gauge.yaml", ws.behaviours_dir)
+    store = SkillStore(ws.store_dir)
+    for h in (10.9, 11.0, 11.15):
+        options = RunOptions(autonomy="full", params={"h": h}, tick=0.05)
+        assert Executor(tree, cell=default_fake_cell(), store=store,
+                        options=options).run().status == "finished"
+    code, out, _ = _cli(home, "kpi", "report", "--behaviour", "gauge")
+    assert code == 0, out
+    lines = _rows(out)
+    header = next(line for line in lines if line.startswith("KPI "))
+    assert header.split()[-3:] == ["Cpk", ">=", "1.33"] and "success %" in header
+    names = ["heat_shield_height_above_the_housing_datum [mm]", "bulb_holder_ok [OK/NOK]"]
+    for name in names:
+        assert sum(line.split()[:1] == name.split()[:1] for line in lines
+                   if not line.startswith("n/a")) == 1, out
+    row = lines[lines.index(next(line for line in lines if line.startswith(names[0]))) + 1]
+    assert row.split() == ["3", "10.5", "11.5", "11", "100.00", "11.017", "0.126", "1.32",
+                           "1.28", "NO"], out        # (0.4833 mm) / (3 x 0.1258 mm)

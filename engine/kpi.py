@@ -18,6 +18,11 @@ say). The acceptance verdict per KPI (``KpiStats.verdict``) is ``confirmed`` whe
 ``Cpk >= 1.33``, ``not confirmed`` below, ``n/a`` when Cpk is. Runs are summarised too: how
 many ended ``finished`` and the cycle time (run duration) statistics, to compare with
 Table 4.2.
+
+Fig. 4.3's histogram has one bin rule, :func:`histogram_edges` (numpy's ``"auto"``, bounded,
+extended to the limits), shared by ``cell kpi report --plot`` and the terminal histograms, and
+:func:`expected_counts` of the fitted Gaussian per bin. The operator's report (which runs, the
+text) is :mod:`engine.operations.kpi`.
 """
 
 from __future__ import annotations

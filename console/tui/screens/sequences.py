@@ -195,7 +195,7 @@ class SequencesScreen(Screen[None]):
         self._polls = Coalesce(self.poll)
         self._loads = Coalesce(self.load)
         self._checked_at = 0.0
-        #: The KPI view: shown or not, the runs it reports on, what the next read is for.
+        #: The KPI view: shown or not, and the number of runs it reports on.
         self.kpi_shown = False
         self.kpi_last = DEFAULT_LAST
 

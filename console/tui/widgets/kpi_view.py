@@ -20,7 +20,6 @@ from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.reactive import reactive
 from textual.widget import Widget
-from textual.widgets import Static
 
 from engine.errors import EngineError
 from engine.kpi import KpiStats
@@ -117,8 +116,9 @@ class KpiHistogram(Widget):
         return histogram_text(self.kpi, self.size.width, self.size.height)
 
 
-class KpiTable(Static):
-    """Table 4.4 of ``report``, the ``selected`` KPI marked."""
+class KpiTable(Widget):
+    """Table 4.4 of ``report``, the ``selected`` KPI marked (or why the runs could not be
+    read: ``error``)."""
 
     DEFAULT_CSS = """
     KpiTable { height: auto; }
@@ -127,8 +127,11 @@ class KpiTable(Static):
     report: reactive[KpiReport | None] = reactive(None, always_update=True)
     selected: reactive[int] = reactive(0)
     behaviour: reactive[str | None] = reactive(None)
+    error: reactive[str] = reactive("")
 
     def render(self) -> Text:
+        if self.error:
+            return Text(f"cannot read the runs: {self.error}", style="red")
         return kpi_table_text(self.report, self.size.width or 48, self.selected,
                               self.behaviour)
 
@@ -159,8 +162,6 @@ class KpiView(Vertical):
         self._key: tuple[Any, ...] | None = None
         self._asked: tuple[str | None, int] = (None, DEFAULT_LAST)
         self._reads = Coalesce(self.read)
-        #: Why the last read failed ("" when it did not).
-        self.error = ""
 
     def compose(self) -> ComposeResult:
         yield KpiTable()
@@ -207,14 +208,13 @@ class KpiView(Vertical):
             self.app.call_from_thread(self._reads.done)
 
     def _failed(self, reason: str) -> None:
-        self.error = reason
-        self.query_one(KpiTable).update(f"cannot read the runs: {reason}")
+        self.query_one(KpiTable).error = reason
 
     def _read(self, report: KpiReport) -> None:
         if (report.selection.behaviour, report.selection.last) != self._asked:
             return                       # another behaviour or N was asked for meanwhile
         self._key = report.selection.key
-        self.error = ""
+        self.query_one(KpiTable).error = ""
         self.show(report)
 
     def show(self, report: KpiReport) -> None:
@@ -259,11 +259,6 @@ class KpiView(Vertical):
         table.selected = self.selected
         table.report = rep
         self.query_one(KpiHistogram).kpi = kpi
-
-    @property
-    def text(self) -> str:
-        """What the table shows, as plain text (for tests and logs)."""
-        return kpi_table_text(self.report, 48, self.selected, self.behaviour).plain
 
 
 __all__ = ["KpiHistogram", "KpiTable", "KpiView", "first_measured", "histogram_text",

@@ -278,7 +278,9 @@ def histogram_lines(k: KpiStats, *, width: int = 72, height: int = 8, fill: str 
     ----------
     k : KpiStats
     width : int
-        Characters per line (the lines are at most this long; >= 20).
+        Characters per line (the lines are at most this long; >= 20). A bin takes
+        ``(width - gutter) // n_bins`` columns, at least one: bins past the width are not
+        drawn (every one is from ``width`` >= :data:`engine.kpi.MAX_BINS` + 4 on).
     height : int
         Rows of bars (>= 2); the lines are ``height + 3``: title, bars, axis, labels.
     """

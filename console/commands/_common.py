@@ -12,16 +12,19 @@ from __future__ import annotations
 import functools
 import json
 import os
+import shlex
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import click
 
-from engine.errors import BadInput, EngineError
+from engine.errors import BadInput, EngineError, NotFound
 from engine.store import SkillStore
-from engine.workspace import Workspace, open_workspace
+from engine.workspace import ENV_VAR, Workspace, open_workspace
 from skills.errors import SkillsError
+
+from ._workspace_use import needs_existing_workspace
 
 #: Version of every ``--json`` document's layout.
 SCHEMA_VERSION = 1
@@ -116,7 +119,21 @@ def data_command(fn: F) -> F:
 
 
 def workspace(home: str | None) -> Workspace:
-    """The resolved (and created) workspace."""
+    """The resolved workspace, created on first use -- except that a command that needs an
+    existing one (:data:`console.commands._workspace_use.WORKSPACE_USE`) given a ``--home`` or
+    ``$CELL_HOME`` that does not exist raises :class:`NotFound` (exit 3).
+
+    Every command opens its workspace here (:func:`open_store` too), so the table decides it
+    for all of them.
+    """
+    chosen = home or os.environ.get(ENV_VAR)
+    if chosen and needs_existing_workspace():
+        ws = open_workspace(home, create=False)
+        if not ws.root.is_dir():
+            where = "--home" if home else f"${ENV_VAR}"
+            raise NotFound(f"cell workspace {ws.root} ({where}) does not exist; create it with "
+                           f"`cell init --home {shlex.quote(str(ws.root))}`, or check the path")
+        return ws
     return open_workspace(home)
 
 

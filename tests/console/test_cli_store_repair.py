@@ -34,7 +34,8 @@ def _one_line_error(proc: subprocess.CompletedProcess[str]) -> str:
 def home(tmp_path: Path) -> Path:
     """A workspace whose skill ``a`` is at version 2 (overwritten once) and ``b`` at 1."""
     home = tmp_path / "home"
-    assert _cell(home, "skills", "store", "check").returncode == 0     # creates the workspace
+    home.mkdir()        # an explicit workspace that does not exist is not found (exit 3)
+    assert _cell(home, "skills", "store", "check").returncode == 0
     store = SkillStore(home / "store")
     store.put(Skill("a", "joint_pose", {"q": [1.0]}))
     store.put(Skill("b", "joint_pose", {"q": [5.0]}))

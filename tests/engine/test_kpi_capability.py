@@ -95,8 +95,7 @@ def test_the_report_says_why_a_capability_is_na(tmp_path: Path) -> None:
 def test_kpi_report_json_carries_the_verdict(tmp_path: Path) -> None:
     from console.cli import cell
 
-    res = CliRunner().invoke(cell, ["kpi", "report", "--home", str(tmp_path / "ws"),
-                                    "--json"])
+    res = CliRunner().invoke(cell, ["kpi", "report", "--home", str(tmp_path), "--json"])
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["kpis"] == []
 

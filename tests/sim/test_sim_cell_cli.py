@@ -65,5 +65,6 @@ def test_bad_input_exit_codes(home: Path) -> None:
 
 
 def test_sim_without_init_says_what_to_do(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()     # (a --home that does not exist is not found, exit 3)
     r = _cell(tmp_path / "empty", "sim", "status")
     assert r.returncode == 2 and "cell init" in r.stderr

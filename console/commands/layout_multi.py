@@ -61,6 +61,14 @@ def _print_multistart(doc: dict[str, Any]) -> None:
                       or_dash(r.get("seconds"), ".2f"),
                       "yes" if r["valid"] else "[red]no[/red]")
     con.print(table)
+    limit = doc.get("time_limit")
+    if doc["status"] == "time_limit" and isinstance(limit, dict):
+        con.print(f"stopped at the time limit of {limit['seconds']:g} s after "
+                  f"{limit['starts_done']}/{limit['starts']} start(s); "
+                  + ("keeping the best valid start so far" if limit["best_valid"]
+                     else "no valid start so far")
+                  + "; raise solver.time_limit or --time-limit for more", highlight=False,
+                  soft_wrap=True)
     if doc["best_start"] is None:
         con.print("[red]no start converged to a valid layout[/red]")
     else:
@@ -85,10 +93,14 @@ def _print_multistart(doc: dict[str, Any]) -> None:
               metavar="SOLUTION.json",
               help="Write the best start as a solution file (the SOLUTION of "
                    "`cell layout check PROBLEM SOLUTION`).")
+@click.option("--time-limit", "time_limit", type=float, default=None, metavar="SECONDS",
+              help="Wall-clock limit of the whole multi-start (default: solver.time_limit of "
+                   "the problem, else 600 s); at the limit running starts stop, the others are "
+                   "not started, the best valid start so far is kept, status time_limit.")
 @data_command
 def multistart(problem: str, starts: int | None, seed: int | None, cluster: str | None,
-               workers: int | None, submit: bool, out: str | None, home: str | None,
-               as_json: bool) -> None:
+               workers: int | None, submit: bool, out: str | None, time_limit: float | None,
+               home: str | None, as_json: bool) -> None:
     """Best of K starts of PROBLEM (YAML) in parallel, one task per start (thesis 3.1, 4.2).
 
     Start 1 is the thesis's guess, starts 2..K perturb it with one rng seeded by --seed:
@@ -100,15 +112,17 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
     Prints one line per finished start on stderr (start k/K: status, objective, violation,
     seconds), then a table, or with --json: status,
     best_start (0-based index into runs), objective, x, runs, solution (the best start's
-    layout, as --out writes it), pool, workers, wall.
-    Exit codes: 0 a valid layout, 1 no valid start, 2 bad input.
+    layout, as --out writes it), pool, workers, wall; and time_limit when the limit
+    was reached.
+    Exit codes: 0 a valid layout, 1 no valid start or the time limit reached (the best
+    valid start so far is kept), 2 bad input.
     """
     from console.composition import layout as comp
     from engine.operations.layout_jobs import LAYOUT_MULTISTART
 
     check_output(out, "--out")
     params, label = comp.multistart_params(problem, starts=starts, seed=seed, cluster=cluster,
-                                           workers=workers)
+                                           workers=workers, time_limit=time_limit)
     if submit:
         from .jobs import _queue, submitted
 
@@ -118,6 +132,8 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
     k = int(params["starts"])
 
     def progress(r: Any) -> None:
+        if r.ok and r.value.get("status") == comp.NOT_STARTED:
+            return                      # after the time limit: one line says how many
         if r.ok:
             note(_run_line(f"start {r.index + 1}/{k}", r.value))
         else:
@@ -140,7 +156,7 @@ def multistart(problem: str, starts: int | None, seed: int | None, cluster: str 
             Path(out).write_text(comp.solution_json(doc["solution"]) + "\n", encoding="utf-8")
             doc["out"] = out
     emit(doc, as_json, lambda: _print_multistart(doc))
-    if doc["best_start"] is None:
+    if doc["status"] != "optimal":
         sys.exit(NO_VALID_LAYOUT)
 
 

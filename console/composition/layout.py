@@ -29,6 +29,7 @@ from sim.layout.jobs import (
     solution_json,
 )
 from sim.layout.modular import modular_problem
+from sim.layout.multistart import NOT_STARTED
 from sim.layout.problem import (
     LayoutProblem,
     check_starts,
@@ -39,8 +40,9 @@ from sim.layout.problem import (
 from sim.layout.reading import MAX_LENGTH, layout_limits
 from sim.layout.solution import LayoutSolution, load_solution
 
-__all__ = ["MAX_LENGTH", "CheckReport", "LayoutError", "LayoutProblem", "LayoutSolution",
-           "ProblemError", "ShapeFileError", "batch_params", "check", "check_starts",
+__all__ = ["MAX_LENGTH", "NOT_STARTED", "CheckReport", "LayoutError", "LayoutProblem",
+           "LayoutSolution", "ProblemError", "ShapeFileError", "batch_params", "check",
+           "check_starts",
            "example_headlights_yaml", "example_modular_yaml", "layout_limits", "load_problem",
            "load_solution", "multistart", "multistart_params", "plan", "plot_layout", "plot_plan",
            "solution_json", "solve", "solve_batch", "submit_layout", "with_time_limit"]

@@ -33,7 +33,7 @@ from engine.errors import BadInput
 
 from .errors import LayoutError
 from .geometry_shapes import ShapeFileError, pieces_from_workpiece
-from .problem import check_starts, problem_from_dict, problem_from_doc
+from .problem import check_starts, problem_from_dict, problem_from_doc, with_time_limit
 from .reading import read_yaml
 from .solution import FEASIBILITY_TOL, LayoutSolution
 from .tasks import Cache, TaskMap, no_cache
@@ -84,22 +84,30 @@ def _check_pool_options(seed: int | None, workers: int | None) -> None:
 
 
 def multistart_params(path: str | Path, *, starts: int | None = None, seed: int | None = None,
-                      cluster: str | None = None, workers: int | None = None
-                      ) -> tuple[dict[str, Any], str]:
+                      cluster: str | None = None, workers: int | None = None,
+                      time_limit: float | None = None) -> tuple[dict[str, Any], str]:
     """Parameters of a ``layout_multistart`` job (also what ``cell layout multistart`` runs)
-    and its label: :func:`layout_params` plus ``cluster`` and ``workers``.
+    and its label: :func:`layout_params` plus ``cluster`` and ``workers``; ``time_limit``
+    (``--time-limit``, s) replaces the problem's ``solver.time_limit``, which bounds the whole
+    multi-start (:mod:`sim.layout.multistart`).
 
     Raises
     ------
     BadInput
         The file is unreadable or not a valid problem, ``starts < 1``, ``seed < 0``,
-        ``workers < 1``, or the problem has collision constraints (3.22): their serial rounds
-        do not split into independent starts -- use ``cell layout batch`` or
-        ``cell layout solve``.
+        ``workers < 1``, ``time_limit`` not in (0, max_time_limit], or the problem has
+        collision constraints (3.22): their serial rounds do not split into independent
+        starts -- use ``cell layout batch`` or ``cell layout solve``.
     """
     _check_pool_options(seed, workers)
     params, label = layout_params(path, starts=starts, seed=seed)
-    if problem_from_doc(params).collisions is not None:
+    problem = problem_from_doc(params)
+    if time_limit is not None:
+        try:
+            params["problem"] = with_time_limit(problem, time_limit).raw
+        except LayoutError as exc:
+            raise BadInput(str(exc)) from None
+    if problem.collisions is not None:
         raise BadInput(f"{params['source']}: has collision constraints (3.22), which the "
                        "parallel multi-start does not handle; use `cell layout batch PROBLEM` or "
                        "`cell layout solve PROBLEM` for this problem")

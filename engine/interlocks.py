@@ -455,6 +455,76 @@ def recorded_refusals(emit: Callable[[str, str, str, Level], None]) -> Iterator[
         raise
 
 
+#: Identical refusals closer together than this [s of cell time] are counted, not recorded
+#: one by one (:class:`RefusalTally`).
+REFUSAL_WINDOW = 2.0
+
+
+#: ``emit(device, kind, message, level, **data)``: records one device event (the adapters'
+#: ``emit``; its parameters are positional in one and keywords in the other).
+EventSink = Callable[..., None]
+
+
+@dataclass
+class RefusalTally:
+    """Repeated identical refusals as few device events (a client that keeps sending a refused
+    guiding nudge must not flood the event log).
+
+    The first refusal of a run is recorded as :func:`recorded_refusals` records it. Refusals
+    with the same device and key (the limit named, e.g. ``"H1 leg 3 leg_max"``) that follow
+    within :attr:`window` of the previous one are counted; at most once per window (and when
+    a run ends: another refusal, a nudge that passes, :meth:`flush`) the count becomes one
+    event ``"<message> (refused ×N)"`` with ``data["count"] = N``. Every refusal still raises
+    its :class:`~engine.errors.InterlockError`: the operator sees each one in the reply.
+
+    The adapter keeps one tally per cell and passes its clock's time.
+    """
+
+    window: float = REFUSAL_WINDOW
+    key: tuple[str, str] | None = None
+    message: str = ""
+    last: float = float("-inf")
+    reported: float = float("-inf")
+    count: int = 0
+
+    def refused(self, emit: EventSink, now: float, err: InterlockError, key: str) -> None:
+        """Record (or count) the refusal ``err`` at cell time ``now`` [s]."""
+        same = (err.device, key) == self.key and now - self.last < self.window
+        if not same:
+            self.flush(emit)
+            self.key, self.reported = (err.device, key), now
+            emit(err.device, "interlock", str(err), "warning")
+        else:
+            self.count += 1
+            self.message = str(err)
+            if now - self.reported >= self.window:
+                self.flush(emit)
+                self.reported = now
+        self.last = now
+
+    def flush(self, emit: EventSink) -> None:
+        """Record the refusals counted since the last event as one event (nothing when none
+        was counted)."""
+        if self.count and self.key is not None:
+            emit(self.key[0], "interlock", f"{self.message} (refused \u00d7{self.count})",
+                 "warning", count=self.count)
+        self.count = 0
+
+
+@contextmanager
+def tallied_refusals(tally: RefusalTally, emit: EventSink, now: float, key: str
+                     ) -> Iterator[None]:
+    """Like :func:`recorded_refusals`, but a refusal goes through ``tally``
+    (:meth:`RefusalTally.refused`); the block passing ends a run of refusals
+    (:meth:`RefusalTally.flush`)."""
+    try:
+        yield
+    except InterlockError as err:
+        tally.refused(emit, now, err, key)
+        raise
+    tally.flush(emit)
+
+
 # --- rule 10: guiding a released passive part ---------------------------------------------
 
 @dataclass(frozen=True)

@@ -16,12 +16,16 @@ follows its coupling (the same semantics as the simulated cell, :mod:`sim.cell.d
   near a limit, else densely (samples whose leg lengths differ by at most
   :data:`LEG_RESOLUTION`, :func:`worst_leg`).
 
-A refused nudge (rule 10, :func:`engine.interlocks.check_guided_nudge`) moves nothing. A
-"guided" device event is recorded at most every :data:`EVENT_STEP` of the part's travel (and
-on arriving at or leaving a table index), not once per nudge.
+A refused nudge (rule 10, :func:`engine.interlocks.check_guided_nudge`) moves nothing; repeated
+refusals at one limit are counted into few "interlock" events
+(:class:`engine.interlocks.RefusalTally`), not one per nudge. A "guided" device event is
+recorded at most every :data:`EVENT_STEP` of the part's travel (and on arriving at or leaving
+a table index), not once per nudge.
 """
 
 from __future__ import annotations
+
+from contextlib import AbstractContextManager
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +37,7 @@ from ..interlocks import (
     check_guided_nudge,
     hexapod_part,
     rail_part,
+    tallied_refusals,
 )
 from .kinematics import null_space_offset, q_from_flange_in_base
 from .poses import compose, invert, pose_error, qmul, quaternion_from_rotvec
@@ -54,10 +59,10 @@ def guided_q(world: FakeWorld, kind: str, v: FloatArray) -> FloatArray:
     if kind == "rail_anchor":
         s = world.rail_position + float(v[:3] @ world.rail_axis)
         lo, hi = world.config.rail_range
-        with world.refusals():
-            check_guided_nudge(rail_part(False), LimitMargin(
-                f"the rail carriage (travel [{lo:.3f}, {hi:.3f}] m)", min(s - lo, hi - s),
-                "m", s, lo if s - lo < hi - s else hi))
+        margin = LimitMargin(f"the rail carriage (travel [{lo:.3f}, {hi:.3f}] m)",
+                             min(s - lo, hi - s), "m", s, lo if s - lo < hi - s else hi)
+        with _tallied(world, margin):
+            check_guided_nudge(rail_part(False), margin)
         base = world.rail_origin + s * world.rail_axis
         flange = world.rail_anchor
     elif kind == "table_handle":
@@ -66,14 +71,21 @@ def guided_q(world: FakeWorld, kind: str, v: FloatArray) -> FloatArray:
         r = r - float(r @ z) * z
         flange = world.handle_pose(world.table_angle + float(v[:3] @ np.cross(z, r))
                                    / float(r @ r))
+        world.nudge_refusals.flush(world.emit)
     else:
         h = world.hexapods[world.attached]
         c0 = h.coupling()
-        with world.refusals():
-            check_guided_nudge(hexapod_part(h.name, h.brakes), worst_leg(h, c0, v))
+        worst = worst_leg(h, c0, v)
+        with _tallied(world, worst):
+            check_guided_nudge(hexapod_part(h.name, h.brakes), worst)
         flange = np.concatenate([c0[:3] + v[:3], qmul(quaternion_from_rotvec(v[3:]), c0[3:])])
     fib = np.concatenate([flange[:3] - base, flange[3:]])
     return q_from_flange_in_base(fib) + null_space_offset(world.q)
+
+
+def _tallied(world: FakeWorld, margin: LimitMargin) -> AbstractContextManager[None]:
+    """Rule 10's refusals of one limit, counted into few events (:class:`RefusalTally`)."""
+    return tallied_refusals(world.nudge_refusals, world.emit, world.clock.now(), margin.limit)
 
 
 def worst_leg(h: HexapodModel, c0: FloatArray, v: FloatArray) -> LimitMargin:

@@ -28,6 +28,7 @@ from ..interlocks import (
     TABLE,
     TABLE_HANDLE,
     Attachment,
+    RefusalTally,
     hexapod_part,
     index_at,
     rail_part,
@@ -127,6 +128,7 @@ class FakeWorld:
         self.clock = clock
         self.t_sync = clock.now()
         self.events: list[DeviceEvent] = []
+        self.nudge_refusals = RefusalTally()   # refused guiding nudges (fake/guiding.py)
         self.faults: list[list[Any]] = []          # [kind, device, remaining]
         self.stuck: set[str] = set()               # devices whose brakes failed to engage
         self.q = Q_HOME.copy()

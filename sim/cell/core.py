@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from engine.errors import DeviceError, ProtectiveStop
 from engine.events import DeviceEvent, Level
-from engine.interlocks import ARM, Attachment, recorded_refusals
+from engine.interlocks import ARM, Attachment, RefusalTally, recorded_refusals
 from engine.ports import ArmState
 from sim.conventions import pose7_from_transform
 from sim.robot.errors import IKError
@@ -89,6 +89,7 @@ class CellCore:
         self._kd = [VELOCITY_GAIN] * 7
         self.time = 0.0
         self.events: list[DeviceEvent] = []
+        self.nudge_refusals = RefusalTally()   # refused guiding nudges (devices/guiding.py)
         self.faults = FaultBook()
         # --- the arm
         self.motion: ArmMotion | None = None

@@ -9,11 +9,14 @@ slides by the nudge's component along the rail, the table turns by its tangentia
 hexapod's top plate follows the flange), checks rule 10 (the part stays within its limits
 along the whole nudge, :func:`engine.interlocks.check_guided_nudge`), moves the part and
 re-solves the arm by IK so the flange stays on the part's coupling. Refused (rule 10), out of
-the arm's reach or past a joint limit, nothing moves. The part's measured state is the moved
-state at once; the motors hold the new configuration when time passes (the cell steps
-dynamics while latched onto a free part, :mod:`sim.cell.stepper`), so the latch constraint
-is satisfied where the nudge left it. A "guided" device event is recorded at most once per
-noticeable change (:meth:`~sim.cell.parts.BrakedPart.guided_event`), not once per nudge.
+the arm's reach or past a joint limit, nothing moves; a client that keeps sending a refused
+nudge gets each refusal in its reply, while the event log counts them
+(:class:`engine.interlocks.RefusalTally`: one "interlock" event, then "refused ×N"). The
+part's measured state is the moved state at once; the motors hold the new configuration when
+time passes (the cell steps dynamics while latched onto a free part, :mod:`sim.cell.stepper`),
+so the latch constraint is satisfied where the nudge left it. A "guided" device event is
+recorded at most once per noticeable change (:meth:`~sim.cell.parts.BrakedPart.guided_event`),
+not once per nudge.
 
 Joint nudges are refused while latched onto a released part (rule 10,
 :func:`engine.interlocks.check_joint_guide`): the part follows the flange, and a joint nudge
@@ -26,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.errors import DeviceError
-from engine.interlocks import ARM, check_guided_nudge
+from engine.interlocks import ARM, check_guided_nudge, tallied_refusals
 from sim.robot.errors import IKError
 
 from ..core import CellCore
@@ -46,14 +49,17 @@ def guide_part(core: CellCore, part: BrakedPart, twist: FloatArray) -> None:
     Raises
     ------
     InterlockError
-        Rule 10 (recorded as a device event); nothing moved.
+        Rule 10 (recorded as a device event; repeated refusals at one limit are counted into
+        few events, :class:`engine.interlocks.RefusalTally`); nothing moved.
     DeviceError
         The arm cannot follow the part's coupling (reach, joint limits); nothing moved.
     """
     step = part.guide_step(twist)
     if step.limit is not None:
-        with core.refusals():
+        with tallied_refusals(core.nudge_refusals, core.emit, core.time, step.limit.limit):
             check_guided_nudge(part.passive_part(), step.limit)
+    else:
+        core.nudge_refusals.flush(core.emit)
     q, _ = core.robot.joint_states()
     step.apply()
     try:

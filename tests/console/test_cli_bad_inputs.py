@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import unicodedata
 from pathlib import Path
 
 import numpy as np
@@ -131,3 +132,136 @@ def test_a_very_long_error_is_cut_and_says_how_much_was_left_out() -> None:
     short = capped(long)
     assert len(short) < MAX_ERROR_CHARS + 80 and short.endswith("more characters; --json has all)")
     assert capped("a\nb") == "a\nb"
+
+
+# --- the rest of issue 16's section 6 and section 2, one row per case -----------------------
+#: A case: (id, arguments after ``cell`` -- ``{home}``, ``{tmp}`` and the files of
+#: :func:`_case_files` filled in --, exit code, a fragment of stderr (or of stdout where the
+#: command answers there), whether stderr is one ``error:`` line (``cell check`` lists the
+#: problems one per line, then one ``error:`` line).
+Row = tuple[str, list[str], int, str, bool]
+
+ROWS: list[Row] = [
+    ("aldmp fit of values ~1e300", ["skills", "fit", "{huge}", "--name", "h"], 2,
+     "Expected positions of at most 1e+06 (m or rad), got 1e+300", True),
+    ("dmp fit of values ~1e300", ["skills", "fit", "{huge}", "--name", "h", "--kind", "dmp"],
+     2, "got 1e+300", True),
+    ("rollout --dt 1e-300", ["skills", "rollout", "reach", "--dt", "1e-300", "--out",
+                             "{tmp}/r.csv"], 2, "use --dt 2e-06 or larger", True),
+    ("rollout of a ptp skill with v_max 1e-300", ["skills", "rollout", "slow_ptp", "--out",
+                                                  "{tmp}/r.csv"], 2,
+     "its limits are too small", True),
+    ("run nosuch", ["run", "nosuch", "--cell", "fake"], 3, "no behaviour named 'nosuch'", True),
+    ("graph nosuch", ["graph", "nosuch"], 3, "no behaviour named 'nosuch'", True),
+    ("graph of an invalid behaviour", ["graph", "invalid"], 2, "the behaviour is not valid",
+     True),
+    ("server status without a server", ["server", "status"], 3, "no cell server runs", False),
+    ("server stop without a server", ["server", "stop"], 3, "no cell server runs", True),
+    ("non-UTF-8 behaviour YAML", ["check", "{nonutf8_yaml}", "--cell", "fake"], 2,
+     "is not UTF-8 text", False),
+    ("duplicate YAML keys", ["check", "{dup_yaml}", "--cell", "fake"], 2,
+     "has the key 'behaviour' twice", False),
+]
+
+#: Cases of section 6 that the CLI still accepts (validation in engine/store and
+#: engine/behaviours, outside this change): strict xfail rows, so that they turn into
+#: failures -- and then into plain rows -- once the validation refuses them.
+GAPS: list[Row] = [
+    ("skill name *", ["skills", "import", "{star}"], 2, "", True),
+    ("skill name -dash", ["skills", "import", "{dash}"], 2, "", True),
+    ("a 200-sample demonstration lasting 1e-12 s", ["skills", "fit", "{instant}", "--name",
+                                                    "s"], 2, "", True),
+    ("joint values of 1e300 in an export", ["skills", "import", "{far_joints}"], 2, "", True),
+    ("duration 1e308 in an export", ["skills", "import", "{long_dmp}"], 2, "duration", True),
+    ("extra payload keys in an export", ["skills", "import", "{extra_key}"], 2, "surprise",
+     True),
+    ("written_at not a date in an export", ["skills", "import", "{bad_date}"], 2, "written_at",
+     True),
+    ("behaviour YAML with seconds: 1e12", ["check", "{big_wait}", "--cell", "fake"], 0, "",
+     False),
+]
+
+
+def _export_of(home: Path, tmp_path: Path, name: str, change: dict) -> str:
+    doc = json.loads(json.dumps(_export(home, tmp_path)))
+    skill = doc["skills"][0]
+    skill["name"] = name
+    for key, value in change.items():
+        if key == "payload":
+            skill["payload"].update(value)
+        else:
+            skill[key] = value
+    path = tmp_path / f"export-{len(list(tmp_path.glob('export-*')))}.json"
+    path.write_text(json.dumps(doc, ensure_ascii=False))
+    return str(path)
+
+
+def _case_files(home: Path, tmp_path: Path) -> dict[str, str]:
+    """The inputs the rows name, written into ``tmp_path`` (and ``home``)."""
+    store = SkillStore(home / "store")
+    store.put(Skill("slow_ptp", "ptp", {"space": "joint", "goal": [0.3, -0.2],
+                                        "start": [0.0, 0.0], "profile": "trapezoidal",
+                                        "v_max": 1e-300, "a_max": 1.0}))
+    (home / "behaviours").mkdir(exist_ok=True)
+    wait = "  a:\n    type: wait\n    args: {{seconds: {s}}}\n    transitions: {{done: finished}}\n"
+    (home / "behaviours" / "invalid.yaml").write_text(
+        "behaviour: invalid\noutcomes: [finished]\nstates:\n"
+        "  a:\n    type: wait\n    args: {seconds: 1}\n    transitions: {done: nowhere}\n")
+    files = {"home": str(home), "tmp": str(tmp_path)}
+    t = np.linspace(0.0, 2.0, 101)
+    (tmp_path / "huge.csv").write_text("t,q1,q2\n" + "".join(f"{v},1e300,1e300\n" for v in t))
+    instant = np.linspace(0.0, 1e-12, 200)
+    (tmp_path / "instant.csv").write_text("t,q1,q2\n" + "".join(
+        f"{float(v)!r},{k / 2000},{k / 2000}\n" for k, v in enumerate(instant)))
+    (tmp_path / "nonutf8.yaml").write_bytes(b"behaviour: \xff\n")
+    (tmp_path / "dup.yaml").write_text("behaviour: dup\nbehaviour: dup2\noutcomes: [finished]\n"
+                                       "states:\n" + wait.format(s=1))
+    (tmp_path / "big_wait.yaml").write_text("behaviour: big_wait\noutcomes: [finished]\n"
+                                            "states:\n" + wait.format(s="1e12"))
+    files.update({k: str(tmp_path / f) for k, f in [
+        ("huge", "huge.csv"), ("instant", "instant.csv"), ("nonutf8_yaml", "nonutf8.yaml"),
+        ("dup_yaml", "dup.yaml"), ("big_wait", "big_wait.yaml")]})
+    files["star"] = _export_of(home, tmp_path, "*", {})
+    files["dash"] = _export_of(home, tmp_path, "-dash", {})
+    files["far_joints"] = _export_of(home, tmp_path, "far", {"payload": {
+        "start": [1e300, 1e300], "goal": [1e300, 1e300]}})
+    files["long_dmp"] = _export_of(home, tmp_path, "long", {"payload": {"duration": 1e308}})
+    files["extra_key"] = _export_of(home, tmp_path, "extra", {"payload": {"surprise": 1}})
+    files["bad_date"] = _export_of(home, tmp_path, "dated", {"written_at": "not a date"})
+    return files
+
+
+def _check_row(home: Path, tmp_path: Path, row: Row) -> None:
+    _, args, code, words, one_line = row
+    files = _case_files(home, tmp_path)
+    filled = [a.format(**files) for a in args]
+    r = CliRunner().invoke(cell, [*filled, "--home", str(home)])
+    assert r.exception is None or isinstance(r.exception, SystemExit), r.exception
+    assert "Traceback" not in r.stderr
+    assert r.exit_code == code, (r.exit_code, r.stdout, r.stderr)
+    assert words in r.stderr + r.stdout, (r.stdout, r.stderr)
+    if code and one_line:
+        _one_line(r.stderr)
+    elif code and r.stderr:
+        assert r.stderr.splitlines()[-1].startswith("error: "), r.stderr
+
+
+@pytest.mark.parametrize("row", ROWS, ids=[r[0] for r in ROWS])
+def test_each_case_is_one_line_with_its_exit_code(home: Path, tmp_path: Path, row: Row) -> None:
+    _check_row(home, tmp_path, row)
+
+
+@pytest.mark.parametrize("row", [pytest.param(r, marks=pytest.mark.xfail(
+    strict=True, reason="issue 16 section 6: still accepted (store/behaviour validation)"))
+    for r in GAPS], ids=[r[0] for r in GAPS])
+def test_validation_gaps_still_open(home: Path, tmp_path: Path, row: Row) -> None:
+    _check_row(home, tmp_path, row)
+
+
+def test_nfc_and_nfd_forms_of_a_name_are_one_skill(home: Path, tmp_path: Path) -> None:
+    nfc, nfd = (unicodedata.normalize(f, "caf\u00e9") for f in ("NFC", "NFD"))
+    assert _cli(home, "skills", "import", _export_of(home, tmp_path, nfc, {}))[0] == 0
+    code, _, err = _cli(home, "skills", "show", nfd)
+    if code != 0:
+        pytest.xfail(f"issue 16 section 6: names are not normalised yet ({err.strip()})")
+    assert code == 0

@@ -161,24 +161,20 @@ ROWS: list[Row] = [
      "is not UTF-8 text", False),
     ("duplicate YAML keys", ["check", "{dup_yaml}", "--cell", "fake"], 2,
      "has the key 'behaviour' twice", False),
-]
-
-#: Cases of section 6 that the CLI still accepts (validation in engine/store and
-#: engine/behaviours, outside this change): strict xfail rows, so that they turn into
-#: failures -- and then into plain rows -- once the validation refuses them.
-GAPS: list[Row] = [
-    ("skill name *", ["skills", "import", "{star}"], 2, "", True),
-    ("skill name -dash", ["skills", "import", "{dash}"], 2, "", True),
+    ("skill name *", ["skills", "import", "{star}"], 2, "contains '*' at position 0", True),
+    ("skill name -dash", ["skills", "import", "{dash}"], 2, "must start with a letter", True),
     ("a 200-sample demonstration lasting 1e-12 s", ["skills", "fit", "{instant}", "--name",
-                                                    "s"], 2, "", True),
-    ("joint values of 1e300 in an export", ["skills", "import", "{far_joints}"], 2, "", True),
-    ("duration 1e308 in an export", ["skills", "import", "{long_dmp}"], 2, "duration", True),
-    ("extra payload keys in an export", ["skills", "import", "{extra_key}"], 2, "surprise",
-     True),
-    ("written_at not a date in an export", ["skills", "import", "{bad_date}"], 2, "written_at",
-     True),
-    ("behaviour YAML with seconds: 1e12", ["check", "{big_wait}", "--cell", "fake"], 0, "",
-     False),
+                                                    "s"], 2, "lasting at least 0.001 s", True),
+    ("joint values of 1e300 in an export", ["skills", "import", "{far_joints}"], 2,
+     "at most 1e+06 is accepted", True),
+    ("duration 1e308 in an export", ["skills", "import", "{long_dmp}"], 2,
+     "a skill lasts at most 3600 s", True),
+    ("extra payload keys in an export", ["skills", "import", "{extra_key}"], 2,
+     "unknown key 'surprise'", True),
+    ("written_at not a date in an export", ["skills", "import", "{bad_date}"], 2,
+     "written_at must be a UTC ISO 8601 time", True),
+    ("behaviour YAML with seconds: 1e12 (a number, as in YAML 1.2)",
+     ["check", "{big_wait}", "--cell", "fake"], 0, "ok (1 states)", False),
 ]
 
 
@@ -203,7 +199,8 @@ def _case_files(home: Path, tmp_path: Path) -> dict[str, str]:
                                         "start": [0.0, 0.0], "profile": "trapezoidal",
                                         "v_max": 1e-300, "a_max": 1.0}))
     (home / "behaviours").mkdir(exist_ok=True)
-    wait = "  a:\n    type: wait\n    args: {{seconds: {s}}}\n    transitions: {{done: finished}}\n"
+    wait = ("  a:\n    type: wait\n    args: {{seconds: {s}}}\n"
+            "    transitions: {{done: finished, failed: finished}}\n")
     (home / "behaviours" / "invalid.yaml").write_text(
         "behaviour: invalid\noutcomes: [finished]\nstates:\n"
         "  a:\n    type: wait\n    args: {seconds: 1}\n    transitions: {done: nowhere}\n")
@@ -251,17 +248,9 @@ def test_each_case_is_one_line_with_its_exit_code(home: Path, tmp_path: Path, ro
     _check_row(home, tmp_path, row)
 
 
-@pytest.mark.parametrize("row", [pytest.param(r, marks=pytest.mark.xfail(
-    strict=True, reason="issue 16 section 6: still accepted (store/behaviour validation)"))
-    for r in GAPS], ids=[r[0] for r in GAPS])
-def test_validation_gaps_still_open(home: Path, tmp_path: Path, row: Row) -> None:
-    _check_row(home, tmp_path, row)
-
-
 def test_nfc_and_nfd_forms_of_a_name_are_one_skill(home: Path, tmp_path: Path) -> None:
     nfc, nfd = (unicodedata.normalize(f, "caf\u00e9") for f in ("NFC", "NFD"))
     assert _cli(home, "skills", "import", _export_of(home, tmp_path, nfc, {}))[0] == 0
-    code, _, err = _cli(home, "skills", "show", nfd)
-    if code != 0:
-        pytest.xfail(f"issue 16 section 6: names are not normalised yet ({err.strip()})")
-    assert code == 0
+    code, out, err = _cli(home, "skills", "show", nfd)
+    assert code == 0, err
+    assert nfc in out

@@ -16,7 +16,7 @@ from _tui_helpers import fake_app, run, until
 
 from console.tui.app import CellConsole
 from console.tui.screens.sequences import SequencesScreen
-from console.tui.widgets.kpi_view import KpiView
+from console.tui.widgets.kpi_view import KpiTable, KpiView
 from engine.behaviours.executor import Executor, RunOptions
 from engine.behaviours.format import load_tree
 from engine.fake import default_fake_cell
@@ -267,5 +267,29 @@ def test_the_view_reads_the_journals_again_only_when_its_selection_changed(
             await asyncio.to_thread(_run_gauge, app, 11.2, 22.5)
             await until(pilot, lambda: view.report is not None and view.report is not first
                         and view.report.rate.runs == 3, what="the new report")
+
+    run(go())
+
+
+def test_the_table_grows_when_the_report_arrives_after_reading(tmp_path: Path) -> None:
+    """In the real console the journals are read after the view first draws "reading the
+    runs…" (one line): the table must grow to its dozen rows when the report comes."""
+    app = _app(tmp_path)
+    _run_gauge(app, 11.0, 22.3)
+    _run_gauge(app, 11.1, 22.4)
+
+    async def go() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            screen, view = await _kpi_view(pilot)
+            await until(pilot, lambda: view.report is not None, timeout=10, what="the report")
+            table = view.query_one(KpiTable)
+            report = table.report
+            table.report = None                       # as while the journals are read
+            await pilot.pause(0.2)
+            assert table.size.height == 1, table.size
+            table.report = report
+            await pilot.pause(0.2)
+            text = screen_text(app)
+            assert _row(text, "Cpk")[0] == "n/a" and _row(text, "n") == ["2", "2", "2"], text
 
     run(go())

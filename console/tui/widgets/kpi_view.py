@@ -124,10 +124,12 @@ class KpiTable(Widget):
     KpiTable { height: auto; }
     """
 
-    report: reactive[KpiReport | None] = reactive(None, always_update=True)
-    selected: reactive[int] = reactive(0)
-    behaviour: reactive[str | None] = reactive(None)
-    error: reactive[str] = reactive("")
+    # layout=True: the table's height follows its text (one line while reading, a dozen
+    # once the report is in); without it the first height stays and the figures are cut
+    report: reactive[KpiReport | None] = reactive(None, always_update=True, layout=True)
+    selected: reactive[int] = reactive(0, layout=True)
+    behaviour: reactive[str | None] = reactive(None, layout=True)
+    error: reactive[str] = reactive("", layout=True)
 
     def render(self) -> Text:
         if self.error:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import stat
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -50,6 +51,9 @@ MAX_DEPTH = 64
 
 #: libyaml's composer when PyYAML was built with it (same nodes, faster).
 _LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+#: A number in exponent form that YAML 1.1 reads as text (``3e-5``, ``1.5e3``: it wants a dot
+#: and a signed exponent); YAML 1.2, JSON and an operator read a number.
+EXPONENT_NUMBER = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+")
 _PLAIN_TAGS = frozenset({"tag:yaml.org,2002:str", "tag:yaml.org,2002:int",
                          "tag:yaml.org,2002:float", "tag:yaml.org,2002:bool",
                          "tag:yaml.org,2002:null"})
@@ -195,6 +199,9 @@ class _Plain:
             if node.tag not in _PLAIN_TAGS:
                 raise ProblemError(f"{self.where}: line {line}: YAML tag {node.tag!r} is not a "
                                    "plain value; write text, a number, true/false or null")
+            if node.tag == "tag:yaml.org,2002:str" and not node.style and \
+                    EXPONENT_NUMBER.fullmatch(node.value):
+                return float(node.value)              # 3e-5: text to YAML 1.1, a number to 1.2
             try:
                 return self.constructor.construct_object(node, deep=True)
             except (yaml.YAMLError, ValueError, OverflowError) as exc:

@@ -140,3 +140,11 @@ def test_the_layout_job_honours_the_time_limit(tmp_path: Path) -> None:
     assert len(result["hexapods"]) == 3            # the best layout so far is kept
     last = queue.progress_history(job.id)[-1]["message"]
     assert last.startswith("done: time_limit")
+
+
+@pytest.mark.parametrize(("written", "value"), [
+    ("3e-5", 3e-5), ("1.5e3", 1500.0), ("-2E+2", -200.0), ("'3e-5'", "3e-5"), ("1.0e-3", 1e-3),
+])
+def test_numbers_in_exponent_form_are_numbers_as_in_yaml_1_2(written: str, value: object) -> None:
+    got = yaml_from_text(f"x: {written}\n", "problem.yaml")["x"]
+    assert got == value and type(got) is type(value)

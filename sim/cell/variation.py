@@ -42,9 +42,34 @@ station                noise of the measuring station, per reading: 0.015 mm. As
 
 Insertion (:func:`seated_reading`): a part released at the taught seat pose goes in when it
 meets the displaced seat within ``capture`` across the insertion axis (its chamfer, 1.0 mm;
-the screw 0.5 mm); short of the seat it stands proud (a clip snaps in only within
-``engagement`` = 0.3 mm); pressed beyond the seat the gripper's compliance takes up to
-``compliance`` = 0.5 mm, more damages the part. A failed insertion is NOK with its reason.
+the screw 0.5 mm; within it the chamfer centres the part). Along the axis a clipped part has
+three outcomes: released short of its seat by more than ``engagement`` = 0.3 mm the clip has
+not snapped and the part stands proud by the shortfall (NOK); pressed beyond the seat by more
+than the gripper's ``compliance`` = 0.5 mm it is damaged (NOK); in between the clip snaps and
+the part **sits on its stop**, wherever in that window the robot let go. A part can sit
+neither higher nor lower than its stop once clipped, so the robot's axial error (grasp offset,
+slip, the housing's displacement along the insertion) changes only whether an insertion
+succeeds, never a seated part's height. Assumed: a snap hook with an inclined retaining face,
+whose spring-back pulls the part onto the stop (self-seating), as on moulded headlight parts.
+
+Why not "proud when short": an earlier model left a part exactly where it was released when
+short of the seat and on the seat when beyond it. That rectifies a zero-mean axial error into
+a one-sided one, max(0, -depth), and put the heat shield 0.03-0.04 mm high on average (mu 11.039
+over 40 runs against the nominal 11.000), an offset nothing physical produces: a clip that has
+engaged does not hold a part partway. One-sided errors remain only where physics makes them
+one-sided: the slip in the fingers is always away from the seat (the insertion force pushes
+the part back), and a part that did not engage can only stand proud; both decide success, and
+a NOK height is never a capability sample of a seated part. The seated heights are therefore
+unbiased: their mean is the nominal geometry, their spread that of the part dimensions, the
+housing's tilt between seat and datum and the station's noise.
+
+The thesis measured the heat shield *below* nominal (Table 4.4: mu 10.97 against 11.00, i.e.
+0.27 sigma; Cpk 1.40 < Cp 1.49 is that offset). A part on a hard stop cannot sit below it, so
+the real offset is systematic and lies in the parts or the reference, not in the seating:
+heat shields moulded about 0.03 mm under drawing (shrinkage), a datum surface or boss off by as
+much, or the gauge's zero. The model draws zero-mean deviations and does not reproduce that
+offset (its mean is the nominal); with the thesis's offset its Cpk would drop by
+0.03 / (3 sigma) = about 0.1.
 
 API
 ---
@@ -273,6 +298,12 @@ def seated_reading(feature: str, kind: ToolKind, tool2world: FloatArray,
     true seat, in the seat frame (z into the housing), is
     ``e = inv(seat2world) @ tool2world @ part2tool``, less ``slip`` along z.
 
+    A gripper's part whose axial deviation is within ``[-engagement, compliance]`` is clipped
+    and sits on its stop: its height does not depend on ``e`` (module docstring, "Why not
+    proud when short"). Only a part that missed the seat across (on the chamfer,
+    ``jam_height``) or stands short beyond the clip's engagement reads proud, and it is NOK.
+    A screw's head sits ``screw_depth`` deeper than nominal (torque scatter, symmetric).
+
     Parameters
     ----------
     feature : str
@@ -312,8 +343,8 @@ def seated_reading(feature: str, kind: ToolKind, tool2world: FloatArray,
         reason = (f"{feature}: missed the seat by {lateral * 1e3:.2f} mm across (capture "
                   f"{capture * 1e3:.2f} mm); it rests on the chamfer")
     elif kind == "gripper":
-        proud = max(0.0, -depth)
-        if proud > limits.engagement:
+        if -depth > limits.engagement:          # the clip has not snapped: it stands proud
+            proud = -depth
             reason = (f"{feature}: stands {proud * 1e3:.2f} mm short of its seat (the clip "
                       f"engages within {limits.engagement * 1e3:.2f} mm)")
         elif depth > limits.compliance:

@@ -67,12 +67,12 @@ def test_a_housing_displaced_across_beyond_the_capture_is_nok_with_a_reason() ->
     assert inside.seated and inside.height == pytest.approx(0.011, abs=1e-9)
 
 
-def test_a_lower_housing_leaves_the_part_proud_and_beyond_the_clip_nok() -> None:
+def test_a_lower_housing_within_the_clip_seats_the_part_and_beyond_it_is_nok() -> None:
     low = _reading(translation([0.0, 0.0, -0.0002]))           # 0.2 mm lower: clip engages
-    assert low.seated and low.height == pytest.approx(0.0112, abs=1e-9)
+    assert low.seated and low.height == pytest.approx(0.011, abs=1e-9)    # on its stop
     lower = _reading(translation([0.0, 0.0, -0.0004]))
     assert not lower.seated and "0.40 mm short of its seat" in lower.reason
-    assert lower.height == pytest.approx(0.0114, abs=1e-9)
+    assert lower.height == pytest.approx(0.0114, abs=1e-9)     # not engaged: stands proud
 
 
 def test_a_higher_housing_is_taken_up_by_the_compliance_then_damages_the_part() -> None:
@@ -82,12 +82,35 @@ def test_a_higher_housing_is_taken_up_by_the_compliance_then_damages_the_part() 
     assert not higher.seated and "pressed 0.60 mm beyond its seat" in higher.reason
 
 
-def test_grasp_offset_slip_dimension_and_noise_add_up_physically() -> None:
+def test_grasp_offset_and_slip_leave_a_clipped_part_on_its_stop_dimension_and_noise_add(
+        ) -> None:
     part = translation([0.0, 0.0, -0.0001])                     # held 0.1 mm short
     r = _reading(np.eye(4), part2tool=part, dimension=2e-5, noise=-1e-5)
-    assert r.height == pytest.approx(0.011 + 0.0001 + 2e-5 - 1e-5, abs=1e-12)
+    assert r.seated and r.height == pytest.approx(0.011 + 2e-5 - 1e-5, abs=1e-12)
     slipped = _reading(np.eye(4), slip=5e-5)
-    assert slipped.height == pytest.approx(0.01105, abs=1e-12)
+    assert slipped.seated and slipped.height == pytest.approx(0.011, abs=1e-12)
+    short = _reading(np.eye(4), part2tool=part, slip=2.5e-4)    # 0.35 mm short: no snap
+    assert not short.seated and short.height == pytest.approx(0.01135, abs=1e-12)
+
+
+def test_heat_shield_mean_is_not_biased_high_by_a_one_sided_seating() -> None:
+    """Regression (issue 15): seating proud-only turned a zero-mean axial error into
+    max(0, -depth) and put the heat shield 0.03-0.04 mm above nominal on average. Seeded
+    draws of the real magnitudes (axial grasp 0.04 mm, housing z 0.041 mm, slip |N(0, 0.02)|,
+    part height 0.08 mm): the seated heights' mean is the nominal within its standard error,
+    while the rectified error the old model added (independent reference: the mean of a
+    folded normal) would have been 0.03 mm."""
+    rng = np.random.default_rng(15)
+    n = 4000
+    z = rng.normal(0.0, math.hypot(4e-5, 4.1e-5), n)
+    slip = np.abs(rng.normal(0.0, 2e-5, n))
+    dim = rng.normal(0.0, 8e-5, n)
+    heights = np.array([_reading(translation([0.0, 0.0, zi]), slip=si, dimension=di).height
+                        for zi, si, di in zip(z, slip, dim, strict=True)])
+    assert abs(heights.mean() - 0.011) < 4 * 8e-5 / math.sqrt(n)
+    assert heights.std() == pytest.approx(8e-5, rel=0.05)   # the part dimensions alone
+    short = slip - z                                        # > 0: released short of the seat
+    assert np.mean(np.maximum(short, 0.0)) > 2.5e-5         # what the old model added
 
 
 def test_a_screw_pulls_itself_in_and_misses_a_hole_beyond_its_own_capture() -> None:
@@ -194,11 +217,12 @@ def nominal(ws: Any) -> dict[str, dict[str, Any]]:
 
 #: Which KPI each source surely reaches through the assembly. The housing's displacement
 #: (placement, hexapod repeatability, calibration) moves a seat and its datum alike; it shows
-#: in a height only when it leaves a pressed part proud or tilts the housing between a seat
-#: and a datum apart from it, which a given seed need not do: checked on the housing itself.
+#: in a height only when it tilts the housing between a seat and a datum apart from it, which
+#: a given seed need not do: checked on the housing itself. The grasp decides only whether a
+#: part clips in; a clipped part sits on its stop, so it reaches no height.
 REACHES: dict[str, set[str]] = {
     "placement": set(), "hexapod_repeatability": set(), "calibration": set(),
-    "dimensions": {"heat_shield_height", "screw_height"}, "grasp": {"heat_shield_height"},
+    "dimensions": {"heat_shield_height", "screw_height"}, "grasp": set(),
     "screw": {"screw_height"}, "station": {"heat_shield_height", "screw_height"}}
 
 
@@ -213,6 +237,8 @@ def test_each_source_alone_moves_what_it_reaches_and_off_nothing(
     assert REACHES[source] <= moved
     if source in ("calibration", "grasp"):
         assert "screw_height" not in moved      # a screw pulls itself in: no grasp, no shift
+    if source == "grasp":                       # a clipped part sits on its stop
+        assert moved == set()
     cell = ws[2]
     housing_moved = not np.allclose(cell.variation.housing_delta, np.eye(4), atol=1e-12)
     assert housing_moved == (source in ("placement", "calibration", "hexapod_repeatability"))

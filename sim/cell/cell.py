@@ -49,6 +49,7 @@ from .variation import (
     ToolKind,
     VariationConfig,
     draw_run_variation,
+    frame_errors,
     seated_reading,
 )
 
@@ -68,8 +69,8 @@ class SimCell:
     ----------
     config : CellConfig
     seed : int
-        Seeds the calibration noise (``calibration.pose_noise``), IK restarts and the first
-        run's variation (:meth:`reseed` draws another run's).
+        Seeds the error of the nominal component frames (``variation.calibration.frames``),
+        IK restarts and the first run's variation (:meth:`reseed` draws another run's).
     frames_path : Path, optional
         JSON file the calibrated frames persist to.
     """
@@ -96,16 +97,12 @@ class SimCell:
         self._places: list[tuple[str, ComponentKind, NDArray[np.float64]]] = (
             [(n, "rack_slot", pose7_from_transform(T)) for n, T in c.rack.slots().items()]
             + [("fingertip_station", "fingertip_station", pose7_from_transform(station))])
-        noise = float(config.section("calibration")["pose_noise"])
-        nominal = {}
-        rng = np.random.default_rng(seed)
-        for comp in self.components():
-            T = transform_from_pose7(comp.coupling)
-            if noise > 0.0:
-                T = translation(rng.normal(0.0, noise, 3)) @ T
-            nominal[comp.name] = pose7_from_transform(T)
-        self.frames = SimFrames(nominal, frames_path)
         self._variation_cfg = variation_config(config)
+        comps = self.components()
+        errors = frame_errors(self._variation_cfg, len(comps), np.random.default_rng(seed))
+        self.frames = SimFrames({comp.name: pose7_from_transform(
+            translation(err) @ transform_from_pose7(comp.coupling))
+            for comp, err in zip(comps, errors, strict=True)}, frames_path)
         self._set_variation(draw_run_variation(self._variation_cfg, seed))
 
     # ------------------------------------------------------------ run variation

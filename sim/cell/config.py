@@ -20,6 +20,18 @@ Layout of the default cell (world: z up, origin on the floor under the rail's st
 Relative file names (layout problem and solution) are resolved next to ``cell.yaml``; the
 value ``builtin`` means the shipped headlight example.
 
+Deprecated keys (older files keep loading; the merged document, ``CellConfig.to_dict`` and
+what ``cell init`` writes, has only the new key):
+
+==========================  ===================================================================
+old key                     read as
+==========================  ===================================================================
+calibration.pose_noise      ``variation.calibration.frames`` (1-sigma [m] of each component's
+                            nominal frame against its true coupling; :mod:`sim.cell.variation`
+                            has one source of calibration error). Giving both with different
+                            values is an error naming them; delete ``calibration:``.
+==========================  ===================================================================
+
 API
 ---
 ``default_config_dict() -> dict``; ``parse_config(d, base_dir=None) -> CellConfig``;
@@ -111,7 +123,6 @@ DEFAULTS: dict[str, Any] = {
     ],
     "housings": {"X07": "hexapods", "X82": "trolley2"},
     "screwdriver": {"stiffness": 4.0},             # N m per rad after the head seats (assumed)
-    "calibration": {"pose_noise": 0.0},            # m, true couplings vs nominal frames
     # Run@Rate tolerances and noise, per source (sim/cell/variation.py lists each magnitude
     # and where it comes from); `enabled: false` switches a source off.
     "variation": copy.deepcopy(DEFAULT_VARIATION),
@@ -212,6 +223,30 @@ def _merge(defaults: dict[str, Any], given: dict[str, Any], key: str) -> dict[st
     return out
 
 
+def _renamed_keys(given: dict[str, Any]) -> dict[str, Any]:
+    """``given`` with the deprecated keys (module docstring) moved to their new places."""
+    if "calibration" not in given:
+        return given
+    old = {} if given["calibration"] is None else given["calibration"]
+    if not isinstance(old, dict) or set(old) - {"pose_noise"}:
+        raise _fail("calibration", f"expected {{pose_noise: m}} (deprecated; write "
+                                   f"variation.calibration.frames instead), got {old!r}")
+    out = {k: v for k, v in given.items() if k != "calibration"}
+    variation = out.get("variation", {})
+    if "pose_noise" not in old or not isinstance(variation, dict):
+        return out                      # nothing to move, or _merge names the bad section
+    noise = number(old["pose_noise"], "calibration.pose_noise", 0.0)
+    calibration = variation.get("calibration", {})
+    if not isinstance(calibration, dict):
+        return out
+    if "frames" in calibration and calibration["frames"] != noise:
+        raise _fail("calibration.pose_noise", f"is the old name of variation.calibration.frames;"
+                                              f" both given ({noise!r} and "
+                                              f"{calibration['frames']!r}): delete calibration:")
+    out["variation"] = {**variation, "calibration": {**calibration, "frames": noise}}
+    return out
+
+
 def vector(value: Any, key: str, n: int) -> FloatArray:
     """``value`` as ``n`` finite floats, or a :class:`BadInput` naming ``key``."""
     try:
@@ -266,6 +301,7 @@ def parse_config(d: Any, base_dir: Path | None = None) -> CellConfig:
     given = {} if d is None else d
     if not isinstance(given, dict):
         raise _fail("top level", f"expected a mapping, got {type(given).__name__}")
+    given = _renamed_keys(given)
     lists = {k: given[k] for k in ("tools", "trolleys", "housings") if k in given}
     scalars = {k: v for k, v in given.items() if k not in lists}
     raw = _merge({k: v for k, v in DEFAULTS.items() if k not in lists}, scalars, "")
@@ -344,7 +380,6 @@ def parse_config(d: Any, base_dir: Path | None = None) -> CellConfig:
     fs = raw["fingertip_station"]
     vector(fs["pose"], "fingertip_station.pose", 6)
     number(raw["screwdriver"]["stiffness"], "screwdriver.stiffness", 1e-6)
-    number(raw["calibration"]["pose_noise"], "calibration.pose_noise", 0.0)
     parse_variation(raw["variation"])
     lt = raw["latch"]
     for k in ("position_tolerance", "angle_tolerance", "max_force"):

@@ -21,9 +21,16 @@ placement              housing on the fixture, per run: position 0.03 mm (x, y),
 dimensions             height of each inserted part and of the screw boss, per part and run:
                        0.08 mm. Assumed: injection-moulded parts held to about +-0.25 mm on
                        a 10-20 mm height, taken as +-3 sigma.
-calibration            error of the housing's frame as the robot knows it (the calibration of
-                       thesis 3.2 by latching onto couplings), per run: 0.03 mm per axis.
-                       Assumed: a third of the arm's stated repeatability (+-0.1 mm, Panda).
+calibration            error of the frames the robot knows (the calibration of thesis 3.2 by
+                       latching onto couplings). ``position``: the housing's frame, per run:
+                       0.03 mm per axis. Assumed: a third of the arm's stated repeatability
+                       (+-0.1 mm, Panda). ``frames``: each component's nominal frame (what the
+                       robot knows before it calibrates: rail, table, plates, tools, rack
+                       slots, trolleys) against its true coupling, drawn once per cell from
+                       the cell's seed: 0 (the installed cell matches its drawing; calibrating
+                       a component replaces its frame). The only source of calibration error:
+                       ``calibration.pose_noise`` of older cell.yaml files is read as
+                       ``frames`` (:mod:`sim.cell.config`).
 hexapod_repeatability  top-plate pose after the brakes engage, per run: 0.02 mm per axis,
                        0.2 mrad about each axis (the housing rests on the plates and takes
                        their mean error). Assumed: a passive hexapod with clamped ball joints.
@@ -74,7 +81,8 @@ offset (its mean is the nominal); with the thesis's offset its Cpk would drop by
 API
 ---
 ``DEFAULT_VARIATION``; ``parse_variation(raw) -> VariationConfig``;
-``draw_run_variation(cfg, rng) -> RunVariation``; ``seated_reading(...) -> SeatReading``.
+``draw_run_variation(cfg, seed) -> RunVariation``; ``frame_errors(cfg, n_frames, rng)``;
+``seated_reading(...) -> SeatReading``.
 """
 
 from __future__ import annotations
@@ -103,7 +111,7 @@ DEFAULT_VARIATION: dict[str, Any] = {
     "placement": {"enabled": True, "position": [3e-5, 3e-5, 2e-5],
                   "orientation": [3e-4, 3e-4, 3e-4]},
     "dimensions": {"enabled": True, "height": 8e-5},
-    "calibration": {"enabled": True, "position": 3e-5},
+    "calibration": {"enabled": True, "position": 3e-5, "frames": 0.0},
     "hexapod_repeatability": {"enabled": True, "position": 2e-5, "orientation": 2e-4},
     "grasp": {"enabled": True, "lateral": 1.5e-4, "axial": 4e-5, "slip": 2e-5},
     "screw": {"enabled": True, "torque": 0.03, "seating": 5e-5, "pitch": 7e-4},
@@ -283,6 +291,29 @@ def draw_run_variation(cfg: VariationConfig, seed: int) -> RunVariation:
     return RunVariation(int(seed), delta @ hexa @ calib, cfg, rng)
 
 
+def frame_errors(cfg: VariationConfig, n_frames: int, rng: np.random.Generator) -> FloatArray:
+    """Translation error of each component's nominal frame against its true coupling.
+
+    Parameters
+    ----------
+    cfg : VariationConfig
+        Its ``calibration.frames`` is the 1-sigma per axis [m] (0 when the source is off).
+    n_frames : int
+        Number of component frames, in the order the cell lists them.
+    rng : numpy.random.Generator
+        The cell's generator (its seed); nothing is drawn when the magnitude is 0.
+
+    Returns
+    -------
+    ndarray, shape (n_frames, 3)
+        World-frame offsets [m] to add to the true couplings' positions.
+    """
+    sigma = float(cfg.sigma("calibration", "frames"))
+    if sigma == 0.0:
+        return np.zeros((n_frames, 3))
+    return rng.normal(0.0, sigma, (n_frames, 3))
+
+
 ToolKind = Literal["gripper", "screwdriver"]
 
 
@@ -358,4 +389,5 @@ def seated_reading(feature: str, kind: ToolKind, tool2world: FloatArray,
 
 
 __all__ = ["DEFAULT_VARIATION", "SOURCES", "InsertionLimits", "RunVariation", "ToolKind",
-           "VariationConfig", "draw_run_variation", "parse_variation", "seated_reading"]
+           "VariationConfig", "draw_run_variation", "frame_errors", "parse_variation",
+           "seated_reading"]

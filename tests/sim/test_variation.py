@@ -273,3 +273,34 @@ def test_the_default_cell_yaml_lists_every_source(tmp_path: Path) -> None:
     assert "variation:" in text
     for s in SOURCES:
         assert f"{s}:" in text
+
+
+# ------------------------------------------------------------------ one calibration error
+def test_an_old_cell_yaml_with_calibration_pose_noise_loads_as_the_frames_error() -> None:
+    """``calibration.pose_noise`` (older cell.yaml) is read as variation.calibration.frames,
+    the one source of calibration error: the same cell as the new key, frames off the
+    couplings by that 1-sigma; both keys with different values fail naming them."""
+    old = parse_config({"calibration": {"pose_noise": 1e-3}})
+    assert old.section("variation")["calibration"]["frames"] == 1e-3
+    assert "calibration" not in old.to_dict()                  # written back in the new form
+    assert parse_config({"calibration": None}).section("variation")["calibration"][
+        "frames"] == 0.0
+    with pytest.raises(BadInput, match=re.escape(
+            "calibration.pose_noise: is the old name of variation.calibration.frames; both "
+            "given (0.001 and 0.002)")):
+        parse_config({"calibration": {"pose_noise": 1e-3},
+                      "variation": {"calibration": {"frames": 2e-3}}})
+    with pytest.raises(BadInput, match=re.escape("cell.yaml: calibration: expected "
+                                                 "{pose_noise: m} (deprecated")):
+        parse_config({"calibration": {"noise": 1e-3}})
+    offsets = []
+    for doc in ({"calibration": {"pose_noise": 1e-3}},
+                {"variation": {"calibration": {"frames": 1e-3}}}):
+        with make_sim_cell(doc, 3) as cell:
+            offsets.append(np.array([cell.frames.get(c.name)[:3] - c.coupling[:3]
+                                     for c in cell.components()]))
+    assert np.array_equal(offsets[0], offsets[1])
+    assert 3e-4 < np.std(offsets[0]) < 3e-3
+    with make_sim_cell(None, 3) as cell:                        # the default: exact frames
+        assert all(np.allclose(cell.frames.get(c.name)[:3], c.coupling[:3], rtol=0.0,
+                               atol=1e-12) for c in cell.components())

@@ -3,15 +3,22 @@ short Run@Rate of X07 in the simulated cell spreads like Table 4.4.
 
     .venv/bin/python bench/bench_rate.py                  # 10 runs on + 10 off, interleaved
     .venv/bin/python bench/bench_rate.py --runs 40 --plot rate.png --sensitivity 10
+    .venv/bin/python bench/bench_rate.py --quick          # smoke test: 3 + 3 runs
 
 One simulated cell without a server, the example workspace installed on it (``cell init``), X07
 run again and again through the executor (as ``cell run headlight_x07 --autonomy full``):
 runs with every variation source on and with every source off alternate in the same process,
 each with its own seed (:func:`engine.operations.runs.run_seeds` of ``--seed``), so the cost is
-measured on the same cell under the same load. Reported: wall time per run on and off and the
-relative cost (goal <= 10 %); per measured KPI of the "on" runs: mu, sigma, Cp, Cpk next to
-Table 4.4 (goal: sigma within a factor 2 of 0.11 / 0.10 mm and Cpk on the same side of 1.33);
-with ``--sensitivity N``: sigma of each KPI from N runs with one source on at a time.
+measured on the same cell under the same load, after one warm-up pair that is not counted.
+
+Reported: the load average before and after; wall and CPU time per run on and off (medians);
+the variation's cost, the median over the pairs of (on / off - 1) of the process's CPU time
+(goal <= 10 % of a run; CPU time, because the machine is shared and another process's load
+lengthens a wall time but not the CPU time this process spends; the wall-time figure is printed
+beside it); per measured KPI of the "on" runs: mu, sigma, Cp, Cpk next to Table 4.4 (goals:
+sigma within a factor 2 of 0.11 / 0.10 mm and Cpk on the same side of 1.33; SKIPPED with fewer
+than 10 runs, too few to estimate sigma to a factor 2); with ``--sensitivity N``: sigma of each
+KPI from N runs with one source on at a time. Exits 1 when a goal fails (``--no-fail``: 0).
 """
 
 from __future__ import annotations
@@ -66,15 +73,15 @@ class Bench:
         self.tree = load_tree(folder / "behaviours" / "headlight_x07.yaml",
                               folder / "behaviours")
 
-    def run(self, on: set[str], seed: int) -> tuple[float, str, list[dict[str, Any]]]:
-        """Wall time [s] of one run (the reseed included), its outcome and KPI records."""
-        t0 = time.perf_counter()
+    def run(self, on: set[str], seed: int) -> tuple[float, float, str, list[dict[str, Any]]]:
+        """Wall and CPU time [s] of one run (the reseed included), its outcome and KPIs."""
+        t0, c0 = time.perf_counter(), time.process_time()
         self.cell.use_variation(_variation(on))
         self.cell.reseed(seed)
         res = Executor(self.tree, cell=self.cell, store=self.store,
                        options=RunOptions(autonomy="full", tick=0.05, seed=seed)).run()
-        wall = time.perf_counter() - t0
-        return wall, res.outcome, run_samples(self.store.db, last=1)[0].kpis
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        return wall, cpu, res.outcome, run_samples(self.store.db, last=1)[0].kpis
 
 
 def _fmt(v: float | None, digits: int = 3) -> str:
@@ -93,10 +100,19 @@ def _kpi_rows(stats: list[KpiStats]) -> list[str]:
     return rows
 
 
+#: Fewer "on" runs than this: the sigma and Cpk goals are SKIPPED (too few to estimate sigma).
+MIN_RUNS_FOR_SIGMA = 10
+
+
+def _load() -> str:
+    return " ".join(f"{v:.2f}" for v in os.getloadavg()) + f" ({os.cpu_count()} CPUs)"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=10, help="runs with the variation on "
-                        "(and as many off)")
+    parser.add_argument("--runs", type=int, default=None, help="runs with the variation on "
+                        "(and as many off); default 10, --quick 3")
+    parser.add_argument("--quick", action="store_true", help="3 + 3 runs (smoke test)")
     parser.add_argument("--seed", type=int, default=2026, help="base seed")
     parser.add_argument("--sensitivity", type=int, default=0, metavar="N",
                         help="also N runs per source with one source on at a time")
@@ -104,53 +120,76 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
     parser.add_argument("--no-fail", action="store_true", help="always exit 0")
     args = parser.parse_args(argv)
+    n_runs = args.runs or (3 if args.quick else 10)
+    if n_runs < 1:
+        parser.error(f"--runs: expected at least 1, got {n_runs}")
 
+    load_before = _load()
+    print(f"load average before: {load_before}", flush=True)
     with tempfile.TemporaryDirectory(prefix="bench_rate_") as tmp:
         bench = Bench(Path(tmp))
-        seeds = run_seeds(args.seed, 2 * args.runs)
+        seeds = run_seeds(args.seed, 2 * n_runs + 2)
+        for mode in ("on", "off"):                      # warm-up pair, not counted
+            bench.run(set(SOURCES) if mode == "on" else set(), seeds[-1 - (mode == "off")])
         walls: dict[str, list[float]] = {"on": [], "off": []}
+        cpus: dict[str, list[float]] = {"on": [], "off": []}
         records: list[dict[str, Any]] = []
         outcomes: list[str] = []
-        for i in range(args.runs):
+        for i in range(n_runs):
             for mode in ("on", "off"):
                 seed = seeds[2 * i + (mode == "off")]
-                wall, outcome, kpis = bench.run(set(SOURCES) if mode == "on" else set(), seed)
+                wall, cpu, outcome, kpis = bench.run(set(SOURCES) if mode == "on" else set(),
+                                                     seed)
                 walls[mode].append(wall)
+                cpus[mode].append(cpu)
                 if mode == "on":
                     records += kpis
                     outcomes.append(outcome)
-                print(f"run {i + 1}/{args.runs} variation {mode:<3} seed {seed}: {outcome}, "
-                      f"{wall:.2f} s", flush=True)
+                print(f"run {i + 1}/{n_runs} variation {mode:<3} seed {seed}: {outcome}, "
+                      f"{wall:.2f} s wall, {cpu:.2f} s CPU", flush=True)
         sensitivity: dict[str, dict[str, float | None]] = {}
         for source in SOURCES if args.sensitivity else ():
             recs: list[dict[str, Any]] = []
             for seed in run_seeds(args.seed + 1, args.sensitivity):
-                recs += bench.run({source}, seed)[2]
+                recs += bench.run({source}, seed)[3]
             sensitivity[source] = {k.name: k.std for k in kpi_statistics(recs)
                                    if not k.binary}
             print(f"sensitivity {source}: " + ", ".join(
                 f"{n} sigma {_fmt(s, 4)}" for n, s in sensitivity[source].items()), flush=True)
         bench.cell.close()
+    load_after = _load()
 
-    on, off = statistics.mean(walls["on"]), statistics.mean(walls["off"])
-    cost = (on - off) / off
-    stats = [k for k in kpi_statistics(records)]
+    med = statistics.median
+    cost = med([a / b - 1.0 for a, b in zip(cpus["on"], cpus["off"], strict=True)])
+    cost_wall = med([a / b - 1.0 for a, b in zip(walls["on"], walls["off"], strict=True)])
+    stats = list(kpi_statistics(records))
     print()
-    print(f"wall time per X07 run: variation on {on:.3f} s, off {off:.3f} s, cost "
-          f"{100 * cost:+.1f} % (goal <= {100 * COST_GOAL:.0f} %)")
+    print(f"load average after: {load_after}")
+    print(f"time per X07 run (median of {n_runs}): variation on {med(walls['on']):.3f} s wall /"
+          f" {med(cpus['on']):.3f} s CPU, off {med(walls['off']):.3f} s wall / "
+          f"{med(cpus['off']):.3f} s CPU")
+    print(f"variation cost (median of {n_runs} pairs): {100 * cost:+.1f} % CPU time "
+          f"(goal <= {100 * COST_GOAL:.0f} %), {100 * cost_wall:+.1f} % wall time")
     print(f"runs finished: {outcomes.count('finished')}/{len(outcomes)}")
     print()
     for row in _kpi_rows(stats):
         print(row)
-    goals: list[tuple[str, bool]] = [("variation cost <= 10 %", cost <= COST_GOAL)]
+    Status = str
+    goals: list[tuple[str, Status]] = [
+        (f"variation cost <= {100 * COST_GOAL:.0f} % (CPU time, same process)",
+         "PASS" if cost <= COST_GOAL else "FAIL"),
+        ("every run with the variation on finished",
+         "PASS" if outcomes.count("finished") == len(outcomes) else "FAIL")]
+    few = n_runs < MIN_RUNS_FOR_SIGMA
     for k in stats:
         ref = TABLE_4_4.get(k.name)
-        if ref is None or k.std is None:
+        if ref is None:
             continue
-        goals.append((f"{k.name}: sigma within x2 of {ref['std']}",
-                      ref["std"] / 2 <= k.std <= 2 * ref["std"]))
-        goals.append((f"{k.name}: Cpk on the thesis's side of {CPK_REQUIRED}",
-                      k.cpk is not None and k.cpk >= CPK_REQUIRED))
+        sigma_ok = k.std is not None and ref["std"] / 2 <= k.std <= 2 * ref["std"]
+        cpk_ok = k.cpk is not None and k.cpk >= CPK_REQUIRED
+        for name, ok in ((f"{k.name}: sigma within x2 of {ref['std']}", sigma_ok),
+                         (f"{k.name}: Cpk on the thesis's side of {CPK_REQUIRED}", cpk_ok)):
+            goals.append((name, "SKIPPED" if few else "PASS" if ok else "FAIL"))
     if sensitivity:
         print()
         names = sorted({n for d in sensitivity.values() for n in d})
@@ -158,19 +197,23 @@ def main(argv: list[str] | None = None) -> int:
         for source, d in sensitivity.items():
             print(f"{source:<24}" + "".join(f"{_fmt(d.get(n), 4):>22}" for n in names))
     print()
-    for name, ok in goals:
-        print(f"{'PASS' if ok else 'FAIL'}  {name}")
+    for name, status in goals:
+        note = f" ({n_runs} runs < {MIN_RUNS_FOR_SIGMA})" if status == "SKIPPED" else ""
+        print(f"{status:<8}{name}{note}")
     if args.plot is not None:
         from console.commands.kpi import plot_kpis
 
         print(f"plot: {args.plot} ({plot_kpis(stats, args.plot)} panels)")
     if args.json is not None:
         args.json.write_text(json.dumps({
-            "runs": args.runs, "seed": args.seed, "wall_on": walls["on"],
-            "wall_off": walls["off"], "cost": cost, "kpis": [k.to_dict() for k in stats],
-            "sensitivity": sensitivity, "goals": [{"name": n, "ok": ok} for n, ok in goals]},
-            indent=2))
-    return 0 if args.no_fail or all(ok for _, ok in goals) else 1
+            "runs": n_runs, "quick": args.quick, "seed": args.seed,
+            "load_before": load_before, "load_after": load_after,
+            "wall_on": walls["on"], "wall_off": walls["off"], "cpu_on": cpus["on"],
+            "cpu_off": cpus["off"], "cost": cost, "cost_wall": cost_wall,
+            "kpis": [k.to_dict() for k in stats], "sensitivity": sensitivity,
+            "goals": [{"name": n, "status": st} for n, st in goals]}, indent=2))
+    failed = [n for n, st in goals if st == "FAIL"]
+    return 0 if args.no_fail or not failed else 1
 
 
 if __name__ == "__main__":

@@ -1,5 +1,7 @@
-"""Smoke test of the skills benchmark: ``bench/bench_skills.py --quick --no-fail`` runs, prints
-its tables and writes its JSON result (into ``tmp_path``)."""
+"""Smoke tests of the benchmarks in quick mode: ``bench/bench_skills.py``, ``bench_demos.py``
+and ``bench_rate.py`` run, print their tables and goals and write their JSON result (into
+``tmp_path``); where a benchmark's exit status follows its goals, the test checks that it does.
+"""
 
 from __future__ import annotations
 
@@ -48,3 +50,29 @@ def test_bench_demos_quick_prints_tables_and_can_fail(tmp_path: Path) -> None:
     goals = [g for s in result["sections"].values() for g in s["goals"]]
     assert {g["status"] for g in goals} <= {"PASS", "FAIL", "MISSING"} and len(goals) == 4
     assert proc.returncode == (0 if all(g["status"] == "PASS" for g in goals) else 1)
+
+
+def test_bench_rate_quick_checks_its_goals_and_can_fail(tmp_path: Path) -> None:
+    """``bench/bench_rate.py --quick`` (issue 15): 3 X07 runs with the variation on and 3 off
+    in the same process; the load average, the cost line and the KPI table are printed; the
+    exit status follows the goals it prints; the runs with the variation on all finish."""
+    out = tmp_path / "rate.json"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "bench_rate.py"), "--quick", "--json", str(out)],
+        capture_output=True, text=True, timeout=600, cwd=tmp_path,
+        env={**os.environ, "COLUMNS": "160"}, check=False)
+    text = proc.stdout
+    for line in ("load average before: ", "load average after: ",
+                 "variation cost (median of 3 pairs): ", "heat_shield_height       3   100.0",
+                 "screw_height             3   100.0"):
+        assert line in text, text + proc.stderr
+    result = json.loads(out.read_text())
+    assert result["quick"] is True and len(result["cpu_on"]) == len(result["cpu_off"]) == 3
+    goals = {g["name"]: g["status"] for g in result["goals"]}
+    for name, status in goals.items():
+        assert f"{status:<8}{name}" in text
+    assert set(goals.values()) <= {"PASS", "FAIL", "SKIPPED"} and len(goals) == 6
+    cost = goals["variation cost <= 10 % (CPU time, same process)"]
+    assert cost == ("PASS" if result["cost"] <= 0.10 else "FAIL")       # checked, not skipped
+    assert goals["every run with the variation on finished"] == "PASS"
+    assert proc.returncode == (1 if "FAIL" in goals.values() else 0), text + proc.stderr

@@ -69,3 +69,29 @@ def test_run_seeds_are_reproducible_distinct_and_in_range() -> None:
     seeds = run_seeds(7, 40)
     assert seeds == run_seeds(7, 40) and len(set(seeds)) == 40
     assert all(0 <= s < 2 ** 63 for s in seeds) and seeds != run_seeds(8, 40)
+
+
+@pytest.mark.slow
+def test_the_same_seed_in_two_fresh_workspaces_gives_the_same_kpi_report(tmp_path: Path
+                                                                         ) -> None:
+    """A Run@Rate series reproduces bit for bit from its seed alone: two fresh workspaces
+    (each ``cell init``), the X07/X82 pair with ``--repeat`` and the same ``--seed``, give the
+    same ``cell kpi report --json`` (every measured value, mu, sigma, Cp, Cpk, cycle times)."""
+    runner = CliRunner()
+    reports = []
+    for name in ("a", "b"):
+        home = str(tmp_path / name)
+        assert runner.invoke(cell, ["init", "--home", home, "--json"]).exit_code == 0
+        for behaviour, repeat in (("headlight_x07", "2"), ("headlight_x82", "1")):
+            res = runner.invoke(cell, ["run", behaviour, "--autonomy", "full", "--repeat",
+                                       repeat, "--seed", "2026", "--home", home, "--json"])
+            assert res.exit_code == 0, res.output
+        rep = runner.invoke(cell, ["kpi", "report", "--home", home, "--json"])
+        assert rep.exit_code == 0, rep.output
+        reports.append(json.loads(rep.stdout))
+    assert reports[0] == reports[1]
+    kpis = {k["name"]: k for k in reports[0]["kpis"]}
+    assert reports[0]["runs"] == 3 and reports[0]["finished"] == 3
+    assert kpis["lwr_drive_ok"]["n"] == 3                       # both housings of the pair
+    heights = kpis["heat_shield_height"]["values"]
+    assert len(heights) == 2 and heights[0] != heights[1]       # one seed per run: spread

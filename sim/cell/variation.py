@@ -65,10 +65,11 @@ a one-sided one, max(0, -depth), and put the heat shield 0.03-0.04 mm high on av
 over 40 runs against the nominal 11.000), an offset nothing physical produces: a clip that has
 engaged does not hold a part partway. One-sided errors remain only where physics makes them
 one-sided: the slip in the fingers is always away from the seat (the insertion force pushes
-the part back), and a part that did not engage can only stand proud; both decide success, and
-a NOK height is never a capability sample of a seated part. The seated heights are therefore
-unbiased: their mean is the nominal geometry, their spread that of the part dimensions, the
-housing's tilt between seat and datum and the station's noise.
+the part back), and a part that did not engage can only stand proud. Both decide whether a part
+clips in; one that does not is NOK with its reason, and its proud height (0.3 mm or more, more
+than 3 sigma of the rest) enters the KPI's values as any measured part does on a real cell.
+The seated heights are unbiased: their mean is the nominal geometry, their spread that of the
+part dimensions, the housing's tilt between seat and datum and the station's noise.
 
 The thesis measured the heat shield *below* nominal (Table 4.4: mu 10.97 against 11.00, i.e.
 0.27 sigma; Cpk 1.40 < Cp 1.49 is that offset). A part on a hard stop cannot sit below it, so

@@ -12,13 +12,17 @@ each with its own seed (:func:`engine.operations.runs.run_seeds` of ``--seed``),
 measured on the same cell under the same load, after one warm-up pair that is not counted.
 
 Reported: the load average before and after; wall and CPU time per run on and off (medians);
-the variation's cost, the median over the pairs of (on / off - 1) of the process's CPU time
-(goal <= 10 % of a run; CPU time, because the machine is shared and another process's load
-lengthens a wall time but not the CPU time this process spends; the wall-time figure is printed
-beside it); per measured KPI of the "on" runs: mu, sigma, Cp, Cpk next to Table 4.4 (goals:
-sigma within a factor 2 of 0.11 / 0.10 mm and Cpk on the same side of 1.33; SKIPPED with fewer
-than 10 runs, too few to estimate sigma to a factor 2); with ``--sensitivity N``: sigma of each
-KPI from N runs with one source on at a time. Exits 1 when a goal fails (``--no-fail``: 0).
+the variation's cost, fastest run on / fastest run off - 1 of the process's CPU time (goal
+<= 10 % of a run; CPU time, because the machine is shared and another process's load lengthens
+a wall time more than the CPU time this process spends; the fastest run, as ``timeit`` takes
+it, because it is the least disturbed one; the wall-time figure and the median over the pairs
+are printed beside it) and the CPU time of the variation model's own code per run (a micro
+benchmark of its draws and readings: the part of the cost that is not noise); per measured
+KPI of the "on" runs: mu, sigma, Cp, Cpk next to Table 4.4 (goals: sigma within a factor 2 of
+0.11 / 0.10 mm and Cpk on the same side of 1.33; SKIPPED with fewer than 10 runs, too few to
+estimate sigma to a factor 2); with ``--sensitivity N``: sigma of each KPI from N runs with one
+source on at a time (N = 10 estimates a sigma to about +-25 %). Exits 1 when a goal fails
+(``--no-fail``: 0).
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+import numpy as np  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
@@ -48,7 +54,14 @@ from engine.kpi import CPK_REQUIRED, KpiStats, kpi_statistics, run_samples  # no
 from engine.operations.runs import run_seeds  # noqa: E402
 from engine.store import SkillStore  # noqa: E402
 from sim.cell import make_sim_cell  # noqa: E402
-from sim.cell.variation import DEFAULT_VARIATION, SOURCES, parse_variation  # noqa: E402
+from sim.cell.variation import (  # noqa: E402
+    DEFAULT_VARIATION,
+    SOURCES,
+    VariationConfig,
+    draw_run_variation,
+    parse_variation,
+    seated_reading,
+)
 
 #: Table 4.4 (thesis): heat shield and screw height.
 TABLE_4_4 = {"heat_shield_height": {"mean": 10.97, "std": 0.11, "cp": 1.49, "cpk": 1.40},
@@ -82,6 +95,27 @@ class Bench:
                        options=RunOptions(autonomy="full", tick=0.05, seed=seed)).run()
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         return wall, cpu, res.outcome, run_samples(self.store.db, last=1)[0].kpis
+
+
+def model_seconds_per_run(cfg: VariationConfig, seed: int, repeats: int = 300) -> float:
+    """CPU time [s] of the variation model's own code for one X07 run: the run's draw, three
+    grasps, one fastening and four station readings (:mod:`sim.cell.variation`), the mean
+    over ``repeats`` runs. The physics it sets in motion is in the on/off comparison."""
+    tool = np.eye(4)
+    tool[2, 3] = 0.911
+    c0 = time.process_time()
+    for i in range(repeats):
+        v = draw_run_variation(cfg, seed + i)
+        grasps = [v.grasp_offset() for _ in range(3)]
+        v.torque_factor()
+        v.screw_seating()
+        for k in range(4):
+            offset, slip = grasps[min(k, 2)]
+            part2tool = np.eye(4)
+            part2tool[:3, 3] = offset
+            seated_reading("part", "gripper", tool, np.eye(4), v.housing_delta, part2tool, slip,
+                           v.dimension(f"part{k}"), 0.0, v.station_noise(), cfg.insertion)
+    return (time.process_time() - c0) / repeats
 
 
 def _fmt(v: float | None, digits: int = 3) -> str:
@@ -160,16 +194,21 @@ def main(argv: list[str] | None = None) -> int:
     load_after = _load()
 
     med = statistics.median
-    cost = med([a / b - 1.0 for a, b in zip(cpus["on"], cpus["off"], strict=True)])
-    cost_wall = med([a / b - 1.0 for a, b in zip(walls["on"], walls["off"], strict=True)])
+    cost = min(cpus["on"]) / min(cpus["off"]) - 1.0
+    cost_median = med([a / b - 1.0 for a, b in zip(cpus["on"], cpus["off"], strict=True)])
+    cost_wall = min(walls["on"]) / min(walls["off"]) - 1.0
+    model = model_seconds_per_run(_variation(set(SOURCES)), args.seed)
     stats = list(kpi_statistics(records))
     print()
     print(f"load average after: {load_after}")
     print(f"time per X07 run (median of {n_runs}): variation on {med(walls['on']):.3f} s wall /"
           f" {med(cpus['on']):.3f} s CPU, off {med(walls['off']):.3f} s wall / "
           f"{med(cpus['off']):.3f} s CPU")
-    print(f"variation cost (median of {n_runs} pairs): {100 * cost:+.1f} % CPU time "
-          f"(goal <= {100 * COST_GOAL:.0f} %), {100 * cost_wall:+.1f} % wall time")
+    print(f"variation cost (fastest of {n_runs} runs on / off - 1): {100 * cost:+.1f} % CPU "
+          f"time (goal <= {100 * COST_GOAL:.0f} %), {100 * cost_wall:+.1f} % wall time; median of "
+          f"the pairs {100 * cost_median:+.1f} % CPU time")
+    print(f"variation model's own code: {1e6 * model:.0f} us CPU per run "
+          f"({100 * model / med(cpus['on']):.3f} % of a run)")
     print(f"runs finished: {outcomes.count('finished')}/{len(outcomes)}")
     print()
     for row in _kpi_rows(stats):
@@ -210,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
             "load_before": load_before, "load_after": load_after,
             "wall_on": walls["on"], "wall_off": walls["off"], "cpu_on": cpus["on"],
             "cpu_off": cpus["off"], "cost": cost, "cost_wall": cost_wall,
+            "cost_median_pairs": cost_median, "model_seconds_per_run": model,
             "kpis": [k.to_dict() for k in stats], "sensitivity": sensitivity,
             "goals": [{"name": n, "status": st} for n, st in goals]}, indent=2))
     failed = [n for n, st in goals if st == "FAIL"]

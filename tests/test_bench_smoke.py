@@ -63,11 +63,13 @@ def test_bench_rate_quick_checks_its_goals_and_can_fail(tmp_path: Path) -> None:
         env={**os.environ, "COLUMNS": "160"}, check=False)
     text = proc.stdout
     for line in ("load average before: ", "load average after: ",
-                 "variation cost (median of 3 pairs): ", "heat_shield_height       3   100.0",
+                 "variation cost (fastest of 3 runs on / off - 1): ",
+                 "variation model's own code: ", "heat_shield_height       3   100.0",
                  "screw_height             3   100.0"):
         assert line in text, text + proc.stderr
     result = json.loads(out.read_text())
     assert result["quick"] is True and len(result["cpu_on"]) == len(result["cpu_off"]) == 3
+    assert 0.0 < result["model_seconds_per_run"] < 0.10 * min(result["cpu_on"])   # the goal
     goals = {g["name"]: g["status"] for g in result["goals"]}
     for name, status in goals.items():
         assert f"{status:<8}{name}" in text

@@ -21,9 +21,16 @@ placement              housing on the fixture, per run: position 0.03 mm (x, y),
 dimensions             height of each inserted part and of the screw boss, per part and run:
                        0.08 mm. Assumed: injection-moulded parts held to about +-0.25 mm on
                        a 10-20 mm height, taken as +-3 sigma.
-calibration            error of the housing's frame as the robot knows it (the calibration of
-                       thesis 3.2 by latching onto couplings), per run: 0.03 mm per axis.
-                       Assumed: a third of the arm's stated repeatability (+-0.1 mm, Panda).
+calibration            error of the frames the robot knows (the calibration of thesis 3.2 by
+                       latching onto couplings). ``position``: the housing's frame, per run:
+                       0.03 mm per axis. Assumed: a third of the arm's stated repeatability
+                       (+-0.1 mm, Panda). ``frames``: each component's nominal frame (what the
+                       robot knows before it calibrates: rail, table, plates, tools, rack
+                       slots, trolleys) against its true coupling, drawn once per cell from
+                       the cell's seed: 0 (the installed cell matches its drawing; calibrating
+                       a component replaces its frame). The only source of calibration error:
+                       ``calibration.pose_noise`` of older cell.yaml files is read as
+                       ``frames`` (:mod:`sim.cell.config`).
 hexapod_repeatability  top-plate pose after the brakes engage, per run: 0.02 mm per axis,
                        0.2 mrad about each axis (the housing rests on the plates and takes
                        their mean error). Assumed: a passive hexapod with clamped ball joints.
@@ -42,14 +49,41 @@ station                noise of the measuring station, per reading: 0.015 mm. As
 
 Insertion (:func:`seated_reading`): a part released at the taught seat pose goes in when it
 meets the displaced seat within ``capture`` across the insertion axis (its chamfer, 1.0 mm;
-the screw 0.5 mm); short of the seat it stands proud (a clip snaps in only within
-``engagement`` = 0.3 mm); pressed beyond the seat the gripper's compliance takes up to
-``compliance`` = 0.5 mm, more damages the part. A failed insertion is NOK with its reason.
+the screw 0.5 mm; within it the chamfer centres the part). Along the axis a clipped part has
+three outcomes: released short of its seat by more than ``engagement`` = 0.3 mm the clip has
+not snapped and the part stands proud by the shortfall (NOK); pressed beyond the seat by more
+than the gripper's ``compliance`` = 0.5 mm it is damaged (NOK); in between the clip snaps and
+the part **sits on its stop**, wherever in that window the robot let go. A part can sit
+neither higher nor lower than its stop once clipped, so the robot's axial error (grasp offset,
+slip, the housing's displacement along the insertion) changes only whether an insertion
+succeeds, never a seated part's height. Assumed: a snap hook with an inclined retaining face,
+whose spring-back pulls the part onto the stop (self-seating), as on moulded headlight parts.
+
+Why not "proud when short": an earlier model left a part exactly where it was released when
+short of the seat and on the seat when beyond it. That rectifies a zero-mean axial error into
+a one-sided one, max(0, -depth), and put the heat shield 0.03-0.04 mm high on average (mu 11.039
+over 40 runs against the nominal 11.000), an offset nothing physical produces: a clip that has
+engaged does not hold a part partway. One-sided errors remain only where physics makes them
+one-sided: the slip in the fingers is always away from the seat (the insertion force pushes
+the part back), and a part that did not engage can only stand proud. Both decide whether a part
+clips in; one that does not is NOK with its reason, and its proud height (0.3 mm or more, more
+than 3 sigma of the rest) enters the KPI's values as any measured part does on a real cell.
+The seated heights are unbiased: their mean is the nominal geometry, their spread that of the
+part dimensions, the housing's tilt between seat and datum and the station's noise.
+
+The thesis measured the heat shield *below* nominal (Table 4.4: mu 10.97 against 11.00, i.e.
+0.27 sigma; Cpk 1.40 < Cp 1.49 is that offset). A part on a hard stop cannot sit below it, so
+the real offset is systematic and lies in the parts or the reference, not in the seating:
+heat shields moulded about 0.03 mm under drawing (shrinkage), a datum surface or boss off by as
+much, or the gauge's zero. The model draws zero-mean deviations and does not reproduce that
+offset (its mean is the nominal); with the thesis's offset its Cpk would drop by
+0.03 / (3 sigma) = about 0.1.
 
 API
 ---
 ``DEFAULT_VARIATION``; ``parse_variation(raw) -> VariationConfig``;
-``draw_run_variation(cfg, rng) -> RunVariation``; ``seated_reading(...) -> SeatReading``.
+``draw_run_variation(cfg, seed) -> RunVariation``; ``frame_errors(cfg, n_frames, rng)``;
+``seated_reading(...) -> SeatReading``.
 """
 
 from __future__ import annotations
@@ -78,7 +112,7 @@ DEFAULT_VARIATION: dict[str, Any] = {
     "placement": {"enabled": True, "position": [3e-5, 3e-5, 2e-5],
                   "orientation": [3e-4, 3e-4, 3e-4]},
     "dimensions": {"enabled": True, "height": 8e-5},
-    "calibration": {"enabled": True, "position": 3e-5},
+    "calibration": {"enabled": True, "position": 3e-5, "frames": 0.0},
     "hexapod_repeatability": {"enabled": True, "position": 2e-5, "orientation": 2e-4},
     "grasp": {"enabled": True, "lateral": 1.5e-4, "axial": 4e-5, "slip": 2e-5},
     "screw": {"enabled": True, "torque": 0.03, "seating": 5e-5, "pitch": 7e-4},
@@ -258,6 +292,29 @@ def draw_run_variation(cfg: VariationConfig, seed: int) -> RunVariation:
     return RunVariation(int(seed), delta @ hexa @ calib, cfg, rng)
 
 
+def frame_errors(cfg: VariationConfig, n_frames: int, rng: np.random.Generator) -> FloatArray:
+    """Translation error of each component's nominal frame against its true coupling.
+
+    Parameters
+    ----------
+    cfg : VariationConfig
+        Its ``calibration.frames`` is the 1-sigma per axis [m] (0 when the source is off).
+    n_frames : int
+        Number of component frames, in the order the cell lists them.
+    rng : numpy.random.Generator
+        The cell's generator (its seed); nothing is drawn when the magnitude is 0.
+
+    Returns
+    -------
+    ndarray, shape (n_frames, 3)
+        World-frame offsets [m] to add to the true couplings' positions.
+    """
+    sigma = float(cfg.sigma("calibration", "frames"))
+    if sigma == 0.0:
+        return np.zeros((n_frames, 3))
+    return rng.normal(0.0, sigma, (n_frames, 3))
+
+
 ToolKind = Literal["gripper", "screwdriver"]
 
 
@@ -272,6 +329,12 @@ def seated_reading(feature: str, kind: ToolKind, tool2world: FloatArray,
     displacement: ``seat2world = delta2world @ tool2world``. The part's deviation from the
     true seat, in the seat frame (z into the housing), is
     ``e = inv(seat2world) @ tool2world @ part2tool``, less ``slip`` along z.
+
+    A gripper's part whose axial deviation is within ``[-engagement, compliance]`` is clipped
+    and sits on its stop: its height does not depend on ``e`` (module docstring, "Why not
+    proud when short"). Only a part that missed the seat across (on the chamfer,
+    ``jam_height``) or stands short beyond the clip's engagement reads proud, and it is NOK.
+    A screw's head sits ``screw_depth`` deeper than nominal (torque scatter, symmetric).
 
     Parameters
     ----------
@@ -312,8 +375,8 @@ def seated_reading(feature: str, kind: ToolKind, tool2world: FloatArray,
         reason = (f"{feature}: missed the seat by {lateral * 1e3:.2f} mm across (capture "
                   f"{capture * 1e3:.2f} mm); it rests on the chamfer")
     elif kind == "gripper":
-        proud = max(0.0, -depth)
-        if proud > limits.engagement:
+        if -depth > limits.engagement:          # the clip has not snapped: it stands proud
+            proud = -depth
             reason = (f"{feature}: stands {proud * 1e3:.2f} mm short of its seat (the clip "
                       f"engages within {limits.engagement * 1e3:.2f} mm)")
         elif depth > limits.compliance:
@@ -327,4 +390,5 @@ def seated_reading(feature: str, kind: ToolKind, tool2world: FloatArray,
 
 
 __all__ = ["DEFAULT_VARIATION", "SOURCES", "InsertionLimits", "RunVariation", "ToolKind",
-           "VariationConfig", "draw_run_variation", "parse_variation", "seated_reading"]
+           "VariationConfig", "draw_run_variation", "frame_errors", "parse_variation",
+           "seated_reading"]

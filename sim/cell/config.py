@@ -49,6 +49,7 @@ import dataclasses
 import hashlib
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -391,6 +392,18 @@ def parse_config(d: Any, base_dir: Path | None = None) -> CellConfig:
                       solution_path)
 
 
+class _CellYamlLoader(yaml.SafeLoader):
+    """The safe loader, reading numbers in exponent form (``3e-5``, ``1.5e3``) as numbers, as
+    YAML 1.2 and JSON do (YAML 1.1 wants a dot and a signed exponent and reads them as text;
+    an operator writing ``position: 3e-5`` got "expected a number")."""
+
+
+_CellYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+$"),
+    list("-+.0123456789"))
+
+
 def variation_config(cfg: CellConfig) -> VariationConfig:
     """The cell's ``variation:`` section, parsed (checked already by :func:`parse_config`)."""
     return parse_variation(cfg.section("variation"))
@@ -411,7 +424,7 @@ def load_config(path: str | Path) -> CellConfig:
         raise BadInput(f"no cell description at {file}; run 'cell init' to write the default"
                        ) from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_CellYamlLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         raise BadInput(f"{file}: not valid YAML ({exc})") from None
     return parse_config(data, file.parent)

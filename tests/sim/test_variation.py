@@ -304,3 +304,17 @@ def test_an_old_cell_yaml_with_calibration_pose_noise_loads_as_the_frames_error(
     with make_sim_cell(None, 3) as cell:                        # the default: exact frames
         assert all(np.allclose(cell.frames.get(c.name)[:3], c.coupling[:3], rtol=0.0,
                                atol=1e-12) for c in cell.components())
+
+
+def test_cell_yaml_reads_numbers_in_exponent_form(tmp_path: Path) -> None:
+    """``position: 3e-5`` is a number (YAML 1.2, JSON, an operator), not the text YAML 1.1
+    reads; a quoted one stays text and is refused as such."""
+    from sim.cell.config import load_config
+
+    path = tmp_path / "cell.yaml"
+    path.write_text("variation:\n  station: {noise: 2e-5}\n  dimensions: {height: 1.5E-4}\n")
+    variation = load_config(path).section("variation")
+    assert variation["station"]["noise"] == 2e-5 and variation["dimensions"]["height"] == 1.5e-4
+    path.write_text("variation:\n  station: {noise: '2e-5'}\n")
+    with pytest.raises(BadInput, match="expected a number"):
+        load_config(path)

@@ -60,7 +60,7 @@ def test_seed_reproduces_a_run_and_repeat_journals_each_seed(tmp_path: Path) -> 
 
     text = runner.invoke(cell, ["kpi", "report", "--home", home, "--hist"])
     assert text.exit_code == 0, text.output
-    assert "heat_shield_height [mm]: mu" in text.output and "# measured" in text.output
+    assert "heat_shield_height [mm]: # measured" in text.output, text.output
     assert "n/a lwr_drive_ok" not in text.output       # binary KPIs: no capability to explain
 
 
@@ -89,6 +89,8 @@ def test_the_same_seed_in_two_fresh_workspaces_gives_the_same_kpi_report(tmp_pat
         rep = runner.invoke(cell, ["kpi", "report", "--home", home, "--json"])
         assert rep.exit_code == 0, rep.output
         reports.append(json.loads(rep.stdout))
+    ids = [r.pop("run_ids") for r in reports]          # each workspace names its own runs
+    assert len(ids[0]) == len(ids[1]) == 3 and not set(ids[0]) & set(ids[1])
     assert reports[0] == reports[1]
     kpis = {k["name"]: k for k in reports[0]["kpis"]}
     assert reports[0]["runs"] == 3 and reports[0]["finished"] == 3

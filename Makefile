@@ -19,8 +19,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 
+# Two test processes or more (one per core, at most 4), a test file per process at a time so that
+# the fixtures a module shares (a simulated cell, a server) are built once.
 test: lint
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n auto --maxprocesses=4 --dist loadfile
 
 # The peer library movement-primitives builds a Cython extension: cython first, then the
 # peer without build isolation (see bench/bench_skills.py).

@@ -153,9 +153,10 @@ def test_confirm_from_another_process(home: Path) -> None:
 
 
 def test_killed_run_shows_as_interrupted_with_its_last_state(home: Path) -> None:
-    env = {"CELL_RUN_LEASE": "0.6"}
+    """Issue 16, section 6: the dead holder of the cell is seen at once (its pid is gone), not
+    after its lease (default 15 s) runs out, so the next run starts right away."""
     first = _spawn(home, "run", "gated", "--cell", "fake", "--autonomy", "low",
-                   "--operator", "store", env=env)
+                   "--operator", "store")
     try:
         run = _wait_for_request(home)
         first.send_signal(signal.SIGKILL)
@@ -163,7 +164,6 @@ def test_killed_run_shows_as_interrupted_with_its_last_state(home: Path) -> None
     finally:
         if first.poll() is None:
             first.kill()
-    time.sleep(0.8)
     code, out, _ = _cli(home, "runs", "show", run["run"], "--json")
     summary = json.loads(out)["summary"]
     assert summary["status"] == "interrupted" and summary["last_state"] == "hold"

@@ -163,11 +163,34 @@ def _opt(v: Any) -> float | None:
     return None if v is None else float(v)
 
 
-def kpi_statistics(records: Iterable[Mapping[str, Any]]) -> list[KpiStats]:
-    """Statistics per KPI name from ``kpi`` journal entries (any order), sorted by name.
+def assembly_order(runs: Iterable[Sequence[Mapping[str, Any]]]) -> list[str]:
+    """KPI names in the order the assembly measures them, from each run's ``kpi`` entries in
+    journal order (Table 4.4 lists its KPIs so).
+
+    A KPI comes after every KPI measured before it in some run; runs that skip a state (a NOK
+    branch) or end early do not reorder the others. Names no run orders (contradicting runs, as
+    when a behaviour was changed) keep alphabetical order among themselves.
+    """
+    before: dict[str, set[str]] = {}
+    for records in runs:
+        seen: list[str] = []
+        for rec in records:
+            name = rec.get("name")
+            if not isinstance(name, str) or "value" not in rec:
+                continue
+            before.setdefault(name, set()).update(n for n in seen if n != name)
+            if name not in seen:
+                seen.append(name)
+    return sorted(before, key=lambda n: (len(before[n]), n))
+
+
+def kpi_statistics(records: Iterable[Mapping[str, Any]], order: Sequence[str] | None = None
+                   ) -> list[KpiStats]:
+    """Statistics per KPI name from ``kpi`` journal entries (any order).
 
     The limits, unit and target of a KPI are taken from its latest record (a behaviour that
-    changed its limits reports against the current ones).
+    changed its limits reports against the current ones). The KPIs come in ``order`` (names
+    it lacks after it, by name); without one, by name.
     """
     groups: dict[str, list[Mapping[str, Any]]] = {}
     for rec in records:
@@ -175,8 +198,9 @@ def kpi_statistics(records: Iterable[Mapping[str, Any]]) -> list[KpiStats]:
         if not isinstance(name, str) or "value" not in rec:
             continue
         groups.setdefault(name, []).append(rec)
+    rank = {name: i for i, name in enumerate(order or ())}
     out: list[KpiStats] = []
-    for name in sorted(groups):
+    for name in sorted(groups, key=lambda n: (rank.get(n, len(rank)), n)):
         recs = groups[name]
         last = recs[-1]
         binary = bool(last.get("binary", False))
@@ -267,7 +291,8 @@ def run_at_rate(runs: Iterable[RunSample]) -> RunAtRate:
         cycle_std=float(d.std(ddof=1)) if d.size > 1 else (0.0 if d.size else None),
         cycle_min=float(d.min()) if d.size else None,
         cycle_max=float(d.max()) if d.size else None,
-        kpis=kpi_statistics(k for r in samples for k in r.kpis))
+        kpis=kpi_statistics((k for r in samples for k in r.kpis),
+                            assembly_order(r.kpis for r in samples)))
 
 
 #: Run outcomes that count as unsuccessful even when the run status is ``finished``.

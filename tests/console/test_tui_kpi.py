@@ -138,16 +138,17 @@ def test_the_kpi_view_shows_table_4_4_and_follows_runs_that_end_elsewhere(
             lines = text.splitlines()
             assert len(lines) == 24 and max(len(line) for line in lines) <= 80
             assert "KPIs · gauge · last 40" in text and "6/6 finished" in text, text
-            assert _row(text, "n") == ["6", "6", "6"]           # bulb_holder, heat, screw
-            assert _row(text, "LSL") == ["/", "10.5", "21.8"]
-            assert _row(text, "USL") == ["/", "11.5", "22.8"]
-            assert _row(text, "target") == ["/", "11", "22.3"]
+            # in assembly order (the gauge measures heat shield, screw, bulb holder)
+            assert _row(text, "n") == ["6", "6", "6"]
+            assert _row(text, "LSL") == ["10.5", "21.8", "/"]
+            assert _row(text, "USL") == ["11.5", "22.8", "/"]
+            assert _row(text, "target") == ["11", "22.3", "/"]
             assert _row(text, "success %") == ["100.00"] * 3
             mu, sigma, cp, cpk = _expected([h for h, _ in samples[:6]], 10.5, 11.5)
-            assert _row(text, "µ")[:2] == ["n/a", mu] and _row(text, "σ")[1] == sigma
-            assert _row(text, "Cp")[:2] == ["n/a", cp] and _row(text, "Cpk")[1] == cpk
+            assert _row(text, "µ")[::2] == [mu, "n/a"] and _row(text, "σ")[0] == sigma
+            assert _row(text, "Cp")[::2] == [cp, "n/a"] and _row(text, "Cpk")[0] == cpk
             verdict = "yes" if float(cpk) >= 1.33 else "NO"
-            assert _row(text, "Cpk≥1.33")[:2] == ["n/a", verdict]
+            assert _row(text, "Cpk≥1.33")[::2] == [verdict, "n/a"]
             assert "n/a OK/NOK KPIs: success rate only" in text
             # the histogram of the first measured KPI, with the limits on its axis
             assert "heat_shield_height [mm]: █" in text
@@ -164,7 +165,7 @@ def test_the_kpi_view_shows_table_4_4_and_follows_runs_that_end_elsewhere(
                         timeout=5, what="the 7th run in the view")
             mu, sigma, cp, cpk = _expected([h for h, _ in samples[:7]], 10.5, 11.5)
             text = screen_text(app)
-            assert _row(text, "µ")[1] == mu and _row(text, "Cpk")[1] == cpk, text
+            assert _row(text, "µ")[0] == mu and _row(text, "Cpk")[0] == cpk, text
             assert "7/7 finished" in text
 
             # one ended by `cell run` in another process, its screw height out of limits
@@ -176,11 +177,11 @@ def test_the_kpi_view_shows_table_4_4_and_follows_runs_that_end_elsewhere(
                 timeout=120)
             assert proc.returncode != 0          # NOK: it ends in its failed outcome
             # no key press: the view follows the store
-            await until(pilot, lambda: _row(screen_text(app), "n") == ["7", "8", "8"],
+            await until(pilot, lambda: _row(screen_text(app), "n") == ["8", "8", "7"],
                         timeout=5, what="the run of `cell run` in the view")
             text = screen_text(app)
             assert "7/8 finished" in text, text
-            assert _row(text, "success %") == ["100.00", "100.00", "87.50"]
+            assert _row(text, "success %") == ["100.00", "87.50", "100.00"]
             same = kpi_report(app.ctx.store, behaviour="gauge", last=40)
             assert same.rate.runs == 8 and same.rate.finished == 7  # what the CLI reports
 
@@ -204,7 +205,7 @@ def test_the_number_of_runs_is_set_with_plus_and_minus(tmp_path: Path) -> None:
                         and _row(screen_text(app), "n")[0] == "10", what="the last 10 runs")
             mu, _, _, cpk = _expected([h for h, _ in samples[-10:]], 10.5, 11.5)
             text = screen_text(app)
-            assert _row(text, "µ")[1] == mu and _row(text, "Cpk")[1] == cpk, text
+            assert _row(text, "µ")[0] == mu and _row(text, "Cpk")[0] == cpk, text
             await pilot.press("minus")               # 10 -> 5
             await until(pilot, lambda: _row(screen_text(app), "n")[0] == "5",
                         what="the last 5 runs")
@@ -290,6 +291,6 @@ def test_the_table_grows_when_the_report_arrives_after_reading(tmp_path: Path) -
             table.report = report
             await pilot.pause(0.2)
             text = screen_text(app)
-            assert _row(text, "Cpk")[0] == "n/a" and _row(text, "n") == ["2", "2", "2"], text
+            assert _row(text, "Cpk")[2] == "n/a" and _row(text, "n") == ["2", "2", "2"], text
 
     run(go())

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from engine.errors import BadInput
 from engine.kpi import (
     RunSample,
+    assembly_order,
     gaussian_density,
     kpi_statistics,
     process_capability,
@@ -227,3 +228,20 @@ def test_kpi_report_plot_writes_fig_4_3_from_real_runs(tmp_path: Path) -> None:
     text = CliRunner().invoke(cell_cli, ["kpi", "report", "--home", str(ws.root), "--hist"])
     assert text.exit_code == 0, text.output
     assert "heat_shield_height [mm]: # measured (n 7), * fitted Gaussian" in text.output
+
+
+def _kpi_run(*names: str) -> list[dict[str, object]]:
+    return [{"name": n, "value": 1.0} for n in names]
+
+
+def test_kpis_come_in_assembly_order_whatever_runs_skip_or_end_early() -> None:
+    full = _kpi_run("lwr_drive_ok", "heat_shield_height", "bulb_holder_ok", "screw_height")
+    nok = _kpi_run("lwr_drive_ok", "heat_shield_height")            # ended in its NOK branch
+    skipped = _kpi_run("lwr_drive_ok", "screw_height")               # a state not reached
+    order = ["lwr_drive_ok", "heat_shield_height", "bulb_holder_ok", "screw_height"]
+    for runs in ([full], [nok, skipped, full], [skipped, full, nok], [full, full]):
+        assert assembly_order(runs) == order
+        stats = kpi_statistics((k for r in runs for k in r), assembly_order(runs))
+        assert [k.name for k in stats] == order
+    assert assembly_order([_kpi_run("b", "a"), _kpi_run("a", "b")]) == ["a", "b"]  # no order
+    assert [k.name for k in kpi_statistics(full)] == sorted(order)     # none given: by name

@@ -30,6 +30,12 @@ EXIT_CODES = {
 }
 
 
+def _behaviours() -> click.Command:
+    from .commands.behaviours import behaviours
+
+    return behaviours
+
+
 def _check() -> click.Command:
     from .commands.behaviours import check
 
@@ -174,6 +180,8 @@ def _skills() -> click.Command:
 
 #: Every command of ``cell``: name -> first paragraph of its help, loader.
 COMMANDS: dict[str, LazyCommand] = {
+    "behaviours": LazyCommand("The workspace's behaviour files (<workspace>/behaviours/).",
+                              _behaviours),
     "check": LazyCommand("Validate a behaviour FILE (or NAME) before anything moves: structure, "
                          "outcomes, reachability, cycles, skills in the store, devices and "
                          "components in the cell.", _check),

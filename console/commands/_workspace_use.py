@@ -26,6 +26,7 @@ WorkspaceUse = Literal["existing", "creates"]
 
 #: Every ``cell`` command with ``--home``, by its path below ``cell``.
 WORKSPACE_USE: dict[str, WorkspaceUse] = {
+    "behaviours ls": "existing",
     "check": "existing",
     "graph": "existing",
     "init": "creates",

@@ -1,4 +1,5 @@
-"""``cell check``, ``cell run``, ``cell runs ...`` and ``cell graph``: behaviours (issue 6).
+"""``cell check``, ``cell run``, ``cell runs ...``, ``cell graph`` and ``cell behaviours ls``:
+behaviours (issue 6).
 
 Behaviours are YAML files in ``<workspace>/behaviours/`` (format: :mod:`engine.behaviours.
 schema`); ``NAME`` is a file name without ``.yaml`` or a path to a file. Progress of a run goes
@@ -8,6 +9,7 @@ to stderr; ``--json`` prints one document on stdout at the end.
 from __future__ import annotations
 
 import sys
+import textwrap
 from typing import Any
 
 import click
@@ -17,6 +19,7 @@ from engine.behaviours.journal import list_runs, show_run
 from engine.behaviours.operator import OperatorMode
 from engine.behaviours.schema import AUTONOMY_LEVELS, Behaviour, BehaviourError
 from engine.behaviours.validate import check as check_tree
+from engine.operations.behaviours import BehaviourEntry, list_behaviours
 from engine.operations.runs import (
     SEED_MAX,
     CellSource,
@@ -41,6 +44,7 @@ from ._common import (
     print_table,
     workspace,
 )
+from ._table import terminal_width
 
 FORMAT_HELP = """\b
 Format (one behaviour per file):
@@ -303,10 +307,78 @@ for _name, _help, _arg in (
     _add_supervision(_name, _help, _arg)
 
 
+@click.group("behaviours")
+def behaviours() -> None:
+    """The workspace's behaviour files (<workspace>/behaviours/)."""
+
+
+def _first_problem(entry: BehaviourEntry, folder: str, home: str | None) -> str:
+    """``NAME: FILE:LINE: message; fix: ...`` of an entry with problems, and the command that
+    lists them all when there are more."""
+    first = entry.problems[0]
+    where = str(first.where).removeprefix(folder)
+    more = len(entry.problems) - 1
+    check = f"cell check {entry.path.stem}" + (f" --home {home}" if home else "")
+    return f"{entry.name}: {where}: {first.message}; fix: {first.fix}" + (
+        f" (+{more} more: `{check}`)" if more else "")
+
+
+#: Characters of skill names the ``skills`` column of ``cell behaviours ls`` shows before
+#: "+N more" (``--json`` lists them all).
+SKILLS_SHOWN = 24
+
+
+def _skills_text(names: tuple[str, ...]) -> str:
+    """The first skill names that fit in :data:`SKILLS_SHOWN` characters, then ``+N more``."""
+    shown: list[str] = []
+    for name in names:
+        if shown and len(", ".join([*shown, name])) > SKILLS_SHOWN:
+            break
+        shown.append(name)
+    more = len(names) - len(shown)
+    return ", ".join(shown) + (f" +{more} more" if more else "") if names else "-"
+
+
+@behaviours.command("ls")
+@data_command
+def behaviours_ls(home: str | None, as_json: bool) -> None:
+    """Every behaviour file: valid or its first problem, the skills it names, its description
+    and the result of its last run.
+
+    The check is the console's (Sequences screen): structure, outcomes, reachability, cycles
+    and skills in the store. Devices and components need the cell: `cell check NAME` checks
+    them too. A file that does not parse is listed with why.
+    """
+    ws = workspace(home)
+    folder = ws.behaviours_dir
+    found = list_behaviours(folder, open_store(home), runs=True)
+
+    def human() -> None:
+        if not found:
+            init = "cell init" + (f" --home {home}" if home else "")
+            click.echo(f"no behaviours in {folder}; `{init}` writes the examples")
+            return
+        print_table(["name", "check", "last run", "skills", "description"],
+                    [[e.name, e.status,
+                      _result(e.last_run.status, e.last_run.outcome) if e.last_run else "-",
+                      _skills_text(e.skills), " ".join(e.description.split()) or "-"]
+                     for e in found])
+        bad = [e for e in found if not e.ok]
+        if bad:
+            click.echo(f"\nfirst problem of each of the {len(bad)} that cannot run:")
+            width = terminal_width()
+            for e in bad:
+                click.echo(textwrap.fill(_first_problem(e, f"{folder}/", home), width,
+                                         initial_indent="  ", subsequent_indent="    ",
+                                         break_on_hyphens=False))
+
+    emit({"folder": str(folder), "behaviours": [e.to_dict() for e in found]}, as_json, human)
+
+
 def register(group: click.Group) -> None:
     """Add the behaviour commands to the ``cell`` group."""
-    for cmd in (check, run, graph, runs):
+    for cmd in (check, run, graph, runs, behaviours):
         group.add_command(cmd)
 
 
-__all__ = ["check", "graph", "register", "run", "runs"]
+__all__ = ["behaviours", "check", "graph", "register", "run", "runs"]

@@ -38,11 +38,9 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Static
 
-from engine.behaviours.format import load_tree
-from engine.behaviours.journal import StoreSkills
-from engine.behaviours.schema import AUTONOMY_LEVELS, BehaviourError
-from engine.behaviours.validate import check as check_tree
+from engine.behaviours.schema import AUTONOMY_LEVELS
 from engine.errors import BadInput, EngineError
+from engine.operations.behaviours import BehaviourEntry, list_behaviours
 from engine.operations.kpi import DEFAULT_LAST
 from engine.operations.runs import pairs_from_items
 from engine.operations.runs_launch import LaunchRequest, LaunchStatus, launch, recent_launches
@@ -113,6 +111,14 @@ RUN_VIEW_ACTIONS = frozenset({"kpi_view", "command", "force"})
 #: Seconds between two re-checks of the behaviours when the store changes (a run in progress
 #: writes its journal many times a second; checking every behaviour each time is wasted work).
 CHECK_PERIOD = 1.0
+
+
+def behaviour_check_text(entry: BehaviourEntry) -> str:
+    """The Behaviours box's check column: ``✓ ok``, ``✗ N`` (N problems) or ``✗ error`` (the
+    check itself failed)."""
+    if entry.status == "ok":
+        return "✓ ok"
+    return "✗ error" if entry.status == "error" else f"✗ {len(entry.problems)}"
 
 
 def request_from_text(name: str, text: str) -> LaunchRequest:
@@ -265,24 +271,10 @@ class SequencesScreen(Screen[None]):
 
     def _load(self) -> None:
         ctx = self.console.ctx
-        folder = ctx.workspace.behaviours_dir
         rows: list[tuple[str, str, Any, list[str]]] = []
-        files = sorted(folder.glob("*.yaml")) + sorted(folder.glob("*.yml")) \
-            if folder.is_dir() else []
-        skills = StoreSkills(ctx.store)
-        for path in files:
-            try:
-                tree = load_tree(path, folder)
-                problems = check_tree(tree, skills=skills)
-            except BehaviourError as exc:
-                rows.append((path.stem, f"✗ {len(exc.problems)}", None,
-                             [str(p) for p in exc.problems]))
-                continue
-            except EngineError as exc:
-                rows.append((path.stem, "✗ error", None, [str(exc)]))
-                continue
-            rows.append((tree.name, "✓ ok" if not problems else f"✗ {len(problems)}", tree,
-                         [str(p) for p in problems]))
+        for entry in list_behaviours(ctx.workspace.behaviours_dir, ctx.store):
+            rows.append((entry.name, behaviour_check_text(entry), entry.tree,
+                         [str(p) for p in entry.problems]))
         self.app.call_from_thread(self._loaded, rows)
 
     def _loaded(self, rows: list[tuple[str, str, Any, list[str]]]) -> None:

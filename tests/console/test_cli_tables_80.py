@@ -155,3 +155,22 @@ def test_kpi_report_fits_80_columns_with_every_kpi_name_whole(home: Path) -> Non
     row = lines[lines.index(next(line for line in lines if line.startswith(names[0]))) + 1]
     assert row.split() == ["3", "10.5", "11.5", "11", "100.00", "11.017", "0.126", "1.32",
                            "1.28", "NO"], out        # (0.4833 mm) / (3 x 0.1258 mm)
+
+
+def test_behaviours_ls_fits_80_columns_with_every_name_whole(home: Path) -> None:
+    folder = home / "behaviours"
+    long_name = "a_behaviour_with_a_name_well_beyond_thirty_chars"
+    (folder / f"{long_name}.yaml").write_text(TIMED.replace("default: 0.0", "default: 0.5"))
+    (folder / "not_yaml.yaml").write_text("states: [\n")
+    code, out, _ = _cli(home, "behaviours", "ls")
+    assert code == 0
+    lines = _rows(out)
+    header = " ".join(lines[:2])
+    for column in ("name", "check", "last", "skills", "description"):
+        assert column in header, out
+    for name, check in (("screw_side_timed", "ok"), (long_name, "ok"),
+                        ("not_yaml", "unreadable")):
+        at = [i for i, line in enumerate(lines) if line.split()[:1] == [name]]
+        assert len(at) == 1, out                # a name too long for the column: own line
+        assert check in (lines[at[0]] + " " + lines[at[0] + 1]).split()[:3], out
+    assert "not_yaml: not_yaml.yaml:" in out and "…" not in out

@@ -14,11 +14,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from _tui_helpers import fake_app, run, until
 from click.testing import CliRunner
+from textual.widgets import DataTable
 
 from console.cli import cell
+from console.tui.screens.sequences import SequencesScreen
 from engine.behaviours.examples import EXAMPLES
 from engine.behaviours.format import load_tree
+from engine.store import Skill, SkillStore
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -28,7 +32,7 @@ description: Go home with a skill nobody taught.
 outcomes: [finished, failed]
 states:
   go:
-    type: play_skill
+    type: move_joint_pose
     args: {skill: never_taught}
     transitions: {done: finished, failed: failed}
 """
@@ -158,3 +162,37 @@ def test_ls_starts_no_simulator_nor_ui(home: Path) -> None:
     tail = proc.stdout.rsplit("@@", 1)[-1].split()
     assert tail[:2] == ["0", "[]"], proc.stdout[-500:] + proc.stderr[-2000:]
     assert len(json.loads(proc.stdout.split("\n")[0])["behaviours"]) == len(EXAMPLES) + 3
+
+
+def test_the_sequences_screen_shows_the_same_checks_and_follows_a_skill_taught_elsewhere(
+        tmp_path: Path) -> None:
+    """One listing for both front ends: the Behaviours box marks what ``cell behaviours ls``
+    calls ok and not; a skill taught from the command line makes the screen's row turn ok."""
+    app = fake_app(tmp_path, cell_factory=None, extras={"run_cell": "fake"})
+    home = app.ctx.workspace.root
+    folder = app.ctx.workspace.behaviours_dir
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "broken.yaml").write_text(BROKEN)
+    (folder / "unknown_skill.yaml").write_text(UNKNOWN_SKILL)
+    (folder / "timed.yml").write_text(TIMED)
+    listed = _listing(home)
+    assert {n: b["ok"] for n, b in listed.items()} == {
+        "broken": False, "unknown_skill": False, "timed": True}
+
+    async def go() -> None:
+        async with app.run_test(size=(100, 30)) as pilot:
+            await until(pilot, lambda: app.control_known, what="control")
+            await pilot.press("f3")
+            await until(pilot, lambda: isinstance(app.screen, SequencesScreen)
+                        and len(app.screen.trees) == 3, timeout=20.0, what="the behaviours")
+            table = app.screen.query_one("#behaviours", DataTable)
+            checks = {str(table.get_row(n)[0]): str(table.get_row(n)[1]) for n in listed}
+            assert checks == {"broken": "✗ 1", "unknown_skill": "✗ 1", "timed": "✓ ok"}
+            # taught by another client of the workspace's store
+            SkillStore(app.ctx.workspace.store_dir).put(
+                Skill("never_taught", "joint_pose", {"q": [0.0] * 7}))
+            await until(pilot, lambda: str(table.get_row("unknown_skill")[1]) == "✓ ok",
+                        timeout=10.0, what="the row to turn ok")
+
+    run(go())
+    assert _listing(home)["unknown_skill"]["ok"]

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import BadInput, excerpt
 from .ports import FaultKind
 
 if TYPE_CHECKING:
@@ -279,7 +280,8 @@ class Reseedable(Protocol):
     seed and the same run give the same assembly, bit for bit."""
 
     def reseed(self, seed: int) -> None:
-        """Draw this run's deviations from ``seed`` (the housing is placed anew)."""
+        """Draw this run's deviations from ``seed`` (the housing is placed anew); a seed
+        that :func:`check_seed` refuses raises its BadInput and changes nothing."""
         ...
 
 
@@ -292,3 +294,25 @@ class MeasuringStation(Protocol):
         heights above the taught reference pose ``datum`` (7,) of the nominal housing
         (None: from the seat)."""
         ...
+
+
+# -- appended by the `contract` helper (issue 15 contract tests): the seeds ``reseed`` takes,
+# -- checked once for every implementation (the simulated cell, the cell server and its client)
+#: Largest seed of a run (``cell run --seed N``, :func:`engine.operations.runs.run_seeds`).
+SEED_MAX = 2 ** 63 - 1
+
+
+def check_seed(seed: object) -> int:
+    """``seed`` as the ``int`` that :meth:`Reseedable.reseed` takes.
+
+    Raises
+    ------
+    BadInput
+        When it is not an integer in [0, :data:`SEED_MAX`] (a ``bool``, a float or a text is
+        refused, not converted), in one line.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or \
+            not 0 <= int(seed) <= SEED_MAX:
+        raise BadInput(f"Expected a seed: an integer in [0, 2**63 - 1] (as `cell run NAME "
+                       f"--seed N` takes), got {excerpt(seed)}")
+    return int(seed)

@@ -54,7 +54,7 @@ from ..behaviours.executor import Executor, RunOptions, RunResult
 from ..behaviours.format import coerce_param, find_behaviour, load_tree
 from ..behaviours.operator import OPERATOR_MODES, OperatorMode
 from ..behaviours.schema import Behaviour, BehaviourError, check_autonomy
-from ..capabilities import Reseedable
+from ..capabilities import SEED_MAX, Reseedable
 from ..errors import BadInput, CellBusy, EngineError, excerpt
 from ..ports import Cell
 from ..store import SkillStore
@@ -130,8 +130,6 @@ class RunRequest:
     seed: int | None = None
 
 
-#: Seeds are drawn and derived in [0, SEED_MAX].
-SEED_MAX = 2 ** 63 - 1
 
 
 def fresh_seed() -> int:

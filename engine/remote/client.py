@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..capabilities import FloatArray, HexapodRoutes, SeatReading
+from ..capabilities import FloatArray, HexapodRoutes, SeatReading, check_seed
 from ..errors import DeviceError
 from ..events import DeviceEvent
 from ..ports import Component, FaultKind
@@ -132,15 +132,19 @@ class RemoteReseedable(_OnTheCell):
     """
 
     def reseed(self, seed: int) -> None:
-        self._root("reseed", int(seed))
+        """A seed :func:`~engine.capabilities.check_seed` refuses is refused here (BadInput),
+        not converted: the server would refuse it the same."""
+        self._root("reseed", check_seed(seed))
 
 
 class RemoteMeasuringStation(_OnTheCell):
     """:class:`~engine.capabilities.MeasuringStation` of a served cell that measures its
-    assembly (the server's station reads it; ``datum`` travels as a list of floats)."""
+    assembly (the server's station reads it; ``datum`` travels as plain lists and numbers,
+    unconverted, so that the served cell checks it and refuses it as it does in its own
+    process)."""
 
     def measure_seated(self, feature: str, datum: ArrayLike | None) -> SeatReading:
-        pose = None if datum is None else np.asarray(datum, dtype=np.float64).tolist()
+        pose = None if datum is None else np.asarray(datum).tolist()
         reading = self._root("measure_seated", feature, pose)
         assert isinstance(reading, SeatReading)
         return reading

@@ -56,9 +56,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..capabilities import Reseedable
+from ..capabilities import Reseedable, check_seed
 from ..clock import WallClock, check_seconds
-from ..errors import BadInput, CellBusy, DeviceFault, excerpt
+from ..errors import BadInput, CellBusy, DeviceFault
 from ..events import DeviceEvent, WristEvent
 from ..ports import Cell
 from .errors import NotOffered, ServerGone
@@ -621,9 +621,7 @@ class CellServer:
     def _reseed(self, session: Session, seed: int) -> None:
         """``Reseedable.reseed`` for one client session: refused while a motion another client
         started is running (see the module docstring)."""
-        if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
-            raise BadInput("Expected a seed: an integer >= 0 (as `cell run NAME --seed N` "
-                           f"takes), got {excerpt(seed)}")
+        seed = check_seed(seed)
         others = self._sessions.running_of_others(session)
         if others:
             raise CellBusy(f"cell busy: another client of the cell server is moving the cell "
@@ -632,7 +630,7 @@ class CellServer:
                            "until it stands still (a run: `cell runs ls` shows it)")
         cell = self.cell
         assert isinstance(cell, Reseedable)     # offered only then (_serve_cell)
-        cell.reseed(int(seed))
+        cell.reseed(seed)
 
     def _sleep(self, seconds: float) -> None:
         """Let ``seconds`` of cell time pass for the asking client."""

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from engine.capabilities import HexapodRoutes, MotionTelemetry, SeatReading
+from engine.capabilities import HexapodRoutes, MotionTelemetry, SeatReading, check_seed
 from engine.errors import BadInput, DeviceError
 from engine.events import DeviceEvent
 from engine.interlocks import CHANGER
@@ -120,8 +120,9 @@ class SimCell:
     def reseed(self, seed: int) -> None:
         """Draw this run's tolerances and noise from ``seed`` (:mod:`sim.cell.variation`,
         :class:`engine.capabilities.Reseedable`); the housing is placed anew. The draw is
-        journalled as the device event ``variation``."""
-        v = draw_run_variation(self._variation_cfg, int(seed))
+        journalled as the device event ``variation``. A seed outside [0, 2**63 - 1], or not
+        an integer, raises BadInput (:func:`engine.capabilities.check_seed`)."""
+        v = draw_run_variation(self._variation_cfg, check_seed(seed))
         self._set_variation(v)
         summary = v.summary()
         self._core.emit("cell", "variation", f"cell: run variation drawn from seed {seed} "

@@ -114,7 +114,7 @@ def test_a_run_with_a_seed_is_refused_before_the_draw_while_another_run_holds_th
         control.release(store.db, client.name, "R-other", {"status": "finished"})
 
 
-@pytest.mark.parametrize("seed", ["7", -1, 2.5, True, None])
+@pytest.mark.parametrize("seed", ["7", -1, 2.5, True, None, 2 ** 63])
 def test_a_seed_that_is_not_a_natural_number_is_refused_at_the_server(served: Served,
                                                                       seed: object) -> None:
     raw = served.raw()
@@ -124,8 +124,8 @@ def test_a_seed_that_is_not_a_natural_number_is_refused_at_the_server(served: Se
         before = _sim(served).variation
         status, error = raw.call("", "reseed", seed)
         assert status == "err" and isinstance(error, BadInput), error
-        assert str(error) == ("Expected a seed: an integer >= 0 (as `cell run NAME --seed N` "
-                              f"takes), got {seed!r}")
+        assert str(error) == ("Expected a seed: an integer in [0, 2**63 - 1] (as `cell run NAME "
+                              f"--seed N` takes), got {seed!r}")
         assert _sim(served).variation is before
     finally:
         raw.close()

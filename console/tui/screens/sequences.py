@@ -5,10 +5,12 @@ resume, preempt, force an outcome; answer operator confirmations.
 The console is a *client* of the executor: a run is a separate ``cell run`` process started in
 its own session, so closing the console or losing the SSH connection never stops it. Starting
 one is a launch (:mod:`engine.operations.runs_launch`): the Launches box lists the recent ones
-with what became of each (refused with its reason, failed at start, or the run it started), and
-the journal repeats every outcome in full. Everything shown is read from the store through
-:mod:`engine.operations.runs_supervise`; commands go through it too. A console opened later
-attaches to the running run the same way.
+(made here or elsewhere) with what became of each (refused, died, or the run it started) and,
+under its row, the reason of the selected or most recent failed one; its tooltip and Enter on
+it give the whole reason, and the journal repeats every outcome in full. The state machine
+wraps each state's transitions under it, scrolls, and keeps the current state in view.
+Everything shown is read from the store through :mod:`engine.operations.runs_supervise`;
+commands go through it too. A console opened later attaches to the running run the same way.
 
 The screen follows the store (:class:`console.tui.app.StoreView`): every change (a run's
 journal and state, a launch's report, a skill a behaviour needs) is re-read at once, at most

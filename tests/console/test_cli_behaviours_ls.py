@@ -186,12 +186,12 @@ def test_the_sequences_screen_shows_the_same_checks_and_follows_a_skill_taught_e
             await until(pilot, lambda: isinstance(app.screen, SequencesScreen)
                         and len(app.screen.trees) == 3, timeout=20.0, what="the behaviours")
             table = app.screen.query_one("#behaviours", DataTable)
-            checks = {str(table.get_row(n)[0]): str(table.get_row(n)[1]) for n in listed}
+            checks = {str(table.get_row(n)[0]): str(table.get_row(n)[1]).strip() for n in listed}
             assert checks == {"broken": "✗ 1", "unknown_skill": "✗ 1", "timed": "✓ ok"}
             # taught by another client of the workspace's store
             SkillStore(app.ctx.workspace.store_dir).put(
                 Skill("never_taught", "joint_pose", {"q": [0.0] * 7}))
-            await until(pilot, lambda: str(table.get_row("unknown_skill")[1]) == "✓ ok",
+            await until(pilot, lambda: str(table.get_row("unknown_skill")[1]).strip() == "✓ ok",
                         timeout=10.0, what="the row to turn ok")
 
     run(go())

@@ -215,7 +215,9 @@ class SequencesScreen(Screen[None]):
         yield ScreenTabs()
         with Horizontal():
             with Vertical(id="seq-left"):
-                yield DataTable(id="behaviours", cursor_type="row")
+                # no cell padding: the check column gets its gap from its text, so the longest
+                # example name (20) and "✗ error" fit the 28 columns with the scrollbar
+                yield DataTable(id="behaviours", cursor_type="row", cell_padding=0)
                 yield LaunchList(id="launches")
                 yield Static(id="run-status")
             with Vertical(id="seq-right"):
@@ -227,7 +229,7 @@ class SequencesScreen(Screen[None]):
     def on_mount(self) -> None:
         table = self.query_one("#behaviours", DataTable)
         table.border_title = "Behaviours"
-        table.add_columns("name", "check")
+        table.add_columns("name", " check")
         table.focus()
         self.query_one(KpiView).display = False
         self.action_refresh()
@@ -288,7 +290,7 @@ class SequencesScreen(Screen[None]):
         for name, status, tree, problems in rows:
             self.trees[name] = tree
             self.problems[name] = problems
-            table.add_row(name, status, key=name)
+            table.add_row(name, f" {status}", key=name)
         names = [r[0] for r in rows]
         if current in names:
             table.move_cursor(row=names.index(current))

@@ -61,7 +61,8 @@ def test_seed_reproduces_a_run_and_repeat_journals_each_seed(tmp_path: Path) -> 
     text = runner.invoke(cell, ["kpi", "report", "--home", home, "--hist"])
     assert text.exit_code == 0, text.output
     assert "heat_shield_height [mm]: # measured" in text.output, text.output
-    assert "n/a lwr_drive_ok" not in text.output       # binary KPIs: no capability to explain
+    # binary KPIs have no capability to explain: one note for them, in assembly order
+    assert "n/a lwr_drive_ok, bulb_holder_ok: binary OK/NOK, success rate only" in text.output
 
 
 def test_run_seeds_are_reproducible_distinct_and_in_range() -> None:

@@ -8,6 +8,7 @@ import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -160,3 +161,23 @@ def print_section(console: Any, sec: Section) -> None:
     for note in sec.notes:
         console.print(f"  [dim]{escape(note)}[/]")
     console.print()
+
+
+def write_and_judge(console: Any, out: Path, result: dict[str, Any],
+                    goals: list[tuple[str, Goal]], *, no_fail: bool) -> int:
+    """Write ``result`` as JSON to ``out`` and say whether every goal is met; the exit status:
+    1 when one is not (0 with ``no_fail``), else 0."""
+    import json
+
+    from rich.markup import escape
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1, default=json_default) + "\n")
+    console.print(f"results written to {out}")
+    failed = [f"{s}: {g.name}" for s, g in goals if g.status != "PASS"]
+    if failed:
+        console.print(f"[bold red]{len(failed)} goal(s) not met[/]: " + escape("; ".join(failed)))
+        return 0 if no_fail else 1
+    console.print(f"[green]all {len(goals)} goals met[/]")
+    return 0
+

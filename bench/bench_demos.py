@@ -28,7 +28,6 @@ Usage: ``python bench/bench_demos.py [--quick] [--no-fail] [--only noise recogni
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -38,7 +37,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from rich.console import Console
-from rich.markup import escape
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -47,8 +45,8 @@ from _skills_common import (  # noqa: E402
     Goal,
     Section,
     interleaved_medians,
-    json_default,
     print_section,
+    write_and_judge,
 )
 from _skills_learning import bspline_features  # noqa: E402
 
@@ -255,15 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     goals = [(s.name, g) for s in sections for g in s.goals]
     result = {"quick": args.quick, "seed": args.seed, "load_before": load_before,
               "load_after": load_after, "sections": {s.name: s.to_dict() for s in sections}}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1, default=json_default) + "\n")
-    console.print(f"results written to {args.out}")
-    failed = [f"{s}: {g.name}" for s, g in goals if g.status != "PASS"]
-    if failed:
-        console.print(f"[bold red]{len(failed)} goal(s) not met[/]: " + escape("; ".join(failed)))
-        return 0 if args.no_fail else 1
-    console.print(f"[green]all {len(goals)} goals met[/]")
-    return 0
+    return write_and_judge(console, args.out, result, goals, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":

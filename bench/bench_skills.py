@@ -18,7 +18,6 @@ Usage: ``python bench/bench_skills.py [--quick] [--no-fail] [--only NAME ...] [-
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 from collections.abc import Callable
@@ -82,15 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         "quick": args.quick, "seed": args.seed, "environment": core.environment(),
         "sections": {s.name: s.to_dict() for s in sections},
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1, default=core.json_default) + "\n")
-    console.print(f"results written to {args.out}")
-    failed = [f"{s}: {g.name}" for s, g in all_goals if g.status != "PASS"]
-    if failed:
-        console.print(f"[bold red]{len(failed)} goal(s) not met[/]: " + escape("; ".join(failed)))
-        return 0 if args.no_fail else 1
-    console.print(f"[green]all {len(all_goals)} goals met[/]")
-    return 0
+    return core.write_and_judge(console, args.out, result, all_goals, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":

@@ -59,6 +59,7 @@ import yaml
 from numpy.typing import NDArray
 
 from engine.errors import BadInput
+from sim.layout.reading import EXPONENT_NUMBER
 
 from .variation import DEFAULT_VARIATION, VariationConfig, parse_variation
 
@@ -400,7 +401,7 @@ class _CellYamlLoader(yaml.SafeLoader):
 
 _CellYamlLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+$"),
+    re.compile(f"^(?:{EXPONENT_NUMBER.pattern})$"),   # the layout files' rule
     list("-+.0123456789"))
 
 

@@ -37,15 +37,12 @@ from engine.operations.kpi import (
 from engine.store import SkillStore
 
 from ..store_watch import Coalesce
+from .text_fit import cut
 
 #: Width of the figure names' column.
 LABEL_WIDTH = 10
 #: Narrowest and widest KPI column.
 MIN_COLUMN, MAX_COLUMN = 9, 14
-
-
-def _cut(text: str, width: int) -> str:
-    return text if len(text) <= width else text[:max(width - 1, 0)] + "…"
 
 
 def kpi_table_text(report: KpiReport | None, width: int, selected: int = 0,
@@ -72,12 +69,12 @@ def kpi_table_text(report: KpiReport | None, width: int, selected: int = 0,
     out = Text()
     out.append(f"{'':<{LABEL_WIDTH}}")
     for i in shown:
-        out.append(f"{_cut(kpis[i].name, column - 1):<{column - 1}}",
+        out.append(f"{cut(kpis[i].name, column - 1):<{column - 1}}",
                    style="reverse bold" if i == selected else "bold")
         out.append(" ")
     out.append("\n" + f"{'unit':<{LABEL_WIDTH}}", style="grey62")
     for i in shown:
-        out.append(f"{_cut(unit_text(kpis[i]), column - 1):<{column}}", style="grey62")
+        out.append(f"{cut(unit_text(kpis[i]), column - 1):<{column}}", style="grey62")
     cells = [kpi_cells(kpis[i]) for i in shown]
     for row, figure in enumerate(FIGURES):
         out.append("\n" + f"{figure:<{LABEL_WIDTH}}")
@@ -85,7 +82,7 @@ def kpi_table_text(report: KpiReport | None, width: int, selected: int = 0,
             value = c[row]
             style = {"NO": "bold red", "yes": "bold green"}.get(value, "") \
                 if row == len(FIGURES) - 1 else ""
-            out.append(f"{_cut(value, column - 1):<{column}}", style=style)
+            out.append(f"{cut(value, column - 1):<{column}}", style=style)
     for note in na_notes(kpis, width):
         out.append("\n" + note, style="grey62")          # wrapped: the reason in full
     return out

@@ -23,6 +23,8 @@ from textual.widgets import Static
 
 from engine.operations.runs_launch import LaunchStatus
 
+from .text_fit import cut
+
 #: Lines the reason of a launch may take under its row (the last one cut with "…").
 REASON_LINES = 2
 #: Columns a behaviour's name keeps on its row, at least (the outcome is cut first).
@@ -34,11 +36,8 @@ GOING_ON = frozenset({"starting", "running"})
 def launch_outcome(status: LaunchStatus) -> str:
     """What became of a launch, in words: ``refused: cell busy: ...``, ``failed at start:
     ...``, ``starting``, or the run's status (with its outcome when that says more)."""
-    if status.status == "refused":
-        return f"refused: {status.reason}"
-    if status.status == "died":
-        return f"failed at start: {status.reason}"
-    return launch_word(status)
+    word = launch_word(status)
+    return f"{word}: {status.reason}" if status.status in ("refused", "died") else word
 
 
 def launch_word(status: LaunchStatus) -> str:
@@ -75,12 +74,6 @@ class LaunchRow:
 
     index: int
     text: Text
-
-
-def _cut(text: str, width: int | None) -> str:
-    if width is None or len(text) <= width:
-        return text
-    return text[:max(0, width - 1)] + "…"
 
 
 def _cut_middle(text: str, width: int) -> str:
@@ -153,7 +146,7 @@ def launch_rows(launches: list[LaunchStatus], width: int | None = None,
         name = status.behaviour
         if width is not None:
             name = _cut_middle(name, max(MIN_NAME, width - len(head) - len(word)))
-            word = _cut(word, max(0, width - len(head) - len(name)))
+            word = cut(word, max(0, width - len(head) - len(name)))
         line = Text(style="reverse" if mark else "")
         line.append(head)
         line.append(name, style="bold")

@@ -20,6 +20,8 @@ from textual.geometry import Size
 from textual.reactive import reactive
 from textual.widgets import Static
 
+from .text_fit import cut
+
 #: Columns the transitions of a state are indented by, under its name.
 CONTINUATION_INDENT = 4
 #: Style of the current state's lines.
@@ -52,16 +54,6 @@ def graph_entries(tree: Any, prefix: str = "", depth: int = 0) -> list[GraphEntr
     return out
 
 
-def graph_lines(tree: Any, prefix: str = "", depth: int = 0) -> list[tuple[str, str]]:
-    """``(path, label)`` per state, on one line each (``name kind  outcome→next ...``)."""
-    return [(e.path, f"{'  ' * e.depth}{e.name} {e.kind}  {' '.join(e.arrows)}")
-            for e in graph_entries(tree, prefix, depth)]
-
-
-def _cut(line: str, width: int) -> str:
-    return line if len(line) <= width else line[:max(0, width - 1)] + "…"
-
-
 def entry_lines(entry: GraphEntry, width: int) -> list[str]:
     """The lines of one state at ``width`` columns, the two-column marker (``▶ ``) excluded:
     ``name kind  arrows`` when that fits, else ``name kind`` and the arrows on continuation
@@ -79,7 +71,7 @@ def entry_lines(entry: GraphEntry, width: int) -> list[str]:
     lead = indent + " " * CONTINUATION_INDENT
     room = max(1, width - len(lead))
     body = textwrap.wrap(" ".join(rest), room, break_long_words=True, break_on_hyphens=False)
-    return [_cut(head, width), *(lead + line for line in body)]
+    return [cut(head, width), *(lead + line for line in body)]
 
 
 def graph_text(tree: Any, current: str = "", width: int = 80, outcome: str = "") -> Text:
@@ -113,7 +105,7 @@ def graph_text(tree: Any, current: str = "", width: int = 80, outcome: str = "")
             text.append("▶ " if active and i == 0 else "  ", style="bold green")
             text.append(line, style=ACTIVE_STYLE if active else "")
     if outcome:
-        text.append("\n" + _cut(f"■ outcome: {outcome}", width), style="bold")
+        text.append("\n" + cut(f"■ outcome: {outcome}", width), style="bold")
     return text
 
 
@@ -209,4 +201,4 @@ class StateGraph(VerticalScroll):
 
 
 __all__ = ["CONTINUATION_INDENT", "GraphBody", "GraphEntry", "StateGraph", "current_line",
-           "entry_lines", "graph_entries", "graph_lines", "graph_text"]
+           "entry_lines", "graph_entries", "graph_text"]
